@@ -1,0 +1,36 @@
+# Quick start: `make run` (the main job) and `make test` (the test suite).
+# Both create .venv at the repository root on first use.
+
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.partsym-installed
+CORES ?= 2
+TARGET ?= results/psb_chair.csv
+
+.PHONY: setup run test lint clean-results
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml constraints.txt scripts/system-deps.sh
+	bash scripts/system-deps.sh
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]'
+	$(BIN)/python -c "import partsym, open3d, potpourri3d, pymeshlab, hdbscan, zarr, torch" \
+		|| { echo "setup: a dependency fails to import (see above)" >&2; exit 1; }
+	touch $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/snakemake --cores $(CORES) $(TARGET)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+lint: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks workflow/scripts
+	$(BIN)/snakefmt --check .
+	$(BIN)/snakemake --lint
+
+clean-results:
+	rm -rf results .snakemake

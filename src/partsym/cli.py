@@ -1,0 +1,143 @@
+"""The ``partsym`` command line.
+
+Every command that reads a shape reports a bad file as one line
+(``partsym: error: FILE: PROBLEM``) and exits non-zero; ``--debug`` shows the
+traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from partsym import __version__
+from partsym.errors import PartsymError
+
+log = logging.getLogger("partsym")
+
+EXIT_INPUT_ERROR = 2
+EXIT_INTERNAL_ERROR = 1
+
+
+def _cmd_synth(args: argparse.Namespace) -> int:
+    from partsym.datasets import synthetic
+
+    categories = args.categories or list(synthetic.CATEGORIES)
+    unknown = sorted(set(categories) - set(synthetic.CATEGORIES))
+    if unknown:
+        raise PartsymError(f"unknown categories {unknown}; choose from {list(synthetic.CATEGORIES)}")
+    specs = synthetic.write_dataset(
+        args.out, categories=categories, per_category=args.per_category, seed=args.seed, progress=not args.quiet
+    )
+    counts = {c: sum(s.category == c for s in specs) for c in categories}
+    print(json.dumps({"root": str(args.out), "shapes": len(specs), "per_category": counts}))
+    return 0
+
+
+def _cmd_sample(args: argparse.Namespace) -> int:
+    from partsym.cloud import sample_shape, save_cloud
+    from partsym.io import load_any, write_points_ply
+
+    shape = load_any(args.shape)
+    cloud = sample_shape(shape, args.points, args.centres, seed=args.seed)
+    out = Path(args.output)
+    if out.suffix == ".npz":
+        save_cloud(cloud, out)
+        written = [out]
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        save_cloud(cloud, out / "cloud.npz")
+        write_points_ply(out / "cloud.ply", cloud.points, normals=cloud.normals, labels=cloud.part)
+        written = [out / "cloud.npz", out / "cloud.ply"]
+    print(
+        json.dumps(
+            {
+                "source": shape.source,
+                "points": len(cloud),
+                "centres": len(cloud.centres),
+                "parts": len(cloud.meta["part_names"]),
+                "written": [str(p) for p in written],
+            }
+        )
+    )
+    return 0
+
+
+def _cmd_index(args: argparse.Namespace) -> int:
+    from partsym.datasets.index import build_index, write_index
+
+    table = build_index(args.root, categories=args.categories)
+    if args.output:
+        write_index(table, args.output)
+    summary = table.groupby(["category", "split"]).size().unstack(fill_value=0)
+    print(summary.to_string())
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="partsym", description="Partial extrinsic symmetry detection in 3D shapes."
+    )
+    parser.add_argument("--version", action="version", version=f"partsym {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks and debug logs")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    synth = commands.add_parser("synth", help="write the embedded synthetic dataset (PartNet layout)")
+    synth.add_argument("--out", required=True, type=Path, help="dataset root to create")
+    synth.add_argument("--per-category", type=int, default=8, help="shapes per category (default 8)")
+    synth.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
+    synth.add_argument("--categories", nargs="+", help="PartNet category names (default: all)")
+    synth.set_defaults(run=_cmd_synth)
+
+    sample = commands.add_parser("sample", help="sample a point cloud and FPS centres from one shape")
+    sample.add_argument("shape", help="mesh or point file, or a PartNet shape folder")
+    sample.add_argument("-o", "--output", required=True, help="folder (cloud.npz + cloud.ply) or a .npz file")
+    sample.add_argument("--points", type=int, default=2**14, help="points to sample (default 16384)")
+    sample.add_argument("--centres", type=int, default=256, help="FPS patch centres (default 256)")
+    sample.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    sample.set_defaults(run=_cmd_sample)
+
+    index = commands.add_parser("index", help="index a PartNet root (categories, splits, part counts)")
+    index.add_argument("root", help="folder holding data_v0 and stats")
+    index.add_argument("--categories", nargs="+", help="PartNet category names (default: all)")
+    index.add_argument("-o", "--output", help="write the index as Parquet")
+    index.set_defaults(run=_cmd_index)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``partsym`` console script; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.debug else logging.INFO,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+        stream=sys.stderr,
+    )
+    try:
+        return int(args.run(args) or 0)
+    except PartsymError as error:
+        if args.debug:
+            raise
+        print(f"partsym: error: {error}", file=sys.stderr)
+        return EXIT_INPUT_ERROR
+    except KeyboardInterrupt:
+        print("partsym: interrupted", file=sys.stderr)
+        return 130
+    except Exception as error:  # one line for users; --debug for developers
+        if args.debug:
+            raise
+        print(
+            f"partsym: error: internal error {type(error).__name__}: {error} (rerun with --debug for the traceback)",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL_ERROR
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
