@@ -6,7 +6,8 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.partsym-installed
 CORES ?= 2
-TARGET ?= results/psb_chair.csv
+# The furthest target that exists today; becomes results/psb_chair.csv with the benchmark stage.
+TARGET ?= results/clouds_chair.csv
 
 .PHONY: setup run test lint clean-results
 

@@ -132,8 +132,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as error:  # one line for users; --debug for developers
         if args.debug:
             raise
+        detail = " ".join(str(error).split())[:300]
         print(
-            f"partsym: error: internal error {type(error).__name__}: {error} (rerun with --debug for the traceback)",
+            f"partsym: error: internal error {type(error).__name__}: {detail} (rerun with --debug for the traceback)",
             file=sys.stderr,
         )
         return EXIT_INTERNAL_ERROR

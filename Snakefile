@@ -1,0 +1,18 @@
+# partsym workflow: every shape of a dataset through the pipeline, stage by stage.
+# Default: `snakemake --cores 2 results/psb_chair.csv`; overlays: `--configfile config/X.yaml`.
+from snakemake.utils import min_version, validate
+
+min_version("8.0")
+
+
+configfile: f"{workflow.basedir}/config/config.yaml"
+
+
+validate(
+    config, f"{workflow.basedir}/workflow/schemas/config.schema.yaml", set_default=True
+)
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/data.smk"
+include: "workflow/rules/sample.smk"

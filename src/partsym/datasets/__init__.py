@@ -1,0 +1,25 @@
+"""Datasets: the embedded synthetic generator (PartNet layout with exact symmetry GT).
+
+The generator's public API lives in :mod:`partsym.datasets.synthetic` and is
+re-exported here.
+"""
+
+from partsym.datasets.synthetic import (
+    CATEGORIES,
+    ShapeSpec,
+    SyntheticShape,
+    generate_shape,
+    plan,
+    write_dataset,
+    write_shape,
+)
+
+__all__ = [
+    "CATEGORIES",
+    "ShapeSpec",
+    "SyntheticShape",
+    "generate_shape",
+    "plan",
+    "write_dataset",
+    "write_shape",
+]

@@ -1,0 +1,69 @@
+"""The partsym console script as a user runs it."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from partsym.cli import main
+
+PARTSYM = Path(sys.executable).parent / "partsym"
+
+
+def test_console_script_installed():
+    result = subprocess.run([str(PARTSYM), "--version"], capture_output=True, text=True)
+    assert result.returncode == 0 and result.stdout.startswith("partsym ")
+
+
+def test_sample_writes_cloud_and_ply(box_obj, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["-q", "sample", str(box_obj), "-o", str(out), "--points", "1000", "--centres", "10", "--seed", "4"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["points"] == 1000 and report["centres"] == 10
+    from partsym.cloud import load_cloud
+
+    cloud = load_cloud(out / "cloud.npz")
+    assert cloud.meta["seed"] == 4 and len(cloud.centres) == 10
+    header = (out / "cloud.ply").read_bytes()[:200]
+    assert b"element vertex 1000" in header and b"property int label" in header
+    import trimesh
+
+    ply = trimesh.load(out / "cloud.ply")
+    assert np.allclose(np.asarray(ply.vertices), cloud.points, atol=1e-6)
+
+
+def test_sample_to_npz_is_deterministic(box_obj, tmp_path):
+    for name in ("a.npz", "b.npz"):
+        assert main(["-q", "sample", str(box_obj), "-o", str(tmp_path / name), "--points", "512", "--centres", "8"]) == 0
+    assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()
+
+
+def test_synth_then_index_then_sample_a_partnet_shape(tmp_path, capsys):
+    root = tmp_path / "synthetic"
+    assert main(["-q", "synth", "--out", str(root), "--per-category", "2", "--seed", "1",
+                 "--categories", "Chair", "Table"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["shapes"] == 4 and report["per_category"] == {"Chair": 2, "Table": 2}
+    assert main(["index", str(root), "-o", str(tmp_path / "index.parquet")]) == 0
+    assert "Chair" in capsys.readouterr().out
+    import pandas as pd
+
+    index = pd.read_parquet(tmp_path / "index.parquet")
+    assert len(index) == 4 and (index["n_parts"] > 1).all()
+    shape_dir = Path(index.loc[0, "source"])
+    assert main(["-q", "sample", str(shape_dir), "-o", str(tmp_path / "c.npz"), "--points", "2048", "--centres", "16"]) == 0
+    from partsym.cloud import load_cloud
+
+    cloud = load_cloud(tmp_path / "c.npz")
+    assert cloud.part.min() >= 0 and len(np.unique(cloud.part)) > 1
+    assert len(cloud.meta["part_names"]) == index.loc[0, "n_parts"]
+
+
+def test_unknown_category_is_one_line(tmp_path, capsys):
+    assert main(["synth", "--out", str(tmp_path / "x"), "--categories", "Spaceship"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Spaceship" in err[0]

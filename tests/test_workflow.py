@@ -1,0 +1,102 @@
+"""The Snakemake workflow: lint, formatting, dry runs, and tiny real runs."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+SNAKEMAKE = Path(sys.executable).parent / "snakemake"
+SNAKEFMT = Path(sys.executable).parent / "snakefmt"
+
+pytestmark = pytest.mark.skipif(not SNAKEMAKE.exists(), reason="snakemake not installed beside python")
+
+
+def snakemake(workdir: Path, *args: str, config: dict | None = None, check: bool = True):
+    command = [str(SNAKEMAKE), "-s", str(REPO / "Snakefile"), "-d", str(workdir), "--cores", "2", *args]
+    if config is not None:
+        overlay = workdir / "overlay.yaml"
+        workdir.mkdir(parents=True, exist_ok=True)
+        overlay.write_text(yaml.safe_dump(config))
+        command += ["--configfile", str(overlay)]
+    result = subprocess.run(command, capture_output=True, text=True, cwd=workdir if workdir.exists() else None)
+    if check and result.returncode != 0:
+        raise AssertionError(f"snakemake failed ({result.returncode}):\n{result.stdout[-3000:]}\n{result.stderr[-5000:]}")
+    return result
+
+
+TINY = {
+    "run": "tiny",
+    "dataset": {"kind": "synthetic", "categories": ["Chair", "Table"], "per_category": 2, "seed": 3},
+    "sample": {"points": 2048, "centres": 32},
+}
+
+
+def test_lint_and_format_clean():
+    lint = subprocess.run([str(SNAKEMAKE), "--lint"], capture_output=True, text=True, cwd=REPO)
+    assert lint.returncode == 0 and "Congratulations" in lint.stdout + lint.stderr, lint.stdout + lint.stderr
+    fmt = subprocess.run([str(SNAKEFMT), "--check", "."], capture_output=True, text=True, cwd=REPO)
+    assert fmt.returncode == 0, fmt.stdout + fmt.stderr
+
+
+def test_default_config_dry_run(tmp_path):
+    result = snakemake(tmp_path, "-n", "results/clouds_chair.csv")
+    assert "sample" in result.stdout and "dataset" in result.stdout
+
+
+def test_invalid_config_is_rejected(tmp_path):
+    result = snakemake(tmp_path, "-n", "results/x/clouds_chair.csv", config={"run": "x", "sample": {"points": -1}},
+                       check=False)
+    assert result.returncode != 0 and "points" in result.stdout + result.stderr
+
+
+def test_tiny_synthetic_run_caches_and_reuses(tmp_path):
+    snakemake(tmp_path, "results/tiny/clouds_chair.csv", "results/tiny/clouds_table.csv", config=TINY)
+    table = pd.read_csv(tmp_path / "results/tiny/clouds_chair.csv")
+    assert len(table) == 2 and (table["status"] == "ok").all() and (table["points"] == 2048).all()
+    assert (table["parts"] > 1).all()
+    clouds = sorted((tmp_path / "results/cache/sample").glob("*/*.npz"))
+    assert len(clouds) == 4
+    stamps = {p: p.stat().st_mtime_ns for p in clouds}
+    # A second run has nothing to do.
+    again = snakemake(tmp_path, "-n", "results/tiny/clouds_chair.csv", config=TINY)
+    assert "Nothing to be done" in again.stdout + again.stderr
+    # An overlay that changes only the run name reuses every cached artefact.
+    renamed = dict(TINY, run="tiny_renamed")
+    snakemake(tmp_path, "results/tiny_renamed/clouds_chair.csv", config=renamed)
+    assert {p: p.stat().st_mtime_ns for p in clouds} == stamps
+    assert (tmp_path / "results/tiny_renamed/clouds_chair.csv").exists()
+    # Changing the sample size writes new clouds under a new key, beside the old ones.
+    bigger = dict(TINY, sample={"points": 1024, "centres": 16})
+    snakemake(tmp_path, "results/tiny/clouds_chair.csv", "--forcerun", "clouds_table", config=bigger)
+    assert len(list((tmp_path / "results/cache/sample").glob("*/*.npz"))) == 4 + 2
+    assert {p: p.stat().st_mtime_ns for p in clouds} == stamps
+
+
+def test_bad_shape_is_recorded_and_skipped(tmp_path):
+    sys.path.insert(0, str(REPO / "tests"))
+    from test_partnet import write_minimal_partnet
+
+    root = tmp_path / "partnet"
+    write_minimal_partnet(root)
+    good = root / "data_v0" / "1234"
+    broken = root / "data_v0" / "5678"
+    shutil.copytree(good, broken)
+    (broken / "objs" / "new-2.obj").write_text("v 0 0 0\nv 1 0 0\nf 1 2 7\n")
+    split = root / "stats" / "train_val_test_split" / "Chair.test.json"
+    split.write_text(json.dumps([{"anno_id": "1234", "model_id": "a"}, {"anno_id": "5678", "model_id": "b"},
+                                 {"anno_id": "9999", "model_id": "missing"}]))
+    config = {"run": "pn", "dataset": {"kind": "partnet", "root": str(root), "categories": ["Chair"]},
+              "sample": {"points": 1024, "centres": 8}}
+    snakemake(tmp_path / "work", "results/pn/clouds_chair.csv", config=config)
+    table = pd.read_csv(tmp_path / "work/results/pn/clouds_chair.csv").set_index("sid")
+    assert table.loc[1234, "status"] == "ok"
+    assert table.loc[5678, "status"] == "failed" and "new-2.obj" in table.loc[5678, "message"]
+    assert table.loc[9999, "status"] == "failed" and "data_v0/9999: no such file" in table.loc[9999, "message"]

@@ -1,0 +1,61 @@
+# Shared definitions: cache keys, paths, the shape list (known at parse time).
+import os
+import sys
+
+from snakemake.exceptions import WorkflowError
+
+# Scripts import partsym from this checkout, also inside conda envs and cluster jobs
+# (which inherit the environment of the Snakemake process that parsed this file).
+SRC_DIR = os.path.join(workflow.basedir, "src")
+os.environ.update(
+    PYTHONPATH=os.pathsep.join(p for p in (SRC_DIR, os.environ.get("PYTHONPATH")) if p)
+)
+sys.path.insert(0, SRC_DIR)
+
+from partsym.datasets.index import category_slug, plan_dataset  # noqa: E402
+from partsym.errors import InputError  # noqa: E402
+from partsym.provenance import derive_seed, stage_key  # noqa: E402
+
+ENV = "../../envs/partsym.yaml"
+RUN_DIR = "results" if config["run"] == "default" else f"results/{config['run']}"
+CACHE = "results/cache"
+LOGS = "results/logs"
+
+DATA_KEY = stage_key("data", config["dataset"])
+SAMPLE_KEY = stage_key("sample", config["sample"], DATA_KEY)
+
+DATA_DIR = f"{CACHE}/data/{DATA_KEY}"
+if config["dataset"]["kind"] == "synthetic":
+    DATA_ROOT = f"{DATA_DIR}/root"
+else:
+    DATA_ROOT = config["dataset"]["root"]
+
+try:
+    SHAPES = plan_dataset(config["dataset"])
+except InputError as error:
+    raise WorkflowError(f"dataset: {error}")
+SHAPE_BY_SID = {s.sid: s for s in SHAPES}
+CATEGORY_BY_SLUG = {category_slug(c): c for c in config["dataset"]["categories"]}
+
+
+wildcard_constraints:
+    sid="[A-Za-z0-9_.-]+",
+    category="[a-z0-9_]+",
+
+
+def sids_of(category_slug_name, splits=None):
+    """Shape ids of a category (given as its slug), optionally of some splits."""
+    if category_slug_name not in CATEGORY_BY_SLUG:
+        raise WorkflowError(
+            f"unknown category {category_slug_name!r}; configured: {sorted(CATEGORY_BY_SLUG)}"
+        )
+    category = CATEGORY_BY_SLUG[category_slug_name]
+    return [
+        s.sid
+        for s in SHAPES
+        if s.category == category and (splits is None or s.split in splits)
+    ]
+
+
+def shape_seed(seed, sid):
+    return derive_seed(seed, sid)

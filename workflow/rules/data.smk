@@ -1,0 +1,15 @@
+# Dataset stage: generate (synthetic) or index (PartNet) the configured dataset.
+
+
+rule dataset:
+    output:
+        index=f"{DATA_DIR}/index.parquet",
+    log:
+        f"{LOGS}/dataset/{DATA_KEY}.log",
+    conda:
+        ENV
+    params:
+        dataset=config["dataset"],
+        root=DATA_ROOT,
+    script:
+        "../scripts/dataset.py"

@@ -1,0 +1,58 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: partsym workflow configuration
+type: object
+additionalProperties: false
+properties:
+  run:
+    type: string
+    pattern: "^[A-Za-z0-9_.-]+$"
+    default: default
+    description: results folder of this run; "default" writes to results/, others to results/<run>/
+  dataset:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      kind:
+        type: string
+        enum: [synthetic, partnet]
+        default: synthetic
+      root:
+        type: [string, "null"]
+        default: null
+        description: PartNet root (folder holding data_v0 and stats) when kind is partnet
+      categories:
+        type: array
+        items: {type: string}
+        minItems: 1
+        default: [Chair, Table, StorageFurniture, Bed, Lamp]
+      splits:
+        type: array
+        items: {type: string, enum: [train, val, test]}
+        minItems: 1
+        default: [train, val, test]
+      per_category:
+        type: integer
+        minimum: 1
+        default: 6
+      seed:
+        type: integer
+        minimum: 0
+        default: 0
+  sample:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      points:
+        type: integer
+        minimum: 16
+        default: 16384
+      centres:
+        type: integer
+        minimum: 1
+        default: 256
+      seed:
+        type: integer
+        minimum: 0
+        default: 0
