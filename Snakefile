@@ -16,3 +16,9 @@ validate(
 include: "workflow/rules/common.smk"
 include: "workflow/rules/data.smk"
 include: "workflow/rules/sample.smk"
+
+
+rule all:
+    default_target: True
+    input:
+        expand(f"{RUN_DIR}/clouds_{{category}}.csv", category=sorted(CATEGORY_BY_SLUG)),
