@@ -29,9 +29,15 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     categories = args.categories or list(synthetic.CATEGORIES)
     unknown = sorted(set(categories) - set(synthetic.CATEGORIES))
     if unknown:
-        raise PartsymError(f"unknown categories {unknown}; choose from {list(synthetic.CATEGORIES)}")
+        raise PartsymError(
+            f"unknown categories {unknown}; choose from {list(synthetic.CATEGORIES)}"
+        )
     specs = synthetic.write_dataset(
-        args.out, categories=categories, per_category=args.per_category, seed=args.seed, progress=not args.quiet
+        args.out,
+        categories=categories,
+        per_category=args.per_category,
+        seed=args.seed,
+        progress=not args.quiet,
     )
     counts = {c: sum(s.category == c for s in specs) for c in categories}
     print(json.dumps({"root": str(args.out), "shapes": len(specs), "per_category": counts}))
@@ -87,22 +93,34 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    synth = commands.add_parser("synth", help="write the embedded synthetic dataset (PartNet layout)")
+    synth = commands.add_parser(
+        "synth", help="write the embedded synthetic dataset (PartNet layout)"
+    )
     synth.add_argument("--out", required=True, type=Path, help="dataset root to create")
-    synth.add_argument("--per-category", type=int, default=8, help="shapes per category (default 8)")
+    synth.add_argument(
+        "--per-category", type=int, default=8, help="shapes per category (default 8)"
+    )
     synth.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
     synth.add_argument("--categories", nargs="+", help="PartNet category names (default: all)")
     synth.set_defaults(run=_cmd_synth)
 
-    sample = commands.add_parser("sample", help="sample a point cloud and FPS centres from one shape")
+    sample = commands.add_parser(
+        "sample", help="sample a point cloud and FPS centres from one shape"
+    )
     sample.add_argument("shape", help="mesh or point file, or a PartNet shape folder")
-    sample.add_argument("-o", "--output", required=True, help="folder (cloud.npz + cloud.ply) or a .npz file")
-    sample.add_argument("--points", type=int, default=2**14, help="points to sample (default 16384)")
+    sample.add_argument(
+        "-o", "--output", required=True, help="folder (cloud.npz + cloud.ply) or a .npz file"
+    )
+    sample.add_argument(
+        "--points", type=int, default=2**14, help="points to sample (default 16384)"
+    )
     sample.add_argument("--centres", type=int, default=256, help="FPS patch centres (default 256)")
     sample.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
     sample.set_defaults(run=_cmd_sample)
 
-    index = commands.add_parser("index", help="index a PartNet root (categories, splits, part counts)")
+    index = commands.add_parser(
+        "index", help="index a PartNet root (categories, splits, part counts)"
+    )
     index.add_argument("root", help="folder holding data_v0 and stats")
     index.add_argument("--categories", nargs="+", help="PartNet category names (default: all)")
     index.add_argument("-o", "--output", help="write the index as Parquet")

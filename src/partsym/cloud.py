@@ -125,7 +125,9 @@ def sample_shape(shape: Shape, n_points: int, n_centres: int, *, seed: int = 0) 
         face = np.full(n_points, -1, dtype=np.int64)
         part = np.full(n_points, -1, dtype=np.int32)
         normals = (
-            shape.point_normals[chosen] if shape.point_normals is not None else estimate_normals(points)
+            shape.point_normals[chosen]
+            if shape.point_normals is not None
+            else estimate_normals(points)
         )
     normals = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
     normalized, centre, scale = normalize(np.asarray(points, dtype=np.float64))
@@ -168,7 +170,9 @@ def estimate_normals(points: np.ndarray, k: int = 24) -> np.ndarray:
     """
     import open3d as o3d  # heavy import, only needed for point-file input
 
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, dtype=np.float64)))
+    cloud = o3d.geometry.PointCloud(
+        o3d.utility.Vector3dVector(np.asarray(points, dtype=np.float64))
+    )
     cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(knn=min(k, max(len(points) - 1, 1))))
     return np.asarray(cloud.normals, dtype=np.float64)
 
@@ -224,13 +228,19 @@ def load_cloud(path: str | os.PathLike) -> Cloud:
     except FileNotFoundError:
         raise InputError(path, "no such cloud file") from None
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as error:
-        raise InputError(path, f"cloud file is truncated or corrupt ({type(error).__name__})") from None
+        raise InputError(
+            path, f"cloud file is truncated or corrupt ({type(error).__name__})"
+        ) from None
     if meta.get("format") != CLOUD_FORMAT:
         raise InputError(path, f"unknown cloud format {meta.get('format')!r}")
     if meta.get("digest") != array_digest(arrays):
         raise InputError(path, "cloud arrays do not match their digest (corrupt file)")
     n = len(arrays["points"])
-    if arrays["points"].shape != (n, 3) or arrays["part"].shape != (n,) or arrays["centres"].max(initial=-1) >= n:
+    if (
+        arrays["points"].shape != (n, 3)
+        or arrays["part"].shape != (n,)
+        or arrays["centres"].max(initial=-1) >= n
+    ):
         raise InputError(path, "cloud arrays have inconsistent shapes")
     return Cloud(
         points=arrays["points"],

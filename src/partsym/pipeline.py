@@ -35,7 +35,9 @@ def log_to_file(path: str | os.PathLike | None, level: int = logging.INFO) -> No
         root.addHandler(handler)
 
 
-def build_dataset(dataset: dict, root: str | os.PathLike, index_path: str | os.PathLike) -> pd.DataFrame:
+def build_dataset(
+    dataset: dict, root: str | os.PathLike, index_path: str | os.PathLike
+) -> pd.DataFrame:
     """Materialise a dataset and write its index (the ``dataset`` stage).
 
     Parameters
@@ -54,7 +56,11 @@ def build_dataset(dataset: dict, root: str | os.PathLike, index_path: str | os.P
     if dataset["kind"] == "synthetic":
         from partsym.datasets import synthetic
 
-        log.info("generating %d shapes per category for %s", dataset["per_category"], dataset["categories"])
+        log.info(
+            "generating %d shapes per category for %s",
+            dataset["per_category"],
+            dataset["categories"],
+        )
         synthetic.write_dataset(
             root,
             categories=tuple(dataset["categories"]),
@@ -74,7 +80,14 @@ def build_dataset(dataset: dict, root: str | os.PathLike, index_path: str | os.P
     return table
 
 
-def sample_job(shape_path: str | os.PathLike, output: str | os.PathLike, *, points: int, centres: int, seed: int) -> bool:
+def sample_job(
+    shape_path: str | os.PathLike,
+    output: str | os.PathLike,
+    *,
+    points: int,
+    centres: int,
+    seed: int,
+) -> bool:
     """Sample one shape into ``output`` (the ``sample`` stage); ``False`` if it failed.
 
     A failure is recorded at ``output`` with its one-line message.
@@ -115,12 +128,36 @@ def sample_status_table(clouds: dict[str, str | os.PathLike], index: pd.DataFram
         row = {"sid": sid, "category": info.at[sid, "category"], "split": info.at[sid, "split"]}
         try:
             cloud = load_cloud(path)
-            row |= {"status": "ok", "points": len(cloud), "centres": len(cloud.centres),
-                    "parts": len(cloud.meta["part_names"]), "message": "", "path": str(path)}
+            row |= {
+                "status": "ok",
+                "points": len(cloud),
+                "centres": len(cloud.centres),
+                "parts": len(cloud.meta["part_names"]),
+                "message": "",
+                "path": str(path),
+            }
         except (ShapeFailed, InputError) as error:
             message = error.message if isinstance(error, ShapeFailed) else str(error)
-            row |= {"status": "failed", "points": 0, "centres": 0, "parts": 0, "message": message,
-                    "path": str(path)}
+            row |= {
+                "status": "failed",
+                "points": 0,
+                "centres": 0,
+                "parts": 0,
+                "message": message,
+                "path": str(path),
+            }
         rows.append(row)
-    return pd.DataFrame(rows, columns=["sid", "category", "split", "status", "points", "centres", "parts",
-                                       "message", "path"])
+    return pd.DataFrame(
+        rows,
+        columns=[
+            "sid",
+            "category",
+            "split",
+            "status",
+            "points",
+            "centres",
+            "parts",
+            "message",
+            "path",
+        ],
+    )

@@ -39,7 +39,12 @@ def stage_key(stage: str, params: object, upstream: str = "", length: int = 10) 
     str
     """
     blob = json.dumps(
-        {"stage": stage, "version": STAGE_VERSIONS.get(stage, 1), "params": params, "upstream": upstream},
+        {
+            "stage": stage,
+            "version": STAGE_VERSIONS.get(stage, 1),
+            "params": params,
+            "upstream": upstream,
+        },
         sort_keys=True,
         separators=(",", ":"),
     )

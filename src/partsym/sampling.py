@@ -76,14 +76,17 @@ def farthest_point_sampling(
         if n >= 64 and n_samples > 1:
             height = _bucket_height(n)
             return np.asarray(
-                fpsample.bucket_fps_kdline_sampling(contiguous, n_samples, h=height, start_idx=0), dtype=np.int64
+                fpsample.bucket_fps_kdline_sampling(contiguous, n_samples, h=height, start_idx=0),
+                dtype=np.int64,
             )
         start = default_start(points)
     if not 0 <= start < n:
         raise ValueError(f"start index {start} out of range for {n} points")
     if n_samples == 1:
         return np.array([start], dtype=np.int64)
-    return np.asarray(fpsample.fps_sampling(contiguous, n_samples, start_idx=int(start)), dtype=np.int64)
+    return np.asarray(
+        fpsample.fps_sampling(contiguous, n_samples, start_idx=int(start)), dtype=np.int64
+    )
 
 
 def _bucket_height(n: int) -> int:

@@ -240,9 +240,11 @@ def nearly_congruent(a: TriMesh, b: TriMesh, sigma: float) -> bool:
     sigma : float
         The relative perturbation the parts will receive.
     """
-    return _nearly_congruent(shape_descriptor(a), shape_descriptor(b),
-                             NOISE_MULTIPLE * sigma * max(part_size(a.vertices),
-                                                          part_size(b.vertices)))
+    return _nearly_congruent(
+        shape_descriptor(a),
+        shape_descriptor(b),
+        NOISE_MULTIPLE * sigma * max(part_size(a.vertices), part_size(b.vertices)),
+    )
 
 
 def part_size(vertices: np.ndarray) -> float:
@@ -377,8 +379,7 @@ class Assembly:
 
     def finalize(
         self, name_rng: np.random.Generator
-    ) -> tuple[dict, dict[int, SyntheticPart], list[SymmetryGroup], list[TriMesh],
-               list[NearMiss]]:
+    ) -> tuple[dict, dict[int, SyntheticPart], list[SymmetryGroup], list[TriMesh], list[NearMiss]]:
         """Number nodes, name objs and collect the ground truth.
 
         Parameters
@@ -419,8 +420,9 @@ class Assembly:
                     counters[prefix] += 1 + int(name_rng.random() < 0.2)
                 node.objs = names
                 record["objs"] = list(names)
-                parts[node.id] = SyntheticPart(node.id, node.name, tuple(names),
-                                               tuple(node.perturbed))
+                parts[node.id] = SyntheticPart(
+                    node.id, node.name, tuple(names), tuple(node.perturbed)
+                )
                 return record
             if not node.children:
                 raise ValueError(f"internal node {node.name!r} has no parts")
@@ -432,13 +434,19 @@ class Assembly:
 
         hierarchy = visit(self.root)
         groups = [
-            SymmetryGroup(tuple(leaf.id for leaf in leaves), tuple(leaf.name for leaf in leaves),
-                          classify_transforms(transforms), transforms)
+            SymmetryGroup(
+                tuple(leaf.id for leaf in leaves),
+                tuple(leaf.name for leaf in leaves),
+                classify_transforms(transforms),
+                transforms,
+            )
             for leaves, transforms, _ in self._groups
         ]
         templates = [concatenate(template) for _, _, template in self._groups]
-        near_misses = [NearMiss(tuple(leaf.id for leaf in leaves), reason)
-                       for leaves, reason in self._near_misses]
+        near_misses = [
+            NearMiss(tuple(leaf.id for leaf in leaves), reason)
+            for leaves, reason in self._near_misses
+        ]
         return hierarchy, parts, groups, templates, near_misses
 
 

@@ -57,42 +57,70 @@ def build_bed(asm: Assembly, rng: np.random.Generator) -> None:
     rail_t = 0.03
     inner_w = width + 0.01
     mattress_y = frame_top - 0.06
-    asm.part(sleep, "mattress", _cushion(width, length, mattress_h, 0.05, 10).transformed(
-        translation(0.0, mattress_y, 0.0)))
+    asm.part(
+        sleep,
+        "mattress",
+        _cushion(width, length, mattress_h, 0.05, 10).transformed(
+            translation(0.0, mattress_y, 0.0)
+        ),
+    )
     pillow_w = float(rng.uniform(0.5, 0.7)) if double else width * 0.75
-    pillow = _cushion(pillow_w, float(rng.uniform(0.32, 0.45)), float(rng.uniform(0.08, 0.14)),
-                      0.1, 6)
+    pillow = _cushion(
+        pillow_w, float(rng.uniform(0.32, 0.45)), float(rng.uniform(0.08, 0.14)), 0.1, 6
+    )
     pillow_z = -length / 2 + 0.28
     pillow_y = mattress_y + mattress_h - 0.01
     if double:
         x = width / 4
-        asm.group(sleep, "pillow", pillow, [translation(sx * x, pillow_y, pillow_z)
-                                            for sx in (1, -1)])
+        asm.group(
+            sleep, "pillow", pillow, [translation(sx * x, pillow_y, pillow_z) for sx in (1, -1)]
+        )
     else:
         asm.part(sleep, "pillow", pillow.transformed(translation(0.0, pillow_y, pillow_z)))
 
     frame_base = asm.node(frame, "bed_frame_base")
     rail_h = float(rng.uniform(0.12, 0.22))
     if style == "platform":
-        asm.part(frame_base, "surface_base", box((inner_w + 0.06, mattress_y, length + 0.04))
-                 .transformed(translation(0.0, mattress_y / 2, 0.0)))
+        asm.part(
+            frame_base,
+            "surface_base",
+            box((inner_w + 0.06, mattress_y, length + 0.04)).transformed(
+                translation(0.0, mattress_y / 2, 0.0)
+            ),
+        )
         _side_drawers(asm, rng, frame_base, (inner_w + 0.06) / 2, mattress_y, length)
     else:
-        _legs(asm, rng, frame_base, inner_w / 2 + rail_t / 2, length / 2, mattress_y,
-              many=double and rng.random() < 0.5)
+        _legs(
+            asm,
+            rng,
+            frame_base,
+            inner_w / 2 + rail_t / 2,
+            length / 2,
+            mattress_y,
+            many=double and rng.random() < 0.5,
+        )
         sides = asm.node(frame, "bed_side_surface")
         rail = box((rail_t, rail_h, length))
         y = frame_top - rail_h / 2
         x = inner_w / 2 + rail_t / 2
-        asm.group(sides, "bed_side_surface_panel", rail,
-                  [translation(x, y, 0.0), compose(translation(-x, y, 0.0), reflection("x"))])
+        asm.group(
+            sides,
+            "bed_side_surface_panel",
+            rail,
+            [translation(x, y, 0.0), compose(translation(-x, y, 0.0), reflection("x"))],
+        )
     headboard = asm.node(frame, "headboard")
     head_h = float(rng.uniform(0.85, 1.3))
     z_head = -length / 2 - rail_t / 2
     if style == "platform":
         board = panel(inner_w + 0.08, head_h - mattress_y, 0.08, float(rng.uniform(0.03, 0.2)))
-        asm.part(headboard, "headboard_surface", board.transformed(
-            translation(0.0, mattress_y + (head_h - mattress_y) / 2, z_head - 0.03)))
+        asm.part(
+            headboard,
+            "headboard_surface",
+            board.transformed(
+                translation(0.0, mattress_y + (head_h - mattress_y) / 2, z_head - 0.03)
+            ),
+        )
         asm.style["posts"] = 0
         return
     post = float(rng.uniform(0.05, 0.09))
@@ -104,48 +132,84 @@ def build_bed(asm: Assembly, rng: np.random.Generator) -> None:
         places = [translation(sx * x_post, 0.0, z) for z in (z_head, z_foot) for sx in (1, -1)]
         footboard = asm.node(frame, "footboard")
         asm.group([headboard, headboard, footboard, footboard], "bed_post", post_mesh, places)
-        _board_between(asm, headboard, "headboard_surface", x_post, post, head_h, z_head,
-                       mattress_y)
-        _board_between(asm, footboard, "footboard_surface", x_post, post,
-                       mattress_y + float(rng.uniform(0.2, 0.4)), z_foot, mattress_y)
+        _board_between(
+            asm, headboard, "headboard_surface", x_post, post, head_h, z_head, mattress_y
+        )
+        _board_between(
+            asm,
+            footboard,
+            "footboard_surface",
+            x_post,
+            post,
+            mattress_y + float(rng.uniform(0.2, 0.4)),
+            z_foot,
+            mattress_y,
+        )
         asm.style["posts"] = 4
         return
 
     post_mesh = box((post, head_h, post), (0.0, head_h / 2, 0.0))
-    asm.group(headboard, "bed_post", post_mesh,
-              [translation(sx * x_post, 0.0, z_head) for sx in (1, -1)])
+    asm.group(
+        headboard, "bed_post", post_mesh, [translation(sx * x_post, 0.0, z_head) for sx in (1, -1)]
+    )
     if style == "spindle":
         rail_height = 0.07
-        asm.part(headboard, "headboard_horizontal_bar",
-                 box((2 * x_post, rail_height, 0.04)).transformed(
-                     translation(0.0, head_h - rail_height / 2 - 0.02, z_head)))
+        asm.part(
+            headboard,
+            "headboard_horizontal_bar",
+            box((2 * x_post, rail_height, 0.04)).transformed(
+                translation(0.0, head_h - rail_height / 2 - 0.02, z_head)
+            ),
+        )
         n_spindles = int(rng.integers(5, 12))
         length_s = head_h - rail_height - mattress_y
         spindle = turned_spindle(length_s, float(rng.uniform(0.012, 0.02)), n=10)
         xs = np.linspace(-x_post, x_post, n_spindles + 2)[1:-1]
-        asm.group(headboard, "headboard_vertical_bar", spindle,
-                  [translation(float(x), mattress_y, z_head) for x in xs])
+        asm.group(
+            headboard,
+            "headboard_vertical_bar",
+            spindle,
+            [translation(float(x), mattress_y, z_head) for x in xs],
+        )
     else:
-        _board_between(asm, headboard, "headboard_surface", x_post, post, head_h - 0.05, z_head,
-                       mattress_y)
+        _board_between(
+            asm, headboard, "headboard_surface", x_post, post, head_h - 0.05, z_head, mattress_y
+        )
     if rng.random() < 0.5:
         # A footboard with shorter posts: look-alikes of the head posts, not copies.
         footboard = asm.node(frame, "footboard")
         ratio = float(rng.uniform(1.35, 2.0))
         foot_h = head_h / ratio
-        foot_posts = asm.group(footboard, "bed_post", box((post, foot_h, post),
-                                                          (0.0, foot_h / 2, 0.0)),
-                               [translation(sx * x_post, 0.0, z_foot) for sx in (1, -1)])
+        foot_posts = asm.group(
+            footboard,
+            "bed_post",
+            box((post, foot_h, post), (0.0, foot_h / 2, 0.0)),
+            [translation(sx * x_post, 0.0, z_foot) for sx in (1, -1)],
+        )
         head_posts = [c for c in headboard.children if c.name == "bed_post"]
-        asm.near_miss(head_posts + foot_posts,
-                      f"head posts {round(100 * (ratio - 1))}% taller than foot posts")
-        _board_between(asm, footboard, "footboard_surface", x_post, post, foot_h - 0.04, z_foot,
-                       mattress_y - 0.1)
+        asm.near_miss(
+            head_posts + foot_posts,
+            f"head posts {round(100 * (ratio - 1))}% taller than foot posts",
+        )
+        _board_between(
+            asm,
+            footboard,
+            "footboard_surface",
+            x_post,
+            post,
+            foot_h - 0.04,
+            z_foot,
+            mattress_y - 0.1,
+        )
         asm.style["footboard"] = True
     else:
-        asm.part(asm.node(frame, "bed_side_surface"), "bed_end_rail",
-                 box((2 * x_post, rail_h, rail_t)).transformed(
-                     translation(0.0, frame_top - rail_h / 2, z_foot)))
+        asm.part(
+            asm.node(frame, "bed_side_surface"),
+            "bed_end_rail",
+            box((2 * x_post, rail_h, rail_t)).transformed(
+                translation(0.0, frame_top - rail_h / 2, z_foot)
+            ),
+        )
     asm.style["posts"] = 2
 
 
@@ -177,8 +241,13 @@ def _side_drawers(asm: Assembly, rng, frame_base: Node, half_width, height, leng
 def _board_between(asm: Assembly, parent: Node, name, x_post, post, top, z, bottom) -> None:
     """A board between two posts at ``z``, from ``bottom`` to ``top``."""
     height = top - bottom
-    asm.part(parent, name, box((2 * x_post - post + 0.01, height, 0.025)).transformed(
-        translation(0.0, bottom + height / 2, z)))
+    asm.part(
+        parent,
+        name,
+        box((2 * x_post - post + 0.01, height, 0.025)).transformed(
+            translation(0.0, bottom + height / 2, z)
+        ),
+    )
 
 
 def _legs(asm: Assembly, rng, frame_base: Node, x, z, top, many: bool) -> None:

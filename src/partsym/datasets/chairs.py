@@ -83,7 +83,9 @@ def _seat(asm: Assembly, rng, width, depth, seat_height, thickness) -> Node:
     y0 = seat_height - thickness
     if rng.random() < 0.3:
         # PartNet often keeps a part as several objs (e.g. the two halves of a seat).
-        pieces = [extrude_y(half, y0, seat_height, cap_rings=3) for half in split_section_x(section)]
+        pieces = [
+            extrude_y(half, y0, seat_height, cap_rings=3) for half in split_section_x(section)
+        ]
         asm.style["seat_pieces"] = 2
     else:
         pieces = [extrude_y(section, y0, seat_height, cap_rings=4)]
@@ -92,8 +94,9 @@ def _seat(asm: Assembly, rng, width, depth, seat_height, thickness) -> Node:
     return seat
 
 
-def _leg_base(asm: Assembly, rng, base: Node, seat: Node, style, width, depth, seat_height,
-              thickness) -> None:
+def _leg_base(
+    asm: Assembly, rng, base: Node, seat: Node, style, width, depth, seat_height, thickness
+) -> None:
     regular = asm.node(base, "regular_leg_base")
     design = draw_leg_design(rng, style, (0.034, 0.055))
     inset = float(rng.uniform(0.01, 0.04)) + design.thickness / 2
@@ -108,8 +111,11 @@ def _leg_base(asm: Assembly, rng, base: Node, seat: Node, style, width, depth, s
         ratio = float(rng.uniform(1.15, 1.45))
         front = asm.group(regular, "leg", leg_template(design, leg_length), transforms[:2])
         back = asm.group(regular, "leg", leg_template(design, leg_length * ratio), transforms[2:])
-        asm.near_miss(front + back, f"back legs {round(100 * (ratio - 1))}% longer than "
-                                    "front legs (they rise above the seat)")
+        asm.near_miss(
+            front + back,
+            f"back legs {round(100 * (ratio - 1))}% longer than "
+            "front legs (they rise above the seat)",
+        )
         asm.style["back_legs_longer"] = round(ratio, 3)
     else:
         asm.group(regular, "leg", leg_template(design, leg_length), transforms)
@@ -133,16 +139,27 @@ def _leg_base(asm: Assembly, rng, base: Node, seat: Node, style, width, depth, s
     side = bar(2 * leg_z(y), size, round_bar)  # along x; turned to run along z
     if stretchers in ("h", "box"):
         along_z = rotation("y", np.pi / 2)
-        asm.group(regular, "bar_stretcher", side,
-                  [compose(translation(sx * leg_x(y), y, 0.0), along_z) for sx in (1, -1)])
+        asm.group(
+            regular,
+            "bar_stretcher",
+            side,
+            [compose(translation(sx * leg_x(y), y, 0.0), along_z) for sx in (1, -1)],
+        )
     if stretchers == "h":
         # The cross bar is thinner than the side bars (no near-copy on a square seat).
-        asm.part(regular, "bar_stretcher", bar(2 * leg_x(y), size * 0.75, round_bar).transformed(
-            translation(0.0, y, 0.0)))
+        asm.part(
+            regular,
+            "bar_stretcher",
+            bar(2 * leg_x(y), size * 0.75, round_bar).transformed(translation(0.0, y, 0.0)),
+        )
     elif stretchers == "box":
         y_front = y + float(rng.uniform(0.02, 0.06))  # staggered, as joiners do
-        asm.group(regular, "bar_stretcher", bar(2 * leg_x(y_front), size, round_bar),
-                  [translation(0.0, y_front, sz * leg_z(y_front)) for sz in (1, -1)])
+        asm.group(
+            regular,
+            "bar_stretcher",
+            bar(2 * leg_x(y_front), size, round_bar),
+            [translation(0.0, y_front, sz * leg_z(y_front)) for sz in (1, -1)],
+        )
 
     if design.style != "splayed" and rng.random() < 0.5:
         # Aprons under the seat between the legs.
@@ -155,12 +172,26 @@ def _leg_base(asm: Assembly, rng, base: Node, seat: Node, style, width, depth, s
         # (and so they are no near-copies of it on a square seat).
         side_height = height * float(rng.uniform(0.6, 0.8))
         sides = box((2 * z0, side_height, apron_t))
-        asm.group(frame, "seat_frame_bar", front,
-                  [translation(0.0, y_apron, sz * (z0 - design.thickness / 4)) for sz in (1, -1)])
-        asm.group(frame, "seat_frame_bar", sides,
-                  [compose(translation(sx * (x0 - design.thickness / 4),
-                                       leg_length - side_height / 2, 0.0),
-                           rotation("y", np.pi / 2)) for sx in (1, -1)])
+        asm.group(
+            frame,
+            "seat_frame_bar",
+            front,
+            [translation(0.0, y_apron, sz * (z0 - design.thickness / 4)) for sz in (1, -1)],
+        )
+        asm.group(
+            frame,
+            "seat_frame_bar",
+            sides,
+            [
+                compose(
+                    translation(
+                        sx * (x0 - design.thickness / 4), leg_length - side_height / 2, 0.0
+                    ),
+                    rotation("y", np.pi / 2),
+                )
+                for sx in (1, -1)
+            ],
+        )
         asm.style["aprons"] = True
 
 
@@ -168,17 +199,27 @@ def _star_base(asm: Assembly, rng, base: Node, top: float) -> None:
     star = asm.node(base, "star_leg_base")
     hub_height = float(rng.uniform(0.08, 0.12))
     column_radius = float(rng.uniform(0.022, 0.032))
-    asm.part(star, "central_support",
-             lathe([column_radius * 1.3, column_radius, column_radius, column_radius * 0.8],
-                   [hub_height - 0.02, hub_height + 0.02, top - 0.08, top], n=16))
+    asm.part(
+        star,
+        "central_support",
+        lathe(
+            [column_radius * 1.3, column_radius, column_radius, column_radius * 0.8],
+            [hub_height - 0.02, hub_height + 0.02, top - 0.08, top],
+            n=16,
+        ),
+    )
     n_spokes = int(rng.choice([4, 5, 5, 6]))
     reach = float(rng.uniform(0.26, 0.34))
     spoke_t = np.linspace(0.0, 1.0, 9)
     # A spoke along +x from the hub, dropping toward its tip; wider than high.
     path = np.stack([spoke_t * reach, hub_height - 0.035 * spoke_t, np.zeros_like(spoke_t)], 1)
     section = rounded_rectangle_section(0.045, 0.03, 0.008, n_corner=3)
-    spoke = tube(path, section, scales=np.stack([1 - 0.35 * spoke_t, 1 - 0.3 * spoke_t], 1),
-                 up=np.array([0.0, 0.0, 1.0]))
+    spoke = tube(
+        path,
+        section,
+        scales=np.stack([1 - 0.35 * spoke_t, 1 - 0.3 * spoke_t], 1),
+        up=np.array([0.0, 0.0, 1.0]),
+    )
     turns = [rotation("y", 2 * np.pi * k / n_spokes) for k in range(n_spokes)]
     legs = asm.node(star, "star_leg_set")
     asm.group(legs, "leg", spoke, turns)
@@ -197,17 +238,26 @@ def _sled_base(asm: Assembly, rng, base: Node, width, depth, top) -> None:
     z = depth / 2 - 0.04
     # A U-shaped runner for the right side whose floor bar spreads outward (+x), so
     # the left runner is its mirror image, not a rotated copy.
-    corners = np.array([[0.0, top, z], [spread, radius, z + 0.03], [spread, radius, -z - 0.03],
-                        [0.0, top, -z]])
-    dense = np.concatenate([np.linspace(corners[i], corners[i + 1], 6, endpoint=False)
-                            for i in range(3)] + [corners[-1:]])
+    corners = np.array(
+        [[0.0, top, z], [spread, radius, z + 0.03], [spread, radius, -z - 0.03], [0.0, top, -z]]
+    )
+    dense = np.concatenate(
+        [np.linspace(corners[i], corners[i + 1], 6, endpoint=False) for i in range(3)]
+        + [corners[-1:]]
+    )
     runner = tube(chaikin(dense, 2), circle_section(radius, 12))
-    asm.group(regular, "runner", runner,
-              [translation(x_top, 0.0, 0.0), compose(translation(-x_top, 0.0, 0.0),
-                                                     reflection("x"))])
+    asm.group(
+        regular,
+        "runner",
+        runner,
+        [translation(x_top, 0.0, 0.0), compose(translation(-x_top, 0.0, 0.0), reflection("x"))],
+    )
     y = top - 0.03
-    asm.part(regular, "bar_stretcher",
-             bar(2 * x_top, 2 * radius, True).transformed(translation(0.0, y, -z)))
+    asm.part(
+        regular,
+        "bar_stretcher",
+        bar(2 * x_top, 2 * radius, True).transformed(translation(0.0, y, -z)),
+    )
 
 
 def _back(asm: Assembly, rng, style, width, depth, seat_height) -> None:
@@ -226,16 +276,23 @@ def _back(asm: Assembly, rng, style, width, depth, seat_height) -> None:
     if style == "solid":
         corner = float(rng.uniform(0.0, 0.1))
         board = panel(back_width, height, thickness, corner)
-        asm.part(surface, "back_single_surface", board.transformed(
-            compose(place, translation(0.0, height / 2, 0.0))))
+        asm.part(
+            surface,
+            "back_single_surface",
+            board.transformed(compose(place, translation(0.0, height / 2, 0.0))),
+        )
         return
 
     frame = asm.node(back, "back_frame")
     post = float(rng.uniform(0.02, 0.03))
     x_post = back_width / 2 - post / 2
     post_template = box((post, height, thickness), (0.0, height / 2, 0.0))
-    asm.group(frame, "back_frame_vertical_bar", post_template,
-              [compose(place, translation(sx * x_post, 0.0, 0.0)) for sx in (1, -1)])
+    asm.group(
+        frame,
+        "back_frame_vertical_bar",
+        post_template,
+        [compose(place, translation(sx * x_post, 0.0, 0.0)) for sx in (1, -1)],
+    )
     inner = back_width - 2 * post
     rail_height = float(rng.uniform(0.05, 0.1))
     top_rail = box((inner + 0.01, rail_height, thickness * 0.9))
@@ -248,38 +305,71 @@ def _back(asm: Assembly, rng, style, width, depth, seat_height) -> None:
         bottom = float(rng.uniform(0.06, 0.12))
         top = height - rail_height - 0.02
         ys = np.linspace(bottom, top - slat_height, n_slats)
-        slats = asm.group(surface, "back_surface_horizontal_bar", slat,
-                          [compose(place, translation(0.0, float(y), 0.0)) for y in ys])
+        slats = asm.group(
+            surface,
+            "back_surface_horizontal_bar",
+            slat,
+            [compose(place, translation(0.0, float(y), 0.0)) for y in ys],
+        )
         if rng.random() < 0.3:
             # The top rail is a taller slat of the same bend: looks alike, is no copy.
             ratio = float(rng.uniform(1.6, 2.4))
             tall = _curved_slat(inner + 0.01, slat_height * ratio, thickness * 0.6, bend)
-            top_slat = asm.part(surface, "back_surface_horizontal_bar", tall.transformed(
-                compose(place, translation(0.0, height - slat_height * ratio, 0.0))))
-            asm.near_miss([*slats, top_slat],
-                          f"top slat {round(100 * (ratio - 1))}% taller than the other slats")
+            top_slat = asm.part(
+                surface,
+                "back_surface_horizontal_bar",
+                tall.transformed(
+                    compose(place, translation(0.0, height - slat_height * ratio, 0.0))
+                ),
+            )
+            asm.near_miss(
+                [*slats, top_slat],
+                f"top slat {round(100 * (ratio - 1))}% taller than the other slats",
+            )
         else:
-            asm.part(frame, "back_frame_horizontal_bar", top_rail.transformed(
-                compose(place, translation(0.0, height - rail_height / 2, 0.0))))
+            asm.part(
+                frame,
+                "back_frame_horizontal_bar",
+                top_rail.transformed(
+                    compose(place, translation(0.0, height - rail_height / 2, 0.0))
+                ),
+            )
     elif style == "spindles":
         n_spindles = int(rng.integers(3, 8))
         spindle_radius = float(rng.uniform(0.007, 0.012))
         length = height - rail_height + 0.01
         spindle = turned_spindle(length, spindle_radius, n=10)
         xs = np.linspace(-inner / 2, inner / 2, n_spindles + 2)[1:-1]
-        asm.group(surface, "back_surface_vertical_bar", spindle,
-                  [compose(place, translation(float(x), 0.0, 0.0)) for x in xs])
-        asm.part(frame, "back_frame_horizontal_bar", top_rail.transformed(
-            compose(place, translation(0.0, height - rail_height / 2, 0.0))))
+        asm.group(
+            surface,
+            "back_surface_vertical_bar",
+            spindle,
+            [compose(place, translation(float(x), 0.0, 0.0)) for x in xs],
+        )
+        asm.part(
+            frame,
+            "back_frame_horizontal_bar",
+            top_rail.transformed(compose(place, translation(0.0, height - rail_height / 2, 0.0))),
+        )
     else:  # framed_panel: equal top and bottom rails around an inset panel
         bottom_y = float(rng.uniform(0.04, 0.1))
-        asm.group(frame, "back_frame_horizontal_bar", top_rail,
-                  [compose(place, translation(0.0, height - rail_height / 2, 0.0)),
-                   compose(place, translation(0.0, bottom_y + rail_height / 2, 0.0))])
+        asm.group(
+            frame,
+            "back_frame_horizontal_bar",
+            top_rail,
+            [
+                compose(place, translation(0.0, height - rail_height / 2, 0.0)),
+                compose(place, translation(0.0, bottom_y + rail_height / 2, 0.0)),
+            ],
+        )
         inset_height = height - rail_height - (bottom_y + rail_height)
-        asm.part(surface, "back_single_surface", panel(inner, inset_height, thickness * 0.5).
-                 transformed(compose(place, translation(
-                     0.0, bottom_y + rail_height + inset_height / 2, 0.0))))
+        asm.part(
+            surface,
+            "back_single_surface",
+            panel(inner, inset_height, thickness * 0.5).transformed(
+                compose(place, translation(0.0, bottom_y + rail_height + inset_height / 2, 0.0))
+            ),
+        )
 
 
 def _curved_slat(length: float, height: float, thickness: float, bend: float) -> TriMesh:
@@ -309,10 +399,20 @@ def _arms(asm: Assembly, rng, width, depth, seat_height) -> None:
     rest_width = float(rng.uniform(0.04, 0.07))
     s = np.linspace(0.0, 1.0, 12)
     widen = 1.0 + 0.6 * s**2
-    path = np.stack([top[0] + 0.25 * rest_width * (widen - 1.0), np.full_like(s, top[1] + 0.012),
-                     top[2] + 0.04 - length * (1.0 - s)], 1)
-    rest = tube(path, rounded_rectangle_section(rest_width, 0.024, 0.008, 3),
-                scales=np.stack([widen, np.ones_like(s)], 1), up=np.array([1.0, 0.0, 0.0]))
+    path = np.stack(
+        [
+            top[0] + 0.25 * rest_width * (widen - 1.0),
+            np.full_like(s, top[1] + 0.012),
+            top[2] + 0.04 - length * (1.0 - s),
+        ],
+        1,
+    )
+    rest = tube(
+        path,
+        rounded_rectangle_section(rest_width, 0.024, 0.008, 3),
+        scales=np.stack([widen, np.ones_like(s)], 1),
+        up=np.array([1.0, 0.0, 0.0]),
+    )
     right = translation(x_arm, seat_height, z_front)
     left = compose(translation(-x_arm, seat_height, z_front), reflection("x"))
     arms = [asm.node(None, "chair_arm"), asm.node(None, "chair_arm")]

@@ -85,7 +85,9 @@ def plan_dataset(dataset: dict, root: str | os.PathLike | None = None) -> list[P
 
 
 def build_index(
-    root: str | os.PathLike, categories: list[str] | None = None, splits: tuple[str, ...] = ("train", "val", "test")
+    root: str | os.PathLike,
+    categories: list[str] | None = None,
+    splits: tuple[str, ...] = ("train", "val", "test"),
 ) -> pd.DataFrame:
     """Full index of a PartNet-layout root, one row per shape.
 
@@ -124,7 +126,10 @@ def write_index(table: pd.DataFrame, path: str | os.PathLike, metadata: dict | N
     arrow = pa.Table.from_pandas(table, preserve_index=False)
     if metadata:
         arrow = arrow.replace_schema_metadata(
-            {**(arrow.schema.metadata or {}), b"partsym": json.dumps(metadata, sort_keys=True).encode()}
+            {
+                **(arrow.schema.metadata or {}),
+                b"partsym": json.dumps(metadata, sort_keys=True).encode(),
+            }
         )
     with atomic_path(path) as tmp:
         pq.write_table(arrow, tmp)

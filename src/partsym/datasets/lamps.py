@@ -62,13 +62,23 @@ def _chandelier(asm: Assembly, rng) -> None:
     ceiling = float(rng.uniform(0.8, 1.2))
     core_y = float(rng.uniform(0.25, 0.4))
     core_r = float(rng.uniform(0.04, 0.07))
-    asm.part(body, "ceiling_base", lathe([0.03, 0.07, 0.06], [ceiling - 0.04, ceiling - 0.02,
-                                                            ceiling], n=24))
+    asm.part(
+        body,
+        "ceiling_base",
+        lathe([0.03, 0.07, 0.06], [ceiling - 0.04, ceiling - 0.02, ceiling], n=24),
+    )
     asm.part(body, "lamp_pole", lathe([0.008, 0.008], [core_y + core_r, ceiling - 0.04], n=10))
     s = np.linspace(0.0, 1.0, 12)
-    asm.part(body, "lamp_body_core",
-             lathe(core_r * np.sqrt(np.clip(1 - (2 * s - 1) ** 2, 0.04, 1)),
-                   core_y - core_r + 2 * core_r * s, n=20, closed_ends=True))
+    asm.part(
+        body,
+        "lamp_body_core",
+        lathe(
+            core_r * np.sqrt(np.clip(1 - (2 * s - 1) ** 2, 0.04, 1)),
+            core_y - core_r + 2 * core_r * s,
+            n=20,
+            closed_ends=True,
+        ),
+    )
 
     use_shades = rng.random() < 0.5
     two_tiers = rng.random() < 0.4
@@ -81,30 +91,54 @@ def _chandelier(asm: Assembly, rng) -> None:
     thickness = float(rng.uniform(0.007, 0.012))
     bulb_r = float(rng.uniform(0.015, 0.025))
     units_node = asm.node(chandelier, "lamp_unit_group")
-    arms, heads, tips = _chandelier_tier(asm, units_node, count, 0.0, core_y, reach, rise, curl,
-                                         thickness)
+    arms, heads, tips = _chandelier_tier(
+        asm, units_node, count, 0.0, core_y, reach, rise, curl, thickness
+    )
     asm.style.update(arms=count, shades=bool(use_shades), tiers=1)
     if two_tiers:
         # An upper tier of shorter arms, turned half a step: look-alikes, not copies.
         # Its cups, bulbs and shades are the same as the lower tier's (one group each).
         ratio = float(rng.uniform(0.55, 0.75))
         upper, upper_heads, upper_tips = _chandelier_tier(
-            asm, units_node, count, np.pi / count, core_y + 0.6 * core_r, reach * ratio,
-            rise * ratio, curl * ratio, thickness)
-        asm.near_miss(arms + upper, f"upper-tier arms {round(100 * (1 - ratio))}% shorter "
-                                    "than lower-tier arms")
+            asm,
+            units_node,
+            count,
+            np.pi / count,
+            core_y + 0.6 * core_r,
+            reach * ratio,
+            rise * ratio,
+            curl * ratio,
+            thickness,
+        )
+        asm.near_miss(
+            arms + upper,
+            f"upper-tier arms {round(100 * (1 - ratio))}% shorter than lower-tier arms",
+        )
         heads, tips = heads + upper_heads, tips + upper_tips
         asm.style["tiers"] = 2
     cup = lathe([0.012, 0.03, 0.034], [0.0, 0.025, 0.03], n=16)
     asm.group(heads, "lamp_cover", cup, tips)
     asm.group(heads, "light_bulb", _bulb(bulb_r).transformed(translation(0.0, 0.03, 0.0)), tips)
     if use_shades:
-        asm.group(heads, "lamp_shade", _shade(0.07, 0.04, 0.09).transformed(
-            translation(0.0, 0.035, 0.0)), tips)
+        asm.group(
+            heads,
+            "lamp_shade",
+            _shade(0.07, 0.04, 0.09).transformed(translation(0.0, 0.035, 0.0)),
+            tips,
+        )
 
 
-def _chandelier_tier(asm: Assembly, parent: Node, count: int, phase: float, y: float,
-                     reach: float, rise: float, curl: float, thickness: float):
+def _chandelier_tier(
+    asm: Assembly,
+    parent: Node,
+    count: int,
+    phase: float,
+    y: float,
+    reach: float,
+    rise: float,
+    curl: float,
+    thickness: float,
+):
     """One ring of ``count`` lamp units about the y axis.
 
     The S-shaped arm lies in the +x half-plane and curls sideways (+z), so it is chiral
@@ -119,8 +153,14 @@ def _chandelier_tier(asm: Assembly, parent: Node, count: int, phase: float, y: f
     tips : list of (4, 4) float
         Where each arm ends (the place of its cup and bulb).
     """
-    corners = np.array([[0.0, y, 0.0], [reach * 0.5, y - 0.1, curl],
-                        [reach, y - 0.05, curl * 0.5], [reach, y + rise, 0.0]])
+    corners = np.array(
+        [
+            [0.0, y, 0.0],
+            [reach * 0.5, y - 0.1, curl],
+            [reach, y - 0.05, curl * 0.5],
+            [reach, y + rise, 0.0],
+        ]
+    )
     arm = tube(chaikin(corners, 3), circle_section(thickness, 10))
     turns = [rotation("y", phase + 2 * np.pi * k / count) for k in range(count)]
     units = [asm.node(parent, "lamp_unit") for _ in range(count)]
@@ -128,6 +168,7 @@ def _chandelier_tier(asm: Assembly, parent: Node, count: int, phase: float, y: f
     arms = asm.group(units, "lamp_arm", arm, turns)
     tips = [compose(turn, translation(reach, y + rise, 0.0)) for turn in turns]
     return arms, heads, tips
+
 
 def _standing(asm: Assembly, rng, style: str) -> None:
     lamp = asm.node(None, "table_or_floor_lamp")
@@ -143,33 +184,53 @@ def _standing(asm: Assembly, rng, style: str) -> None:
         foot = np.array([spread, 0.0, 0.0])
         path = (1 - t) * np.array([0.0, apex, 0.0]) + t * foot
         path[:, 2] += 0.03 * np.sin(np.pi * t[:, 0])
-        leg = tube(path, circle_section(float(rng.uniform(0.01, 0.016)), 12),
-                   scales=1.0 - 0.3 * t[:, 0])
-        asm.group(base, "leg", leg, [rotation("y", 2 * np.pi * k / count + 0.3)
-                                     for k in range(count)])
+        leg = tube(
+            path, circle_section(float(rng.uniform(0.01, 0.016)), 12), scales=1.0 - 0.3 * t[:, 0]
+        )
+        asm.group(
+            base, "leg", leg, [rotation("y", 2 * np.pi * k / count + 0.3) for k in range(count)]
+        )
         pole_bottom = apex - 0.05
     else:
         base_r = float(rng.uniform(0.07, 0.12))
         base_h = float(rng.uniform(0.03, 0.08))
         feet_h = 0.012
         s = np.linspace(0.0, 1.0, 8)
-        asm.part(base, "lamp_base_part",
-                 lathe(base_r * (1 - 0.35 * s**2), feet_h + base_h * s, n=28))
+        asm.part(
+            base, "lamp_base_part", lathe(base_r * (1 - 0.35 * s**2), feet_h + base_h * s, n=28)
+        )
         count = int(rng.choice([3, 4]))
         foot = lathe([0.012, 0.014, 0.01], [0.0, feet_h * 0.6, feet_h + 0.002], n=12)
-        asm.group(base, "foot", foot, [compose(rotation("y", 2 * np.pi * k / count + 0.5),
-                                               translation(base_r * 0.7, 0.0, 0.0))
-                                       for k in range(count)])
+        asm.group(
+            base,
+            "foot",
+            foot,
+            [
+                compose(
+                    rotation("y", 2 * np.pi * k / count + 0.5), translation(base_r * 0.7, 0.0, 0.0)
+                )
+                for k in range(count)
+            ],
+        )
         pole_bottom = feet_h + base_h * 0.8
     shade_h = float(rng.uniform(0.14, 0.3) if floor else rng.uniform(0.12, 0.22))
     shade_bottom = height - shade_h
     body = asm.node(lamp, "lamp_body")
-    asm.part(body, "lamp_pole", lathe([0.012, 0.01], [pole_bottom, shade_bottom + shade_h * 0.3],
-                                      n=12))
+    asm.part(
+        body, "lamp_pole", lathe([0.012, 0.01], [pole_bottom, shade_bottom + shade_h * 0.3], n=12)
+    )
     head = asm.node(asm.node(lamp, "lamp_unit"), "lamp_head")
     bottom_r = float(rng.uniform(0.1, 0.22) if floor else rng.uniform(0.08, 0.15))
-    asm.part(head, "lamp_shade", _shade(bottom_r, bottom_r * float(rng.uniform(0.55, 1.0)),
-                                        shade_h).transformed(translation(0.0, shade_bottom, 0.0)))
-    asm.part(head, "light_bulb", _bulb(0.03).transformed(
-        translation(0.0, shade_bottom + shade_h * 0.3, 0.0)))
+    asm.part(
+        head,
+        "lamp_shade",
+        _shade(bottom_r, bottom_r * float(rng.uniform(0.55, 1.0)), shade_h).transformed(
+            translation(0.0, shade_bottom, 0.0)
+        ),
+    )
+    asm.part(
+        head,
+        "light_bulb",
+        _bulb(0.03).transformed(translation(0.0, shade_bottom + shade_h * 0.3, 0.0)),
+    )
     asm.style["legs" if floor else "feet"] = count

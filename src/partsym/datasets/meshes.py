@@ -193,8 +193,12 @@ def rounded_rectangle_section(width: float, height: float, radius: float, n_corn
     radius = min(radius, 0.499 * min(width, height))
     hw, hh = width / 2.0 - radius, height / 2.0 - radius
     points = []
-    for cx, cy, start in ((hw, -hh, -0.5 * np.pi), (hw, hh, 0.0), (-hw, hh, 0.5 * np.pi),
-                          (-hw, -hh, np.pi)):
+    for cx, cy, start in (
+        (hw, -hh, -0.5 * np.pi),
+        (hw, hh, 0.0),
+        (-hw, hh, 0.5 * np.pi),
+        (-hw, -hh, np.pi),
+    ):
         angle = start + np.linspace(0.0, 0.5 * np.pi, n_corner)
         points.append(np.stack([cx + radius * np.cos(angle), cy + radius * np.sin(angle)], 1))
     return np.concatenate(points)
@@ -237,8 +241,9 @@ def tube_from_rings(
     fractions = 1.0 - np.arange(1, cap_rings) / cap_rings
     start_inner = [start_pole + f * (first - start_pole) for f in fractions[::-1]]
     end_inner = [end_pole + f * (last - end_pole) for f in fractions]
-    sequence = np.concatenate([np.asarray(start_inner).reshape(-1, k, 3), rings,
-                               np.asarray(end_inner).reshape(-1, k, 3)])
+    sequence = np.concatenate(
+        [np.asarray(start_inner).reshape(-1, k, 3), rings, np.asarray(end_inner).reshape(-1, k, 3)]
+    )
     n_rings = len(sequence)
     vertices = np.concatenate([sequence.reshape(-1, 3), start_pole[None], end_pole[None]])
     pole0, pole1 = n_rings * k, n_rings * k + 1
@@ -248,8 +253,9 @@ def tube_from_rings(
     ring = np.arange(n_rings - 1)[:, None]
     a, an = ring * k + j, ring * k + jn
     b, bn = a + k, an + k
-    side = np.concatenate([np.stack([a, b, bn], -1).reshape(-1, 3),
-                           np.stack([a, bn, an], -1).reshape(-1, 3)])
+    side = np.concatenate(
+        [np.stack([a, b, bn], -1).reshape(-1, 3), np.stack([a, bn, an], -1).reshape(-1, 3)]
+    )
     cap0 = np.stack([np.full(k, pole0), j, jn], 1)
     last_ring = (n_rings - 1) * k
     cap1 = np.stack([np.full(k, pole1), last_ring + jn, last_ring + j], 1)
@@ -302,15 +308,21 @@ def tube(
     """
     path = np.asarray(path, dtype=np.float64)
     m = len(path)
-    scales = np.broadcast_to(np.asarray(scales, dtype=np.float64).reshape(m, -1)
-                             if np.ndim(scales) else np.full((m, 1), scales), (m, 2))
+    scales = np.broadcast_to(
+        np.asarray(scales, dtype=np.float64).reshape(m, -1)
+        if np.ndim(scales)
+        else np.full((m, 1), scales),
+        (m, 2),
+    )
     normals, binormals = _frames(path, up)
     angles = np.linspace(0.0, twist, m)
     c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
     local = section[None] * scales[:, None, :]  # (m, k, 2)
     u = c * local[..., 0] - s * local[..., 1]
     v = s * local[..., 0] + c * local[..., 1]
-    rings = path[:, None, :] + u[..., None] * normals[:, None, :] + v[..., None] * binormals[:, None]
+    rings = (
+        path[:, None, :] + u[..., None] * normals[:, None, :] + v[..., None] * binormals[:, None]
+    )
     return tube_from_rings(rings, cap_rings=cap_rings)
 
 
@@ -326,9 +338,10 @@ def loft_y(sections: np.ndarray, heights: np.ndarray, cap_rings: int = 1, **pole
     """
     sections = np.asarray(sections, dtype=np.float64)
     heights = np.asarray(heights, dtype=np.float64)
-    rings = np.stack([sections[..., 0],
-                      np.broadcast_to(heights[:, None], sections.shape[:2]),
-                      sections[..., 1]], axis=-1)
+    rings = np.stack(
+        [sections[..., 0], np.broadcast_to(heights[:, None], sections.shape[:2]), sections[..., 1]],
+        axis=-1,
+    )
     return tube_from_rings(rings, cap_rings=cap_rings, **poles)
 
 
@@ -357,8 +370,10 @@ def lathe(radii: np.ndarray, heights: np.ndarray, n: int = 16, closed_ends: bool
     sections = circle[None] * radii[:, None, None]
     poles = {}
     if closed_ends:
-        poles = {"start_pole": np.array([0.0, heights[0] - radii[0] * 0.5, 0.0]),
-                 "end_pole": np.array([0.0, heights[-1] + radii[-1] * 0.5, 0.0])}
+        poles = {
+            "start_pole": np.array([0.0, heights[0] - radii[0] * 0.5, 0.0]),
+            "end_pole": np.array([0.0, heights[-1] + radii[-1] * 0.5, 0.0]),
+        }
     return loft_y(sections, heights, **poles)
 
 

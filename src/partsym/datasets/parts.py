@@ -84,8 +84,9 @@ def draw_leg_design(rng: np.random.Generator, style: str, thickness: tuple[float
     if style == "round":
         return LegDesign(style, size, taper=float(rng.uniform(0.65, 1.0)))
     if style == "splayed":
-        return LegDesign(style, size, taper=float(rng.uniform(0.7, 0.95)),
-                         splay=float(rng.uniform(0.03, 0.07)))
+        return LegDesign(
+            style, size, taper=float(rng.uniform(0.7, 0.95)), splay=float(rng.uniform(0.03, 0.07))
+        )
     if style == "twisted":
         return LegDesign(style, size * 1.1, twist=float(rng.uniform(0.6, 1.2) * np.pi))
     return LegDesign(style, size)
@@ -130,8 +131,9 @@ def leg_template(design: LegDesign, length: float) -> TriMesh:
         return tube(path[::-1], circle_section(s / 2, 16), scales=scales[::-1])
     if design.style == "twisted":
         section = rounded_rectangle_section(s, 0.72 * s, 0.25 * s, n_corner=3)
-        path = np.stack([np.zeros(n_rings * 2), np.linspace(0, length, n_rings * 2),
-                         np.zeros(n_rings * 2)], 1)
+        path = np.stack(
+            [np.zeros(n_rings * 2), np.linspace(0, length, n_rings * 2), np.zeros(n_rings * 2)], 1
+        )
         return tube(path, section, twist=design.twist, up=np.array([1.0, 0.0, 0.0]))
     raise ValueError(f"unknown leg style {design.style!r}")
 
@@ -280,15 +282,26 @@ def handle_template(style: str, width: float) -> list[TriMesh]:
         return [lathe(radii, t * 2.2 * r, n=14, closed_ends=True).transformed(to_front)]
     if style == "bar":
         post_length, thickness = 0.028, 0.011
-        posts = [lathe([thickness / 2] * 2, [0.0, post_length], n=10).transformed(
-            compose(translation(x, 0.0, 0.0), to_front)) for x in (-0.4 * width, 0.4 * width)]
+        posts = [
+            lathe([thickness / 2] * 2, [0.0, post_length], n=10).transformed(
+                compose(translation(x, 0.0, 0.0), to_front)
+            )
+            for x in (-0.4 * width, 0.4 * width)
+        ]
         rod = bar(width, thickness * 1.1, round_section=True, n=10).transformed(
-            translation(0.0, 0.0, post_length))
+            translation(0.0, 0.0, post_length)
+        )
         return [rod, *posts]
     if style == "bow":
         angle = np.linspace(0.0, np.pi, 15)
-        path = np.stack([-0.5 * width * np.cos(angle), np.zeros_like(angle),
-                         0.32 * width * np.sin(angle) - 0.004], 1)
+        path = np.stack(
+            [
+                -0.5 * width * np.cos(angle),
+                np.zeros_like(angle),
+                0.32 * width * np.sin(angle) - 0.004,
+            ],
+            1,
+        )
         section = rounded_rectangle_section(0.012, 0.008, 0.003, n_corner=3)
         return [tube(path, section, up=np.array([0.0, 1.0, 0.0]))]
     if style == "pull":

@@ -37,8 +37,14 @@ def build_storage(asm: Assembly, rng: np.random.Generator) -> None:
     asm.style["style"] = style
     width = float(rng.uniform(0.5, 1.4))
     depth = float(rng.uniform(0.3, 0.55))
-    height = float({"dresser": rng.uniform(0.7, 1.3), "cabinet": rng.uniform(0.7, 1.9),
-                    "sideboard": rng.uniform(0.7, 0.95), "bookshelf": rng.uniform(0.9, 1.9)}[style])
+    height = float(
+        {
+            "dresser": rng.uniform(0.7, 1.3),
+            "cabinet": rng.uniform(0.7, 1.9),
+            "sideboard": rng.uniform(0.7, 0.95),
+            "bookshelf": rng.uniform(0.9, 1.9),
+        }[style]
+    )
     t = float(rng.uniform(0.015, 0.025))
     cabinet = asm.node(None, "cabinet")
     base_height = _base(asm, rng, cabinet, width, depth)
@@ -48,16 +54,29 @@ def build_storage(asm: Assembly, rng: np.random.Generator) -> None:
     y0 = base_height
     side = box((t, side_height, depth), (0.0, side_height / 2, 0.0))
     x_side = width / 2 - t / 2
-    asm.group(frame, "vertical_side_panel", side,
-              [translation(x_side, y0, 0.0),
-               compose(translation(-x_side, y0, 0.0), reflection("x"))])
+    asm.group(
+        frame,
+        "vertical_side_panel",
+        side,
+        [translation(x_side, y0, 0.0), compose(translation(-x_side, y0, 0.0), reflection("x"))],
+    )
     overhang = float(rng.uniform(0.02, 0.05))
     top_t = t * float(rng.uniform(1.2, 1.8))  # a thicker, overhanging top
-    asm.part(frame, "top_panel", box((width + 2 * overhang, top_t, depth + overhang))
-             .transformed(translation(0.0, y0 + side_height + top_t / 2, overhang / 2)))
+    asm.part(
+        frame,
+        "top_panel",
+        box((width + 2 * overhang, top_t, depth + overhang)).transformed(
+            translation(0.0, y0 + side_height + top_t / 2, overhang / 2)
+        ),
+    )
     back_t = 0.006
-    asm.part(frame, "back_panel", box((width - 2 * t, side_height - t, back_t)).transformed(
-        translation(0.0, y0 + t + (side_height - t) / 2, -depth / 2 + back_t / 2)))
+    asm.part(
+        frame,
+        "back_panel",
+        box((width - 2 * t, side_height - t, back_t)).transformed(
+            translation(0.0, y0 + t + (side_height - t) / 2, -depth / 2 + back_t / 2)
+        ),
+    )
 
     inner_w = width - 2 * t
     inner_d = depth - back_t
@@ -79,8 +98,10 @@ def build_storage(asm: Assembly, rng: np.random.Generator) -> None:
         # Dividers stop short of the front, so they are clearly no copies of the sides.
         divider_d = inner_d * 0.8
         divider = box((t, side_height - t, divider_d))
-        at = [translation(x, opening[0] + (side_height - t) / 2,
-                          -depth / 2 + back_t + divider_d / 2) for x in xs]
+        at = [
+            translation(x, opening[0] + (side_height - t) / 2, -depth / 2 + back_t + divider_d / 2)
+            for x in xs
+        ]
         if len(at) == 1:
             asm.part(frame, "vertical_divider_panel", divider.transformed(at[0]))
         else:
@@ -92,22 +113,31 @@ def build_storage(asm: Assembly, rng: np.random.Generator) -> None:
     elif style == "sideboard":
         drawer_h = float(rng.uniform(0.12, 0.2))
         split = opening[1] - drawer_h - _GAP
-        drawer_handles = _drawer_columns(asm, rng, cabinet, inner_w, columns,
-                                         (split, opening[1]), z_front, rows=1)
+        drawer_handles = _drawer_columns(
+            asm, rng, cabinet, inner_w, columns, (split, opening[1]), z_front, rows=1
+        )
         board_at.append(translation(0.0, split - t / 2, back_t / 2))
         board_names.append("shelf")
         # The doors take the drawers' handle style, longer: look-alikes, not copies.
         ratio = float(rng.uniform(1.3, 1.7))
-        door_handles = _doors(asm, rng, cabinet, inner_w, (opening[0], split - t), z_front,
-                              handle=(asm.style["handle"], asm.style["handle_width"] * ratio))
-        asm.near_miss(drawer_handles + door_handles,
-                      f"door handles {round(100 * (ratio - 1))}% longer than drawer handles")
+        door_handles = _doors(
+            asm,
+            rng,
+            cabinet,
+            inner_w,
+            (opening[0], split - t),
+            z_front,
+            handle=(asm.style["handle"], asm.style["handle_width"] * ratio),
+        )
+        asm.near_miss(
+            drawer_handles + door_handles,
+            f"door handles {round(100 * (ratio - 1))}% longer than drawer handles",
+        )
     else:
         n_shelves = int(rng.integers(1, 4) if style == "cabinet" else rng.integers(2, 6))
         span = opening[1] - opening[0]
         for k in range(1, n_shelves + 1):
-            board_at.append(translation(0.0, opening[0] + span * k / (n_shelves + 1),
-                                        back_t / 2))
+            board_at.append(translation(0.0, opening[0] + span * k / (n_shelves + 1), back_t / 2))
             board_names.append("shelf")
         if style == "cabinet":
             _doors(asm, rng, cabinet, inner_w, opening, z_front)
@@ -117,12 +147,16 @@ def build_storage(asm: Assembly, rng: np.random.Generator) -> None:
         asm.part(frame, "bottom_panel", board.transformed(board_at[0]))
         cell = inner_w / columns
         shelf = box((cell - t, t, inner_d))
-        shelf_at = [compose(translation(-inner_w / 2 + cell * (c + 0.5), 0.0, 0.0), at)
-                    for at in board_at[1:] for c in range(columns)]
+        shelf_at = [
+            compose(translation(-inner_w / 2 + cell * (c + 0.5), 0.0, 0.0), at)
+            for at in board_at[1:]
+            for c in range(columns)
+        ]
         if shelf_at:
             _place(asm, [frame] * len(shelf_at), "shelf", shelf, shelf_at)
     else:
         _place(asm, [frame] * len(board_at), board_names, board, board_at)
+
 
 def _base(asm: Assembly, rng, cabinet: Node, width, depth) -> float:
     """Feet or a plinth under the carcass; returns the carcass's bottom height."""
@@ -141,13 +175,19 @@ def _base(asm: Assembly, rng, cabinet: Node, width, depth) -> float:
         design = LegDesign("tapered", float(rng.uniform(0.035, 0.06)), taper=0.55)
         asm.group(base, "foot", leg_template(design, height), corner_leg_transforms(design, feet))
     else:
-        asm.part(base, "base_side_panel", box((width - 0.04, height, depth - 0.04)).transformed(
-            translation(0.0, height / 2, -0.01)))
+        asm.part(
+            base,
+            "base_side_panel",
+            box((width - 0.04, height, depth - 0.04)).transformed(
+                translation(0.0, height / 2, -0.01)
+            ),
+        )
     return height
 
 
-def _drawer_columns(asm: Assembly, rng, cabinet: Node, inner_w, columns, opening, z_front,
-                    rows: int | None = None) -> list[Node]:
+def _drawer_columns(
+    asm: Assembly, rng, cabinet: Node, inner_w, columns, opening, z_front, rows: int | None = None
+) -> list[Node]:
     """Drawer fronts filling ``opening`` in equal columns, with handles.
 
     Dressers may have a taller bottom row (a near-miss of the other fronts) and a
@@ -194,21 +234,32 @@ def _drawer_columns(asm: Assembly, rng, cabinet: Node, inner_w, columns, opening
                     handles_at.append(place)
     # Creating the leaves after the loop keeps each drawer's front before its handle.
     front_w, front_h = cell_w - _GAP, unit - _GAP
-    front_leaves = _place(asm, regular_fronts, "drawer_front", box((front_w, front_h, front_t)),
-                          regular_at)
+    front_leaves = _place(
+        asm, regular_fronts, "drawer_front", box((front_w, front_h, front_t)), regular_at
+    )
     if tall_fronts:
-        tall = _place(asm, tall_fronts, "drawer_front",
-                      box((front_w, unit * tall_ratio - _GAP, front_t)), tall_at)
-        asm.near_miss(front_leaves + tall, f"bottom drawer {round(100 * (tall_ratio - 1))}% "
-                                           "taller than the others")
+        tall = _place(
+            asm,
+            tall_fronts,
+            "drawer_front",
+            box((front_w, unit * tall_ratio - _GAP, front_t)),
+            tall_at,
+        )
+        asm.near_miss(
+            front_leaves + tall,
+            f"bottom drawer {round(100 * (tall_ratio - 1))}% taller than the others",
+        )
         asm.style["tall_bottom_drawer"] = round(tall_ratio, 3)
-    handle_leaves = _place(asm, handles, "handle", handle_template(handle_style, handle_w),
-                           handles_at)
+    handle_leaves = _place(
+        asm, handles, "handle", handle_template(handle_style, handle_w), handles_at
+    )
     if wide:
         ratio = float(rng.uniform(1.3, 1.6))
         odd = _place(asm, wide, "handle", handle_template(handle_style, handle_w * ratio), wide_at)
-        asm.near_miss(handle_leaves + odd, f"top drawer handle {round(100 * (ratio - 1))}% wider "
-                                           "than the other handles")
+        asm.near_miss(
+            handle_leaves + odd,
+            f"top drawer handle {round(100 * (ratio - 1))}% wider than the other handles",
+        )
     return handle_leaves
 
 
@@ -221,8 +272,15 @@ def _place(asm: Assembly, parents: list[Node], name, template, transforms) -> li
     return [asm.part(parents[0], name, [p.transformed(transforms[0]) for p in pieces])]
 
 
-def _doors(asm: Assembly, rng, cabinet: Node, inner_w, opening, z_front,
-           handle: tuple[str, float] | None = None) -> list[Node]:
+def _doors(
+    asm: Assembly,
+    rng,
+    cabinet: Node,
+    inner_w,
+    opening,
+    z_front,
+    handle: tuple[str, float] | None = None,
+) -> list[Node]:
     """One door, or a mirrored pair with handles near the meeting edge.
 
     Parameters
@@ -257,14 +315,23 @@ def _doors(asm: Assembly, rng, cabinet: Node, inner_w, opening, z_front,
         right, left = translation(x, y, z), compose(translation(-x, y, z), reflection("x"))
         asm.group(doors, "cabinet_door_surface", surface, [right, left])
         hx = x - door_w / 2 + inset
-        handles = asm.group(doors, "handle", handle,
-                            [translation(hx, y, z + door_t / 2),
-                             compose(translation(-hx, y, z + door_t / 2), reflection("x"))])
+        handles = asm.group(
+            doors,
+            "handle",
+            handle,
+            [
+                translation(hx, y, z + door_t / 2),
+                compose(translation(-hx, y, z + door_t / 2), reflection("x")),
+            ],
+        )
     else:
         door = asm.node(cabinet, "cabinet_door")
         asm.part(door, "cabinet_door_surface", surface.transformed(translation(0.0, y, z)))
         hx = door_w / 2 - inset
-        handles = [asm.part(door, "handle", [p.transformed(translation(hx, y, z + door_t / 2))
-                                             for p in handle])]
+        handles = [
+            asm.part(
+                door, "handle", [p.transformed(translation(hx, y, z + door_t / 2)) for p in handle]
+            )
+        ]
     asm.style.update(doors=n_doors, door_handle=handle_style)
     return handles

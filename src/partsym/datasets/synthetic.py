@@ -143,10 +143,16 @@ class SyntheticShape:
 
     def meta(self) -> dict:
         """The ``meta.json`` record: PartNet's three keys plus the generator's."""
-        return {"model_cat": self.spec.category, "anno_id": self.spec.anno_id,
-                "model_id": self.spec.model_id, "generator": "partsym.datasets.synthetic",
-                "generator_version": GENERATOR_VERSION, "seed": self.spec.seed,
-                "split": self.spec.split, "style": self.style}
+        return {
+            "model_cat": self.spec.category,
+            "anno_id": self.spec.anno_id,
+            "model_id": self.spec.model_id,
+            "generator": "partsym.datasets.synthetic",
+            "generator_version": GENERATOR_VERSION,
+            "seed": self.spec.seed,
+            "split": self.spec.split,
+            "style": self.style,
+        }
 
     def ground_truth(self) -> dict:
         """The ``gt_groups.json`` record."""
@@ -156,12 +162,17 @@ class SyntheticShape:
             "seed": self.spec.seed,
             "perturbation": round(self.perturbation, 9),
             "groups": [
-                {"parts": list(g.part_ids), "names": list(g.names), "kind": g.kind,
-                 "transforms": [_clean_matrix(t) for t in g.transforms]}
+                {
+                    "parts": list(g.part_ids),
+                    "names": list(g.names),
+                    "kind": g.kind,
+                    "transforms": [_clean_matrix(t) for t in g.transforms],
+                }
                 for g in self.groups
             ],
-            "near_misses": [{"parts": list(n.part_ids), "reason": n.reason}
-                            for n in self.near_misses],
+            "near_misses": [
+                {"parts": list(n.part_ids), "reason": n.reason} for n in self.near_misses
+            ],
         }
 
 
@@ -178,7 +189,8 @@ def _shape_identity(seed: int, category: str, index: int) -> tuple[int, str]:
     planned.
     """
     words = np.random.SeedSequence([seed, zlib.crc32(category.encode()), index]).generate_state(
-        3, np.uint64)
+        3, np.uint64
+    )
     shape_seed = int(words[0]) & (2**63 - 1)
     model_id = f"{int(words[1]):016x}{int(words[2]):016x}"
     return shape_seed, model_id
@@ -243,8 +255,15 @@ def plan(
         key = category_key(category)
         for index in range(per_category):
             shape_seed, model_id = _shape_identity(seed, category, index)
-            specs.append(ShapeSpec(f"{key}_{index:04d}", model_id, category,
-                                   _split_of(category, index, split_fractions), shape_seed))
+            specs.append(
+                ShapeSpec(
+                    f"{key}_{index:04d}",
+                    model_id,
+                    category,
+                    _split_of(category, index, split_fractions),
+                    shape_seed,
+                )
+            )
     return specs
 
 
@@ -275,13 +294,24 @@ def generate_shape(spec: ShapeSpec) -> SyntheticShape:
             continue
         try:
             hierarchy, parts, groups, templates, near_misses = asm.finalize(
-                np.random.default_rng(names))
+                np.random.default_rng(names)
+            )
         except CoincidentTemplates:
             continue
-        return SyntheticShape(spec, hierarchy, parts, tuple(groups), tuple(templates),
-                              tuple(near_misses), perturbation, dict(asm.style), attempt + 1)
-    raise RuntimeError(f"{spec.anno_id}: no draw without congruent templates in "
-                       f"{_MAX_ATTEMPTS} attempts")
+        return SyntheticShape(
+            spec,
+            hierarchy,
+            parts,
+            tuple(groups),
+            tuple(templates),
+            tuple(near_misses),
+            perturbation,
+            dict(asm.style),
+            attempt + 1,
+        )
+    raise RuntimeError(
+        f"{spec.anno_id}: no draw without congruent templates in {_MAX_ATTEMPTS} attempts"
+    )
 
 
 # --------------------------------------------------------------------------- writing
@@ -297,8 +327,9 @@ def _obj_text(mesh: TriMesh) -> str:
     vertices = np.round(mesh.vertices, 6) + 0.0  # + 0.0 turns -0.0 into 0.0
     faces = mesh.faces + 1
     # One format operation per block is much faster than a Python loop per line.
-    return (("v %.6f %.6f %.6f\n" * len(vertices)) % tuple(vertices.ravel())
-            + ("f %d %d %d\n" * len(faces)) % tuple(faces.ravel()))
+    return ("v %.6f %.6f %.6f\n" * len(vertices)) % tuple(vertices.ravel()) + (
+        "f %d %d %d\n" * len(faces)
+    ) % tuple(faces.ravel())
 
 
 def _write_atomic(path: Path, text: str) -> None:
@@ -389,7 +420,10 @@ def write_dataset(
     split_dir.mkdir(parents=True, exist_ok=True)
     for category in categories:
         for split in SPLITS:
-            records = [{"anno_id": s.anno_id, "model_id": s.model_id} for s in specs
-                       if s.category == category and s.split == split]
+            records = [
+                {"anno_id": s.anno_id, "model_id": s.model_id}
+                for s in specs
+                if s.category == category and s.split == split
+            ]
             _write_atomic(split_dir / f"{category}.{split}.json", _json_text(records, indent=1))
     return specs

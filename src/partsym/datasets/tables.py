@@ -65,8 +65,11 @@ def build_table(asm: Assembly, rng: np.random.Generator) -> None:
     y0 = height - thickness
     if rng.random() < 0.25:
         # A top glued from two boards: one part, two objs (as PartNet often has).
-        asm.part(top, "board", [extrude_y(half, y0, height, cap_rings=3)
-                                for half in split_section_x(section)])
+        asm.part(
+            top,
+            "board",
+            [extrude_y(half, y0, height, cap_rings=3) for half in split_section_x(section)],
+        )
     else:
         asm.part(top, "board", extrude_y(section, y0, height, cap_rings=4))
 
@@ -126,29 +129,46 @@ def _corner_legs(asm: Assembly, rng, base: Node, shape, width, depth, top_y) -> 
     asm.style["drawers"] = 0
     if desk:
         # The front apron holds the drawers; the back apron and the sides stay.
-        asm.part(regular, "tabletop_connector", box((2 * x0, apron_height, apron_t)).transformed(
-            translation(0.0, y, -z_apron)))
+        asm.part(
+            regular,
+            "tabletop_connector",
+            box((2 * x0, apron_height, apron_t)).transformed(translation(0.0, y, -z_apron)),
+        )
         _desk_drawers(asm, rng, base, x0 - design.thickness / 2, apron_height, y, z_apron)
     else:
-        asm.group(regular, "tabletop_connector", box((2 * x0, apron_height, apron_t)),
-                  [translation(0.0, y, sz * z_apron) for sz in (1, -1)])
-    asm.group(regular, "tabletop_connector", box((2 * z0, apron_height, apron_t)),
-              [compose(translation(sx * x_apron, y, 0.0), rotation("y", np.pi / 2))
-               for sx in (1, -1)])
+        asm.group(
+            regular,
+            "tabletop_connector",
+            box((2 * x0, apron_height, apron_t)),
+            [translation(0.0, y, sz * z_apron) for sz in (1, -1)],
+        )
+    asm.group(
+        regular,
+        "tabletop_connector",
+        box((2 * z0, apron_height, apron_t)),
+        [compose(translation(sx * x_apron, y, 0.0), rotation("y", np.pi / 2)) for sx in (1, -1)],
+    )
 
     lower = str(rng.choice(["none", "h", "shelf"], p=[0.5, 0.3, 0.2]))
     asm.style["lower"] = lower
     y_low = float(rng.uniform(0.08, 0.2)) * top_y / 0.74
     size = design.thickness * 0.5
     if lower == "h":
-        asm.group(regular, "bar_stretcher", bar(2 * z0, size, design.style != "straight"),
-                  [compose(translation(sx * x0, y_low, 0.0), rotation("y", np.pi / 2))
-                   for sx in (1, -1)])
-        asm.part(regular, "bar_stretcher", bar(2 * x0, size, design.style != "straight")
-                 .transformed(translation(0.0, y_low, 0.0)))
+        asm.group(
+            regular,
+            "bar_stretcher",
+            bar(2 * z0, size, design.style != "straight"),
+            [compose(translation(sx * x0, y_low, 0.0), rotation("y", np.pi / 2)) for sx in (1, -1)],
+        )
+        asm.part(
+            regular,
+            "bar_stretcher",
+            bar(2 * x0, size, design.style != "straight").transformed(translation(0.0, y_low, 0.0)),
+        )
     elif lower == "shelf":
-        asm.part(regular, "shelf", box((2 * x0, 0.02, 2 * z0)).transformed(
-            translation(0.0, y_low, 0.0)))
+        asm.part(
+            regular, "shelf", box((2 * x0, 0.02, 2 * z0)).transformed(translation(0.0, y_low, 0.0))
+        )
 
 
 def _desk_drawers(asm: Assembly, rng, base: Node, half_span, height, y, z_front) -> None:
@@ -167,12 +187,21 @@ def _desk_drawers(asm: Assembly, rng, base: Node, half_span, height, y, z_front)
         side_w = (2 * half_span - 4 * gap) / (2 + ratio)
         centre_w = side_w * ratio
         xs = [-(centre_w + side_w) / 2 - gap, 0.0, (centre_w + side_w) / 2 + gap]
-        sides = asm.group([nodes[0], nodes[2]], "drawer_front", box((side_w, front_h, front_t)),
-                          [translation(xs[0], y, z), translation(xs[2], y, z)])
-        centre = asm.part(nodes[1], "drawer_front", box((centre_w, front_h, front_t)).transformed(
-            translation(0.0, y, z)))
-        asm.near_miss([*sides, centre],
-                      f"centre drawer {round(100 * (ratio - 1))}% wider than the side drawers")
+        sides = asm.group(
+            [nodes[0], nodes[2]],
+            "drawer_front",
+            box((side_w, front_h, front_t)),
+            [translation(xs[0], y, z), translation(xs[2], y, z)],
+        )
+        centre = asm.part(
+            nodes[1],
+            "drawer_front",
+            box((centre_w, front_h, front_t)).transformed(translation(0.0, y, z)),
+        )
+        asm.near_miss(
+            [*sides, centre],
+            f"centre drawer {round(100 * (ratio - 1))}% wider than the side drawers",
+        )
         handle_w = min(0.12, side_w * 0.5)
     else:
         drawer_w = (2 * half_span - (count + 1) * gap) / count
@@ -205,8 +234,12 @@ def _centred_legs(asm: Assembly, rng, base: Node, shape, width, top_y) -> None:
     turns = [rotation("y", start + 2 * np.pi * k / count) for k in range(count)]
     outward = rotation("y", -np.pi / 4)
     leg = leg_template(design, top_y)
-    asm.group(regular, "leg", leg,
-              [compose(turn, translation(0.0, 0.0, radius), outward) for turn in turns])
+    asm.group(
+        regular,
+        "leg",
+        leg,
+        [compose(turn, translation(0.0, 0.0, radius), outward) for turn in turns],
+    )
     asm.style.update(leg=design.style, legs=count)
     if design.style == "splayed":
         return
@@ -216,15 +249,23 @@ def _centred_legs(asm: Assembly, rng, base: Node, shape, width, top_y) -> None:
     inward = radius * np.cos(np.pi / count)
     apron = box((chord, apron_height, 0.02))
     between = [rotation("y", start + 2 * np.pi * (k + 0.5) / count) for k in range(count)]
-    asm.group(regular, "tabletop_connector", apron,
-              [compose(turn, translation(0.0, top_y - apron_height / 2, inward))
-               for turn in between])
+    asm.group(
+        regular,
+        "tabletop_connector",
+        apron,
+        [compose(turn, translation(0.0, top_y - apron_height / 2, inward)) for turn in between],
+    )
     if rng.random() < 0.4:
         y_low = float(rng.uniform(0.1, 0.2)) * top_y / 0.74
         spoke = bar(radius, design.thickness * 0.45, True).transformed(
-            compose(rotation("y", np.pi / 2), translation(-radius / 2, 0.0, 0.0)))
-        asm.group(regular, "bar_stretcher", spoke,
-                  [compose(turn, translation(0.0, y_low, 0.0)) for turn in turns])
+            compose(rotation("y", np.pi / 2), translation(-radius / 2, 0.0, 0.0))
+        )
+        asm.group(
+            regular,
+            "bar_stretcher",
+            spoke,
+            [compose(turn, translation(0.0, y_low, 0.0)) for turn in turns],
+        )
         asm.style["spokes"] = True
 
 
@@ -232,33 +273,48 @@ def _pedestal(asm: Assembly, rng, base: Node, width, top_y) -> None:
     pedestal = asm.node(base, "pedestal_base")
     radius = float(rng.uniform(0.04, 0.08))
     t = np.linspace(0.0, 1.0, 12)
-    bulge = 1.0 + 0.5 * np.exp(-((t - float(rng.uniform(0.2, 0.5))) / 0.12) ** 2)
+    bulge = 1.0 + 0.5 * np.exp(-(((t - float(rng.uniform(0.2, 0.5))) / 0.12) ** 2))
     asm.part(pedestal, "central_support", lathe(radius * bulge, 0.03 + t * (top_y - 0.03), n=20))
     foot_r = width / 2 * float(rng.uniform(0.45, 0.7))
     glide_h = 0.012
-    asm.part(pedestal, "pedestal", lathe([foot_r, foot_r, foot_r * 0.8, radius * 1.2],
-                                         np.array([0.0, 0.015, 0.03, 0.06]) + glide_h, n=32))
+    asm.part(
+        pedestal,
+        "pedestal",
+        lathe(
+            [foot_r, foot_r, foot_r * 0.8, radius * 1.2],
+            np.array([0.0, 0.015, 0.03, 0.06]) + glide_h,
+            n=32,
+        ),
+    )
     # Levelling glides under the disc, placed by rotations about the axis.
     count = int(rng.choice([3, 4, 6]))
     glide = lathe([0.018, 0.016, 0.01], [0.0, glide_h * 0.7, glide_h + 0.002], n=12)
-    asm.group(pedestal, "foot", glide.transformed(translation(foot_r * 0.8, 0.0, 0.0)),
-              [rotation("y", 2 * np.pi * k / count) for k in range(count)])
+    asm.group(
+        pedestal,
+        "foot",
+        glide.transformed(translation(foot_r * 0.8, 0.0, 0.0)),
+        [rotation("y", 2 * np.pi * k / count) for k in range(count)],
+    )
     asm.style["glides"] = count
 
 
 def _star(asm: Assembly, rng, base: Node, width, top_y) -> None:
     star = asm.node(base, "star_leg_base")
     radius = float(rng.uniform(0.035, 0.06))
-    asm.part(star, "central_support", lathe([radius, radius * 0.8, radius * 0.8, radius],
-                                            [0.08, 0.2, top_y - 0.1, top_y], n=20))
+    asm.part(
+        star,
+        "central_support",
+        lathe([radius, radius * 0.8, radius * 0.8, radius], [0.08, 0.2, top_y - 0.1, top_y], n=20),
+    )
     count = int(rng.choice([3, 4, 5]))
     reach = width / 2 * float(rng.uniform(0.55, 0.8))
     s = np.linspace(0.0, 1.0, 14)
     # A foot curving from the column down to the floor along +x.
     path = np.stack([s * reach, 0.013 + 0.15 * np.cos(0.5 * np.pi * s) ** 2, np.zeros_like(s)], 1)
     section = rounded_rectangle_section(0.05, 0.035, 0.01, 3)
-    foot = tube(path, section, scales=np.stack([1 - 0.4 * s, 1 - 0.3 * s], 1),
-                up=np.array([0.0, 0.0, 1.0]))
+    foot = tube(
+        path, section, scales=np.stack([1 - 0.4 * s, 1 - 0.3 * s], 1), up=np.array([0.0, 0.0, 1.0])
+    )
     asm.group(star, "leg", foot, [rotation("y", 2 * np.pi * k / count) for k in range(count)])
     asm.style["feet"] = count
 
@@ -274,5 +330,10 @@ def _trestle(asm: Assembly, rng, base: Node, width, depth, top_y) -> None:
     places = [translation(x0, 0.0, 0.0), translation(-x0, 0.0, 0.0)]
     asm.group(regular, "leg", upright, places)
     asm.group(regular, "foot", foot, places)
-    asm.part(regular, "bar_stretcher", box((2 * x0, 0.06, 0.04)).transformed(
-        translation(0.0, float(rng.uniform(0.15, 0.3)) * top_y, 0.0)))
+    asm.part(
+        regular,
+        "bar_stretcher",
+        box((2 * x0, 0.06, 0.04)).transformed(
+            translation(0.0, float(rng.uniform(0.15, 0.3)) * top_y, 0.0)
+        ),
+    )

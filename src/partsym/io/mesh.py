@@ -74,7 +74,10 @@ class Shape:
         if self.faces is None:
             return 0.0
         tri = self.vertices[self.faces]
-        return float(0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum())
+        return float(
+            0.5
+            * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+        )
 
 
 def shape_from_arrays(
@@ -123,7 +126,9 @@ def shape_from_arrays(
 
     faces = np.asarray(faces)
     if faces.ndim != 2 or faces.shape[1] != 3 or not np.issubdtype(faces.dtype, np.integer):
-        raise InputError(source, f"faces must be (f, 3) integer triangles, got {faces.shape} {faces.dtype}")
+        raise InputError(
+            source, f"faces must be (f, 3) integer triangles, got {faces.shape} {faces.dtype}"
+        )
     if len(faces) and (faces.min() < 0 or faces.max() >= len(vertices)):
         raise InputError(source, f"face indices out of range for {len(vertices)} vertices")
     if face_part is None:
@@ -210,7 +215,9 @@ def load_shape(path: str | os.PathLike) -> Shape:
     suffix = path.suffix.lower()
     if suffix not in MESH_SUFFIXES + POINT_SUFFIXES:
         supported = " ".join(MESH_SUFFIXES + POINT_SUFFIXES)
-        raise InputError(source, f"unsupported file type {suffix or '(none)'!r}; supported: {supported}")
+        raise InputError(
+            source, f"unsupported file type {suffix or '(none)'!r}; supported: {supported}"
+        )
 
     if suffix == ".npy":
         return _load_npy(path)
@@ -239,7 +246,11 @@ def _load_npy(path: Path) -> Shape:
 def _load_xyz(path: Path) -> Shape:
     try:
         with open(path, encoding="utf-8", errors="strict") as handle:
-            rows = [line.split() for line in handle if line.strip() and not line.lstrip().startswith("#")]
+            rows = [
+                line.split()
+                for line in handle
+                if line.strip() and not line.lstrip().startswith("#")
+            ]
     except UnicodeDecodeError:
         raise InputError(path, "not a text point file (binary content)") from None
     if not rows:
@@ -259,9 +270,13 @@ def _load_with_trimesh(path: Path, suffix: str) -> Shape:
     try:
         loaded = trimesh.load(path, process=False, force=None)
     except Exception as error:  # trimesh raises many types for a broken file
-        raise InputError(path, f"cannot be parsed as {suffix[1:].upper()} ({_short(error)})") from None
+        raise InputError(
+            path, f"cannot be parsed as {suffix[1:].upper()} ({_short(error)})"
+        ) from None
     if isinstance(loaded, trimesh.Scene):
-        meshes = [g for g in loaded.dump() if isinstance(g, trimesh.Trimesh)] if loaded.geometry else []
+        meshes = (
+            [g for g in loaded.dump() if isinstance(g, trimesh.Trimesh)] if loaded.geometry else []
+        )
         points = [g for g in loaded.geometry.values() if isinstance(g, trimesh.PointCloud)]
         if meshes:
             loaded = trimesh.util.concatenate(meshes)
@@ -285,9 +300,22 @@ def _load_with_trimesh(path: Path, suffix: str) -> Shape:
 
 
 _PLY_TYPE_BYTES = {
-    "char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2, "int16": 2,
-    "uint16": 2, "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4,
-    "double": 8, "float64": 8,
+    "char": 1,
+    "uchar": 1,
+    "int8": 1,
+    "uint8": 1,
+    "short": 2,
+    "ushort": 2,
+    "int16": 2,
+    "uint16": 2,
+    "int": 4,
+    "uint": 4,
+    "int32": 4,
+    "uint32": 4,
+    "float": 4,
+    "float32": 4,
+    "double": 8,
+    "float64": 8,
 }
 
 
@@ -303,7 +331,8 @@ def _check_header(path: Path, suffix: str, size: int) -> None:
         triangles = int.from_bytes(head[80:84], "little")
         if 84 + 50 * triangles > size:
             raise InputError(
-                path, f"binary STL header declares {triangles} triangles but the file holds only {size} bytes"
+                path,
+                f"binary STL header declares {triangles} triangles but the file holds only {size} bytes",
             )
 
 
@@ -335,7 +364,9 @@ def _check_ply_header(path: Path, head: bytes, size: int) -> None:
             elements[-1] = (name, count, width)
     total = sum(count for _, count, _ in elements)
     if total > MAX_ELEMENTS:
-        raise InputError(path, f"PLY header declares {total} elements, more than the limit of {MAX_ELEMENTS}")
+        raise InputError(
+            path, f"PLY header declares {total} elements, more than the limit of {MAX_ELEMENTS}"
+        )
     body = size - end
     # ASCII needs at least two bytes per element (a digit and a newline).
     needed = sum(count * (width if binary else 2) for _, count, width in elements)
@@ -358,11 +389,15 @@ def _check_off_header(path: Path, head: bytes, size: int) -> None:
     except (ValueError, IndexError):
         raise InputError(path, "OFF header has no valid vertex and face counts") from None
     if vertices < 0 or faces < 0 or vertices + faces > MAX_ELEMENTS:
-        raise InputError(path, f"OFF header declares {vertices} vertices and {faces} faces (limit {MAX_ELEMENTS})")
+        raise InputError(
+            path,
+            f"OFF header declares {vertices} vertices and {faces} faces (limit {MAX_ELEMENTS})",
+        )
     # Each vertex line holds at least "0 0 0\n", each face line "3 0 0 0\n".
     if 6 * vertices + 8 * faces > size:
         raise InputError(
-            path, f"OFF header declares {vertices} vertices and {faces} faces but the file holds only {size} bytes"
+            path,
+            f"OFF header declares {vertices} vertices and {faces} faces but the file holds only {size} bytes",
         )
 
 

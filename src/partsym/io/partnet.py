@@ -100,7 +100,9 @@ def list_split(root: str | os.PathLike, category: str, split: str) -> list[dict]
     if not path.exists():
         return []
     entries = _read_json(path)
-    if not isinstance(entries, list) or not all(isinstance(e, dict) and "anno_id" in e for e in entries):
+    if not isinstance(entries, list) or not all(
+        isinstance(e, dict) and "anno_id" in e for e in entries
+    ):
         raise InputError(path, "split list must be a JSON list of objects with an 'anno_id'")
     return [{"anno_id": str(e["anno_id"]), "model_id": str(e.get("model_id", ""))} for e in entries]
 
@@ -146,7 +148,10 @@ def index_partnet(
             for item in sorted(list_split(root, category, split), key=lambda e: e["anno_id"]):
                 sid = item["anno_id"]
                 if sid in seen:
-                    raise InputError(split_file(root, category, split), f"anno_id {sid} also listed in {seen[sid]}")
+                    raise InputError(
+                        split_file(root, category, split),
+                        f"anno_id {sid} also listed in {seen[sid]}",
+                    )
                 seen[sid] = f"{category}.{split}"
                 directory = root / "data_v0" / sid
                 entries.append(ShapeEntry(sid, category, split, item["model_id"], str(directory)))
@@ -189,7 +194,9 @@ def leaf_parts(root_node: dict, source: str | os.PathLike = "<hierarchy>") -> li
         objs = tuple(str(o) for o in node.get("objs") or ())
         if not objs:
             raise InputError(source, f"leaf node {node_id} ({node['name']}) has no objs")
-        leaves.append(LeafPart(node_id, str(node["name"]), str(node.get("text", node["name"])), objs, path))
+        leaves.append(
+            LeafPart(node_id, str(node["name"]), str(node.get("text", node["name"])), objs, path)
+        )
 
     visit(root_node, ())
     return leaves
