@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.partsym-installed
 CORES ?= 2
 # The furthest target that exists today; becomes results/psb_chair.csv with the benchmark stage.
-TARGET ?= results/clouds_chair.csv
+TARGET ?= results/patches_chair.csv
 
 .PHONY: setup run test lint clean-results
 

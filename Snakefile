@@ -16,6 +16,7 @@ validate(
 include: "workflow/rules/common.smk"
 include: "workflow/rules/data.smk"
 include: "workflow/rules/sample.smk"
+include: "workflow/rules/patches.smk"
 
 
 rule all:

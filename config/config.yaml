@@ -17,3 +17,17 @@ sample:
   points: 16384
   centres: 256
   seed: 0
+
+patches:
+  # geodesic (heat method) or euclidean (the paper's ablation)
+  method: geodesic
+  sizes: [512, 1024, 2048]
+  points_per_patch: 512
+
+views:
+  # SymCL training view pairs per size (same order as patches.sizes), train split only
+  counts: [32, 16, 8]
+  offset: true
+  anisotropic: true
+  reflection: true
+  seed: 0

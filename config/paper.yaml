@@ -5,3 +5,9 @@ run: paper
 sample:
   points: 65536
   centres: 2048
+
+patches:
+  sizes: [512, 1024, 2048, 4096, 8192]
+
+views:
+  counts: [128, 64, 32, 16, 8]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -32,10 +33,18 @@ def snakemake(workdir: Path, *args: str, config: dict | None = None, check: bool
     return result
 
 
+def planned_jobs(dry_run_output: str) -> dict[str, int]:
+    """Rule -> job count from the 'Job stats' table of a dry run."""
+    table = dry_run_output.split("Job stats:")[1].split("\n\n")[0]
+    return {m.group(1): int(m.group(2)) for m in re.finditer(r"^(\w+)\s+(\d+)$", table, re.M)}
+
+
 TINY = {
     "run": "tiny",
     "dataset": {"kind": "synthetic", "categories": ["Chair", "Table"], "per_category": 2, "seed": 3},
     "sample": {"points": 2048, "centres": 32},
+    "patches": {"sizes": [128, 256], "points_per_patch": 64},
+    "views": {"counts": [4, 2]},
 }
 
 
@@ -80,6 +89,23 @@ def test_tiny_synthetic_run_caches_and_reuses(tmp_path):
     assert {p: p.stat().st_mtime_ns for p in clouds} == stamps
 
 
+def test_tiny_patch_stage(tmp_path):
+    snakemake(tmp_path, "results/tiny/patches_chair.csv", config=TINY)
+    table = pd.read_csv(tmp_path / "results/tiny/patches_chair.csv")
+    assert (table["status"] == "ok").all() and (table["patches"] == 32 * 2).all()
+    train = table["split"] == "train"
+    assert (table.loc[train, "view_pairs"] == 6).all() and (table.loc[~train, "view_pairs"] == 0).all()
+    from partsym.patches import read_patch_store
+
+    store = read_patch_store(next((tmp_path / "results/cache/patches").glob("*/*.zarr")))
+    assert store.sizes == (128, 256) and store.index[256].shape == (32, 64)
+    # Euclidean patches (the ablation) reuse the clouds and write beside the geodesic ones.
+    euclid = dict(TINY, run="euclid", patches=dict(TINY["patches"], method="euclidean"))
+    result = snakemake(tmp_path, "-n", "results/euclid/patches_chair.csv", config=euclid)
+    planned = planned_jobs(result.stdout)
+    assert planned.get("patches") == 2 and "sample" not in planned and "dataset" not in planned
+
+
 def test_bad_shape_is_recorded_and_skipped(tmp_path):
     sys.path.insert(0, str(REPO / "tests"))
     from test_partnet import write_minimal_partnet
@@ -94,8 +120,12 @@ def test_bad_shape_is_recorded_and_skipped(tmp_path):
     split.write_text(json.dumps([{"anno_id": "1234", "model_id": "a"}, {"anno_id": "5678", "model_id": "b"},
                                  {"anno_id": "9999", "model_id": "missing"}]))
     config = {"run": "pn", "dataset": {"kind": "partnet", "root": str(root), "categories": ["Chair"]},
-              "sample": {"points": 1024, "centres": 8}}
-    snakemake(tmp_path / "work", "results/pn/clouds_chair.csv", config=config)
+              "sample": {"points": 1024, "centres": 8},
+              "patches": {"sizes": [128], "points_per_patch": 32}, "views": {"counts": [4]}}
+    snakemake(tmp_path / "work", "results/pn/clouds_chair.csv", "results/pn/patches_chair.csv", config=config)
+    patches = pd.read_csv(tmp_path / "work/results/pn/patches_chair.csv").set_index("sid")
+    assert patches.loc[1234, "status"] == "ok" and patches.loc[1234, "patches"] == 8
+    assert patches.loc[5678, "status"] == "failed" and "new-2.obj" in patches.loc[5678, "message"]
     table = pd.read_csv(tmp_path / "work/results/pn/clouds_chair.csv").set_index("sid")
     assert table.loc[1234, "status"] == "ok"
     assert table.loc[5678, "status"] == "failed" and "new-2.obj" in table.loc[5678, "message"]

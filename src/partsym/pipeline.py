@@ -14,9 +14,17 @@ from pathlib import Path
 import pandas as pd
 
 from partsym.errors import InputError
-from partsym.io.store import ShapeFailed
+from partsym.io.store import ShapeFailed, write_store_failure
 
-__all__ = ["build_dataset", "log_to_file", "sample_job", "sample_status_table"]
+__all__ = [
+    "build_dataset",
+    "log_to_file",
+    "patch_job",
+    "patch_status_table",
+    "sample_job",
+    "sample_status_table",
+    "view_job",
+]
 
 log = logging.getLogger("partsym.pipeline")
 
@@ -161,3 +169,141 @@ def sample_status_table(clouds: dict[str, str | os.PathLike], index: pd.DataFram
             "path",
         ],
     )
+
+
+def _run_store_job(output: str | os.PathLike, what: str, work) -> bool:
+    """Run ``work()`` (which writes ``output``); on failure write a failure record instead."""
+    try:
+        work()
+    except ShapeFailed as upstream:
+        log.warning("skipping %s: upstream stage failed: %s", what, upstream.message)
+        write_store_failure(output, upstream.message)
+        return False
+    except InputError as error:
+        log.error("skipping %s: %s", what, error)
+        write_store_failure(output, str(error))
+        return False
+    except Exception as error:  # one shape's internal error must not stop a dataset run
+        log.exception("skipping %s after an internal error", what)
+        write_store_failure(output, f"{what}: internal error {type(error).__name__}: {error}")
+        return False
+    return True
+
+
+def patch_job(
+    cloud_path: str | os.PathLike,
+    output: str | os.PathLike,
+    *,
+    method: str,
+    sizes: list[int],
+    n_fps: int,
+    n_jobs: int = 1,
+    key: str = "",
+) -> bool:
+    """Inference patches of one shape (the ``patches`` stage); ``False`` if it failed."""
+    import time
+
+    from partsym.cloud import load_cloud
+    from partsym.patches import compute_patches, write_patch_store
+
+    def work() -> None:
+        cloud = load_cloud(cloud_path)
+        started = time.perf_counter()
+        patches = compute_patches(
+            cloud.points, cloud.centres, sizes, method=method, n_fps=n_fps, n_jobs=n_jobs
+        )
+        write_patch_store(output, patches, attrs={"cloud": str(cloud_path), "key": key})
+        log.info(
+            "%s: %d centres x %d sizes (%s) in %.1f s",
+            cloud_path,
+            len(cloud.centres),
+            len(patches.sizes),
+            method,
+            time.perf_counter() - started,
+        )
+
+    return _run_store_job(output, str(cloud_path), work)
+
+
+def view_job(
+    cloud_path: str | os.PathLike,
+    output: str | os.PathLike,
+    *,
+    method: str,
+    sizes: list[int],
+    counts: list[int],
+    n_fps: int,
+    seed: int,
+    offset: bool,
+    anisotropic: bool,
+    reflection: bool,
+    n_jobs: int = 1,
+    key: str = "",
+) -> bool:
+    """SymCL training view pairs of one shape (the ``views`` stage); ``False`` if it failed."""
+    from partsym.cloud import load_cloud
+    from partsym.patches import training_views, write_view_store
+
+    def work() -> None:
+        cloud = load_cloud(cloud_path)
+        # A shape with fewer FPS centres than asked gets as many views as it has centres.
+        capped = [min(c, len(cloud.centres)) for c in counts]
+        views = training_views(
+            cloud.points,
+            cloud.centres,
+            sizes,
+            capped,
+            seed=seed,
+            offset=offset,
+            anisotropic=anisotropic,
+            reflect=reflection,
+            method=method,
+            n_fps=n_fps,
+            n_jobs=n_jobs,
+        )
+        write_view_store(output, views, attrs={"cloud": str(cloud_path), "key": key})
+        log.info("%s: %d view pairs", cloud_path, len(views.size))
+
+    return _run_store_job(output, str(cloud_path), work)
+
+
+def patch_status_table(
+    patches: dict[str, str | os.PathLike], views: dict[str, str | os.PathLike], index: pd.DataFrame
+) -> pd.DataFrame:
+    """One row per shape: its patch store (and view store for training shapes), or why not.
+
+    Parameters
+    ----------
+    patches : dict
+        ``sid -> patch store``.
+    views : dict
+        ``sid -> view store`` for the shapes that have training views.
+    index : DataFrame
+        The dataset index (category, split).
+    """
+    from partsym.patches import read_patch_store, read_view_store
+
+    info = index.set_index("sid")
+    rows = []
+    for sid, path in patches.items():
+        row = {"sid": sid, "category": info.at[sid, "category"], "split": info.at[sid, "split"]}
+        status, message, n_patches, n_views = "ok", "", 0, 0
+        for reader, store in ((read_patch_store, path), (read_view_store, views.get(sid))):
+            if store is None:
+                continue
+            try:
+                result = reader(store)
+            except ShapeFailed as failure:
+                status, message = "failed", failure.message
+                break
+            except InputError as error:
+                status, message = "failed", str(error)
+                break
+            if reader is read_patch_store:
+                n_patches = len(result.centres) * len(result.sizes)
+            else:
+                n_views = len(result.size)
+        row |= {"status": status, "patches": n_patches, "view_pairs": n_views, "message": message}
+        rows.append(row)
+    columns = ["sid", "category", "split", "status", "patches", "view_pairs", "message"]
+    return pd.DataFrame(rows, columns=columns)

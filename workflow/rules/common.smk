@@ -23,6 +23,13 @@ LOGS = "results/logs"
 
 DATA_KEY = stage_key("data", config["dataset"])
 SAMPLE_KEY = stage_key("sample", config["sample"], DATA_KEY)
+PATCH_KEY = stage_key("patches", config["patches"], SAMPLE_KEY)
+VIEW_KEY = stage_key("views", config["views"], PATCH_KEY)
+
+if len(config["views"]["counts"]) != len(config["patches"]["sizes"]):
+    raise WorkflowError("views.counts needs one entry per patches.sizes entry")
+if max(config["patches"]["sizes"]) > config["sample"]["points"]:
+    raise WorkflowError("patches.sizes may not exceed sample.points")
 
 DATA_DIR = f"{CACHE}/data/{DATA_KEY}"
 if config["dataset"]["kind"] == "synthetic":
@@ -55,6 +62,10 @@ def sids_of(category_slug_name, splits=None):
         for s in SHAPES
         if s.category == category and (splits is None or s.split in splits)
     ]
+
+
+def train_sids_of(category_slug_name):
+    return sids_of(category_slug_name, splits=("train",))
 
 
 def shape_seed(seed, sid):

@@ -56,3 +56,37 @@ properties:
         type: integer
         minimum: 0
         default: 0
+  patches:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      method:
+        type: string
+        enum: [geodesic, euclidean]
+        default: geodesic
+      sizes:
+        type: array
+        items: {type: integer, minimum: 8}
+        minItems: 1
+        uniqueItems: true
+        default: [512, 1024, 2048]
+      points_per_patch:
+        type: integer
+        minimum: 8
+        default: 512
+  views:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      counts:
+        type: array
+        items: {type: integer, minimum: 1}
+        minItems: 1
+        default: [32, 16, 8]
+        description: view pairs per patch size, in the order of patches.sizes
+      offset: {type: boolean, default: true}
+      anisotropic: {type: boolean, default: true}
+      reflection: {type: boolean, default: true}
+      seed: {type: integer, minimum: 0, default: 0}

@@ -27,6 +27,7 @@ __all__ = [
     "array_digest",
     "atomic_path",
     "write_json",
+    "write_store_failure",
 ]
 
 #: Key of the failure message inside a failure record.
@@ -100,3 +101,19 @@ def array_digest(arrays: dict[str, np.ndarray]) -> str:
         digest.update(f"{name}|{array.dtype.str}|{array.shape}|".encode())
         digest.update(array.tobytes())
     return digest.hexdigest()
+
+
+def write_store_failure(path: str | os.PathLike, message: str) -> Path:
+    """Record at ``path`` (a Zarr store artefact) that the shape failed, and why.
+
+    The record is an empty Zarr group whose attributes hold the one-line message
+    under :data:`FAILED_KEY`; the stores' readers raise :class:`ShapeFailed` on it.
+    """
+    import zarr
+
+    from partsym import __version__
+
+    with atomic_path(path, directory=True) as tmp:
+        root = zarr.open_group(str(tmp), mode="w")
+        root.attrs.update({FAILED_KEY: str(message), "partsym_version": __version__})
+    return Path(path)

@@ -1,0 +1,13 @@
+"""Snakemake shim: per-shape status of the patches and views stages for one category."""
+
+from partsym.datasets.index import read_index
+from partsym.io.store import atomic_path
+from partsym.pipeline import log_to_file, patch_status_table
+
+snakemake = globals()["snakemake"]
+log_to_file(snakemake.log[0])
+patches = dict(zip(snakemake.params.sids, snakemake.input.patches, strict=True))
+views = dict(zip(snakemake.params.train_sids, snakemake.input.views, strict=True))
+table = patch_status_table(patches, views, read_index(snakemake.input.index))
+with atomic_path(snakemake.output.table) as tmp:
+    table.to_csv(tmp, index=False)
