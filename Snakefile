@@ -17,6 +17,7 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/data.smk"
 include: "workflow/rules/sample.smk"
 include: "workflow/rules/patches.smk"
+include: "workflow/rules/icp.smk"
 
 
 rule all:

@@ -31,3 +31,14 @@ views:
   anisotropic: true
   reflection: true
   seed: 0
+
+icp:
+  # d_ICP matrix between the first `patches` FPS centres' patches of one size,
+  # for every training shape (SymML supervision). Paper: 64 patches of 2^10.
+  patches: 32
+  size: 1024
+  restarts: 30
+  max_iter: 100
+  method: fast
+  seed: 0
+  row_block: 4

@@ -11,3 +11,6 @@ patches:
 
 views:
   counts: [128, 64, 32, 16, 8]
+
+icp:
+  patches: 64

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from partsym.errors import InputError
@@ -18,9 +20,12 @@ from partsym.io.store import ShapeFailed, write_store_failure
 
 __all__ = [
     "build_dataset",
+    "icp_matrix_job",
+    "icp_status_table",
     "log_to_file",
     "patch_job",
     "patch_status_table",
+    "read_icp_store",
     "sample_job",
     "sample_status_table",
     "view_job",
@@ -306,4 +311,219 @@ def patch_status_table(
         row |= {"status": status, "patches": n_patches, "view_pairs": n_views, "message": message}
         rows.append(row)
     columns = ["sid", "category", "split", "status", "patches", "view_pairs", "message"]
+    return pd.DataFrame(rows, columns=columns)
+
+
+ICP_FORMAT = "partsym.icp"
+
+
+def _icp_patch_clouds(
+    cloud_path, patch_path, n_patches: int, size: int
+) -> tuple[list[np.ndarray], np.ndarray]:
+    """The first ``n_patches`` patches of one size (the FPS order of the centres makes them an FPS)."""
+    from partsym.cloud import load_cloud
+    from partsym.patches import read_patch_store
+
+    cloud = load_cloud(cloud_path)
+    patches = read_patch_store(patch_path)
+    if size not in patches.index:
+        raise InputError(patch_path, f"patch store has no size {size} (has {list(patches.sizes)})")
+    index = patches.index[size][:n_patches]
+    if len(index) < n_patches:
+        raise InputError(
+            patch_path, f"only {len(index)} patches, {n_patches} needed for the ICP matrix"
+        )
+    return [cloud.points[rows].astype(np.float64) for rows in index], patches.centres[:n_patches]
+
+
+def _open_partial_icp(path: Path, n: int, params: dict):
+    """Open (or restart) the partial ICP store; returns (group, matrix, done)."""
+    import zarr
+
+    if path.exists():
+        try:
+            group = zarr.open_group(str(path), mode="r+")
+            if group.attrs.get("params") == params and group["matrix"].shape == (n, n):
+                matrix = group["matrix"][...]
+                done = group["done"][...].astype(bool)
+                # A row marked done must be complete; anything else is recomputed.
+                done &= np.isfinite(matrix).all(axis=1)
+                return group, matrix, done
+            log.warning("partial ICP store %s was made with other parameters; starting over", path)
+        except Exception as error:  # a store broken by a kill mid-write is rebuilt
+            log.warning("partial ICP store %s unreadable (%s); starting over", path, error)
+        shutil.rmtree(path)
+    group = zarr.open_group(str(path), mode="w")
+    group.create_array("matrix", data=np.full((n, n), np.nan), chunks=(1, n))
+    group.create_array("done", data=np.zeros(n, dtype=bool), chunks=(n,))
+    group.attrs["params"] = params
+    return group, np.full((n, n), np.nan), np.zeros(n, dtype=bool)
+
+
+def icp_matrix_job(
+    cloud_path: str | os.PathLike,
+    patch_path: str | os.PathLike,
+    output: str | os.PathLike,
+    *,
+    n_patches: int,
+    size: int,
+    restarts: int,
+    max_iter: int,
+    method: str,
+    seed: int,
+    row_block: int,
+    n_jobs: int = 1,
+    key: str = "",
+    progress: bool = True,
+) -> bool:
+    """The d_ICP matrix between a shape's FPS-chosen patches (the ``icp`` stage), resumably.
+
+    Rows are computed block by block into ``<output stem>.partial.zarr`` beside the
+    declared output, with a per-row done mask, so a killed job loses at most one
+    block: the rerun reuses every finished row (and the mirrored entries of those
+    rows) and ends with the same matrix as an uninterrupted run. Only when the
+    matrix is complete is it written to ``output`` and the partial store removed.
+    """
+    from tqdm import tqdm
+
+    from partsym.icp import icp_rows, prepare
+
+    output = Path(output)
+    partial_path = output.with_name(output.name.replace(".zarr", ".partial.zarr"))
+
+    def work() -> None:
+        clouds, centres = _icp_patch_clouds(cloud_path, patch_path, n_patches, size)
+        params = {
+            "n_patches": n_patches,
+            "size": size,
+            "restarts": restarts,
+            "max_iter": max_iter,
+            "method": method,
+            "seed": seed,
+            "cloud": str(cloud_path),
+        }
+        group, matrix, done = _open_partial_icp(partial_path, n_patches, params)
+        reused = int(done.sum())
+        log.info("%s: %d of %d rows reused from %s", cloud_path, reused, n_patches, partial_path)
+        prepared = [prepare(c) for c in clouds]
+        todo = np.flatnonzero(~done)
+        blocks = [todo[i : i + row_block] for i in range(0, len(todo), row_block)]
+        for block in tqdm(blocks, desc="icp rows", unit="block", disable=not progress):
+            rows = icp_rows(
+                prepared,
+                block,
+                known=matrix,
+                restarts=restarts,
+                max_iter=max_iter,
+                seed=seed,
+                method=method,
+                n_jobs=n_jobs,
+            )
+            matrix[block] = rows
+            # Rows first, then the mask: a kill in between only costs recomputing the block.
+            group["matrix"][block[0] : block[-1] + 1] = matrix[block[0] : block[-1] + 1]
+            done[block] = True
+            group["done"][...] = done
+        _write_icp_store(output, matrix, centres, dict(params, reused_rows=reused, key=key))
+        shutil.rmtree(partial_path, ignore_errors=True)
+        log.info("%s: ICP matrix %dx%d written to %s", cloud_path, n_patches, n_patches, output)
+
+    return _run_store_job(output, str(cloud_path), work)
+
+
+def _write_icp_store(path: Path, matrix: np.ndarray, centres: np.ndarray, params: dict) -> None:
+    import zarr
+
+    from partsym import __version__
+    from partsym.io.store import array_digest, atomic_path
+
+    arrays = {
+        "matrix": np.ascontiguousarray(matrix, dtype=np.float64),
+        "centres": np.ascontiguousarray(centres, dtype=np.int64),
+    }
+    with atomic_path(path, directory=True) as tmp:
+        group = zarr.open_group(str(tmp), mode="w")
+        for name, array in arrays.items():
+            group.create_array(name, data=array, chunks=array.shape)
+        group.create_array("done", data=np.ones(len(matrix), dtype=bool), chunks=(len(matrix),))
+        group.attrs.update(
+            {
+                "format": ICP_FORMAT,
+                "params": params,
+                "digest": array_digest(arrays),
+                "partsym_version": __version__,
+            }
+        )
+
+
+def read_icp_store(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Read an ICP matrix store: ``matrix (n, n) float64``, patch ``centres (n,)``, ``params``.
+
+    Raises
+    ------
+    ShapeFailed
+        The store is a failure record.
+    InputError
+        Missing, incomplete, or not matching its digest.
+    """
+    import zarr
+
+    from partsym.io.store import FAILED_KEY, array_digest
+
+    try:
+        group = zarr.open_group(str(path), mode="r")
+        attrs = dict(group.attrs)
+    except Exception as error:  # zarr raises several types for a broken store
+        raise InputError(path, f"not a readable ICP store ({type(error).__name__})") from None
+    if FAILED_KEY in attrs:
+        raise ShapeFailed(path, str(attrs[FAILED_KEY]))
+    if attrs.get("format") != ICP_FORMAT:
+        raise InputError(path, "not an ICP matrix store")
+    try:
+        arrays = {"matrix": group["matrix"][...], "centres": group["centres"][...]}
+    except Exception as error:
+        raise InputError(path, f"ICP store arrays unreadable ({type(error).__name__})") from None
+    if array_digest(arrays) != attrs.get("digest"):
+        raise InputError(path, "ICP matrix does not match its digest (truncated or altered)")
+    matrix = arrays["matrix"]
+    if matrix.ndim != 2 or matrix.shape[0] != matrix.shape[1] or not np.isfinite(matrix).all():
+        raise InputError(path, "ICP matrix is not a complete square matrix")
+    return matrix, arrays["centres"], attrs["params"]
+
+
+def icp_status_table(stores: dict[str, str | os.PathLike], index: pd.DataFrame) -> pd.DataFrame:
+    """One row per training shape: its ICP matrix (size, d_ICP quantiles, pairs ≤ δ_sim) or why not."""
+    info = index.set_index("sid")
+    rows = []
+    for sid, path in stores.items():
+        row = {"sid": sid, "category": info.at[sid, "category"], "split": info.at[sid, "split"]}
+        try:
+            matrix, _, params = read_icp_store(path)
+            upper = matrix[np.triu_indices(len(matrix), k=1)]
+            row |= {
+                "status": "ok",
+                "patches": len(matrix),
+                "median_dicp": float(np.median(upper)),
+                "min_dicp": float(upper.min()),
+                "pairs_below_0.005": int((upper <= 0.005).sum()),
+                "reused_rows": int(params.get("reused_rows", 0)),
+                "message": "",
+            }
+        except ShapeFailed as failure:
+            row |= {"status": "failed", "message": failure.message}
+        except InputError as error:
+            row |= {"status": "failed", "message": str(error)}
+        rows.append(row)
+    columns = [
+        "sid",
+        "category",
+        "split",
+        "status",
+        "patches",
+        "median_dicp",
+        "min_dicp",
+        "pairs_below_0.005",
+        "reused_rows",
+        "message",
+    ]
     return pd.DataFrame(rows, columns=columns)

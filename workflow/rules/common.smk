@@ -25,9 +25,17 @@ DATA_KEY = stage_key("data", config["dataset"])
 SAMPLE_KEY = stage_key("sample", config["sample"], DATA_KEY)
 PATCH_KEY = stage_key("patches", config["patches"], SAMPLE_KEY)
 VIEW_KEY = stage_key("views", config["views"], PATCH_KEY)
+# row_block only decides how often progress is saved, not the result.
+ICP_KEY = stage_key(
+    "icp", {k: v for k, v in config["icp"].items() if k != "row_block"}, PATCH_KEY
+)
 
 if len(config["views"]["counts"]) != len(config["patches"]["sizes"]):
     raise WorkflowError("views.counts needs one entry per patches.sizes entry")
+if config["icp"]["size"] not in config["patches"]["sizes"]:
+    raise WorkflowError("icp.size must be one of patches.sizes")
+if config["icp"]["patches"] > config["sample"]["centres"]:
+    raise WorkflowError("icp.patches may not exceed sample.centres")
 if max(config["patches"]["sizes"]) > config["sample"]["points"]:
     raise WorkflowError("patches.sizes may not exceed sample.points")
 

@@ -90,3 +90,19 @@ properties:
       anisotropic: {type: boolean, default: true}
       reflection: {type: boolean, default: true}
       seed: {type: integer, minimum: 0, default: 0}
+  icp:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      patches: {type: integer, minimum: 2, default: 32}
+      size: {type: integer, minimum: 8, default: 1024}
+      restarts: {type: integer, minimum: 1, default: 30}
+      max_iter: {type: integer, minimum: 1, default: 100}
+      method: {type: string, enum: [fast, literal], default: fast}
+      seed: {type: integer, minimum: 0, default: 0}
+      row_block:
+        type: integer
+        minimum: 1
+        default: 4
+        description: rows computed between two saves of the partial matrix

@@ -1,0 +1,12 @@
+"""Snakemake shim: per-shape status and d_ICP statistics of the icp stage for one category."""
+
+from partsym.datasets.index import read_index
+from partsym.io.store import atomic_path
+from partsym.pipeline import icp_status_table, log_to_file
+
+snakemake = globals()["snakemake"]
+log_to_file(snakemake.log[0])
+stores = dict(zip(snakemake.params.sids, snakemake.input.stores, strict=True))
+table = icp_status_table(stores, read_index(snakemake.input.index))
+with atomic_path(snakemake.output.table) as tmp:
+    table.to_csv(tmp, index=False)
