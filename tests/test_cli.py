@@ -67,3 +67,34 @@ def test_unknown_category_is_one_line(tmp_path, capsys):
     assert main(["synth", "--out", str(tmp_path / "x"), "--categories", "Spaceship"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "Spaceship" in err[0]
+
+
+def test_icp_command_recovers_a_reflected_copy(box_obj, tmp_path, capsys):
+    import trimesh
+
+    mesh = trimesh.load(box_obj)
+    mirror = np.diag([-1.0, 1.0, 1.0, 1.0])
+    mirror[:3, 3] = (3.0, -1.0, 0.5)
+    moved = mesh.copy()
+    moved.apply_transform(mirror)
+    moved.apply_scale(2.0)
+    moved.export(tmp_path / "moved.obj")
+    assert main(["icp", str(box_obj), str(tmp_path / "moved.obj"), "--points", "3000"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["symmetric"] and report["distance"] < 0.005
+    assert abs(report["scale"] - 2.0) < 0.05
+    matrix = np.array(report["matrix"])
+    assert np.allclose(matrix @ matrix.T, np.eye(3), atol=1e-6)
+    # The box is mirror-symmetric itself, so only the mapping of points is checked.
+    a = np.asarray(mesh.vertices)
+    mapped = report["scale"] * a @ matrix.T + np.array(report["translation"])
+    from scipy.spatial import cKDTree
+
+    assert cKDTree(np.asarray(moved.vertices)).query(mapped)[0].max() < 0.1
+
+
+def test_icp_command_bad_input(tmp_path, box_obj, capsys):
+    (tmp_path / "empty.obj").write_bytes(b"")
+    assert main(["icp", str(box_obj), str(tmp_path / "empty.obj")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "empty.obj: file is empty" in err[0]

@@ -73,6 +73,46 @@ def _cmd_sample(args: argparse.Namespace) -> int:
     return 0
 
 
+def _shape_points(path: str, n_points: int, seed: int):
+    """Points of a shape file in its own coordinates: the file's points, or a mesh sample."""
+    from partsym.cloud import sample_shape
+    from partsym.io import load_any
+
+    shape = load_any(path)
+    if not shape.is_mesh:
+        return shape.vertices
+    return sample_shape(shape, n_points, 1, seed=seed).to_input_units()
+
+
+def _cmd_icp(args: argparse.Namespace) -> int:
+    from partsym.icp import DELTA_SIM, icp_align
+
+    a = _shape_points(args.a, args.points, args.seed)
+    b = _shape_points(args.b, args.points, args.seed)
+    try:
+        alignment = icp_align(a, b, restarts=args.restarts, seed=args.seed, method=args.method)
+    except PartsymError as error:
+        raise PartsymError(f"{args.a} vs {args.b}: {error}") from None
+    print(
+        json.dumps(
+            {
+                "a": args.a,
+                "b": args.b,
+                "distance": alignment.distance,
+                "symmetric": alignment.distance <= DELTA_SIM,
+                "delta_sim": DELTA_SIM,
+                "matrix": alignment.matrix.tolist(),
+                "reflection": bool(alignment.reflection),
+                "translation": alignment.translation.tolist(),
+                "scale": alignment.scale,
+                "maps": "b = scale * a @ matrix.T + translation",
+            },
+            indent=2,
+        )
+    )
+    return 0
+
+
 def _cmd_index(args: argparse.Namespace) -> int:
     from partsym.datasets.index import build_index, write_index
 
@@ -117,6 +157,19 @@ def build_parser() -> argparse.ArgumentParser:
     sample.add_argument("--centres", type=int, default=256, help="FPS patch centres (default 256)")
     sample.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
     sample.set_defaults(run=_cmd_sample)
+
+    icp = commands.add_parser(
+        "icp", help="d_ICP between two shapes, and the transform mapping A onto B"
+    )
+    icp.add_argument("a", help="mesh or point file (or PartNet shape folder) A")
+    icp.add_argument("b", help="mesh or point file (or PartNet shape folder) B")
+    icp.add_argument(
+        "--points", type=int, default=4096, help="points sampled from a mesh (default 4096)"
+    )
+    icp.add_argument("--restarts", type=int, default=30, help="ICP restarts (default 30)")
+    icp.add_argument("--method", choices=["fast", "literal"], default="fast", help="default: fast")
+    icp.add_argument("--seed", type=int, default=0, help="sampling and restart seed (default 0)")
+    icp.set_defaults(run=_cmd_icp)
 
     index = commands.add_parser(
         "index", help="index a PartNet root (categories, splits, part counts)"
