@@ -82,6 +82,16 @@ def generator() -> torch.Generator:
     return torch.Generator().manual_seed(2024)
 
 
+@pytest.fixture(autouse=True, scope="module")
+def one_torch_thread():
+    """These tensors are small: a second thread buys nothing, and on a shared CPU its
+    spinning OpenMP barriers slow every one of the many small operations."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
 # ---------------------------------------------------------------------------------------
 # Invariance
 # ---------------------------------------------------------------------------------------

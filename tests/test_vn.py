@@ -27,6 +27,16 @@ from partsym.nn.vn import (
 ATOL = 1e-9
 
 
+@pytest.fixture(autouse=True, scope="module")
+def one_torch_thread():
+    """These tensors are small: a second thread buys nothing, and on a shared CPU its
+    spinning OpenMP barriers slow every one of the many small operations."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
 def random_orthogonal(generator: torch.Generator, determinant: int) -> torch.Tensor:
     """A random (3, 3) orthogonal matrix with the given determinant (+1 or -1), float64."""
     q, r = torch.linalg.qr(torch.randn(3, 3, generator=generator, dtype=torch.float64))

@@ -45,6 +45,7 @@ TINY = {
     "sample": {"points": 2048, "centres": 32},
     "patches": {"sizes": [128, 256], "points_per_patch": 64},
     "views": {"counts": [4, 2]},
+    "icp": {"patches": 6, "size": 256},
 }
 
 
@@ -64,6 +65,9 @@ def test_invalid_config_is_rejected(tmp_path):
     result = snakemake(tmp_path, "-n", "results/x/clouds_chair.csv", config={"run": "x", "sample": {"points": -1}},
                        check=False)
     assert result.returncode != 0 and "points" in result.stdout + result.stderr
+    mismatch = {"run": "x", "patches": {"sizes": [512]}, "views": {"counts": [4]}}
+    result = snakemake(tmp_path, "-n", "results/x/clouds_chair.csv", config=mismatch, check=False)
+    assert result.returncode != 0 and "icp.size must be one of patches.sizes" in result.stdout + result.stderr
 
 
 def test_tiny_synthetic_run_caches_and_reuses(tmp_path):
@@ -121,7 +125,8 @@ def test_bad_shape_is_recorded_and_skipped(tmp_path):
                                  {"anno_id": "9999", "model_id": "missing"}]))
     config = {"run": "pn", "dataset": {"kind": "partnet", "root": str(root), "categories": ["Chair"]},
               "sample": {"points": 1024, "centres": 8},
-              "patches": {"sizes": [128], "points_per_patch": 32}, "views": {"counts": [4]}}
+              "patches": {"sizes": [128], "points_per_patch": 32}, "views": {"counts": [4]},
+              "icp": {"patches": 4, "size": 128}}
     snakemake(tmp_path / "work", "results/pn/clouds_chair.csv", "results/pn/patches_chair.csv", config=config)
     patches = pd.read_csv(tmp_path / "work/results/pn/patches_chair.csv").set_index("sid")
     assert patches.loc[1234, "status"] == "ok" and patches.loc[1234, "patches"] == 8
