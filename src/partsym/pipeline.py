@@ -108,19 +108,12 @@ def sample_job(
     from partsym.cloud import sample_shape, save_cloud, save_cloud_failure
     from partsym.io import load_any
 
-    try:
+    def work() -> None:
         cloud = sample_shape(load_any(shape_path), points, centres, seed=seed)
-    except InputError as error:
-        log.error("skipping shape: %s", error)
-        save_cloud_failure(output, str(error))
-        return False
-    except Exception as error:  # an unexpected failure on one shape must not stop a dataset run
-        log.exception("skipping shape %s after an internal error", shape_path)
-        save_cloud_failure(output, f"{shape_path}: internal error {type(error).__name__}: {error}")
-        return False
-    save_cloud(cloud, output)
-    log.info("sampled %s: %d points, %d centres", shape_path, len(cloud), len(cloud.centres))
-    return True
+        save_cloud(cloud, output)
+        log.info("sampled %s: %d points, %d centres", shape_path, len(cloud), len(cloud.centres))
+
+    return _run_job(output, str(shape_path), work, record_failure=save_cloud_failure)
 
 
 def sample_status_table(clouds: dict[str, str | os.PathLike], index: pd.DataFrame) -> pd.DataFrame:
@@ -176,21 +169,27 @@ def sample_status_table(clouds: dict[str, str | os.PathLike], index: pd.DataFram
     )
 
 
-def _run_store_job(output: str | os.PathLike, what: str, work) -> bool:
-    """Run ``work()`` (which writes ``output``); on failure write a failure record instead."""
+def _run_job(
+    output: str | os.PathLike, what: str, work, record_failure=write_store_failure
+) -> bool:
+    """Run ``work()`` (which writes ``output``); on failure record the problem there instead.
+
+    ``record_failure(output, message)`` writes the failure record in the artefact's
+    own format (a Zarr store by default, ``save_cloud_failure`` for clouds).
+    """
     try:
         work()
     except ShapeFailed as upstream:
         log.warning("skipping %s: upstream stage failed: %s", what, upstream.message)
-        write_store_failure(output, upstream.message)
+        record_failure(output, upstream.message)
         return False
     except InputError as error:
         log.error("skipping %s: %s", what, error)
-        write_store_failure(output, str(error))
+        record_failure(output, str(error))
         return False
     except Exception as error:  # one shape's internal error must not stop a dataset run
         log.exception("skipping %s after an internal error", what)
-        write_store_failure(output, f"{what}: internal error {type(error).__name__}: {error}")
+        record_failure(output, f"{what}: internal error {type(error).__name__}: {error}")
         return False
     return True
 
@@ -227,7 +226,7 @@ def patch_job(
             time.perf_counter() - started,
         )
 
-    return _run_store_job(output, str(cloud_path), work)
+    return _run_job(output, str(cloud_path), work)
 
 
 def view_job(
@@ -269,7 +268,7 @@ def view_job(
         write_view_store(output, views, attrs={"cloud": str(cloud_path), "key": key})
         log.info("%s: %d view pairs", cloud_path, len(views.size))
 
-    return _run_store_job(output, str(cloud_path), work)
+    return _run_job(output, str(cloud_path), work)
 
 
 def patch_status_table(
@@ -428,7 +427,7 @@ def icp_matrix_job(
         shutil.rmtree(partial_path, ignore_errors=True)
         log.info("%s: ICP matrix %dx%d written to %s", cloud_path, n_patches, n_patches, output)
 
-    return _run_store_job(output, str(cloud_path), work)
+    return _run_job(output, str(cloud_path), work)
 
 
 def _write_icp_store(path: Path, matrix: np.ndarray, centres: np.ndarray, params: dict) -> None:
@@ -493,6 +492,8 @@ def read_icp_store(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, dic
 
 def icp_status_table(stores: dict[str, str | os.PathLike], index: pd.DataFrame) -> pd.DataFrame:
     """One row per training shape: its ICP matrix (size, d_ICP quantiles, pairs ≤ δ_sim) or why not."""
+    from partsym.icp import DELTA_SIM
+
     info = index.set_index("sid")
     rows = []
     for sid, path in stores.items():
@@ -505,7 +506,7 @@ def icp_status_table(stores: dict[str, str | os.PathLike], index: pd.DataFrame) 
                 "patches": len(matrix),
                 "median_dicp": float(np.median(upper)),
                 "min_dicp": float(upper.min()),
-                "pairs_below_0.005": int((upper <= 0.005).sum()),
+                "pairs_below_delta_sim": int((upper <= DELTA_SIM).sum()),
                 "reused_rows": int(params.get("reused_rows", 0)),
                 "message": "",
             }
@@ -522,7 +523,7 @@ def icp_status_table(stores: dict[str, str | os.PathLike], index: pd.DataFrame) 
         "patches",
         "median_dicp",
         "min_dicp",
-        "pairs_below_0.005",
+        "pairs_below_delta_sim",
         "reused_rows",
         "message",
     ]
