@@ -18,6 +18,10 @@ include: "workflow/rules/data.smk"
 include: "workflow/rules/sample.smk"
 include: "workflow/rules/patches.smk"
 include: "workflow/rules/icp.smk"
+include: "workflow/rules/annotate.smk"
+include: "workflow/rules/train.smk"
+include: "workflow/rules/detect.smk"
+include: "workflow/rules/bench.smk"
 
 
 rule all:

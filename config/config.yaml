@@ -42,3 +42,70 @@ icp:
   method: fast
   seed: 0
   row_block: 4
+
+annotate:
+  # SymPartNet protocol (DESIGN §5): part x part d_ICP on every shape, ground-truth
+  # groups = connected components of d_ICP <= delta_sym on test shapes.
+  points_per_part: 1024
+  max_parts: 30
+  seed: 0
+  # delta_sym per category; a category left out (or null) is calibrated on the
+  # train+val shapes against the generator's gt_groups.json (synthetic only).
+  # Real PartNet has no constructed groups: give a number per category.
+  delta_sym: {}
+  calibration_grid: {start: 0.0005, stop: 0.05, num: 25}
+
+train:
+  # One encoder per method, trained on the train split of every configured category;
+  # validated on the val split's ICP matrices. device: auto = CUDA when present.
+  device: auto
+  seed: 0
+  encoder: fast
+  checkpoint_every: 1
+  symcl:
+    epochs: 12
+    batch_size: 64
+    lr: 0.002
+    weight_decay: 0.0001
+    temperature: 0.1
+    warmup_epochs: 1
+  symml:
+    init: symcl
+    epochs: 12
+    batch_patches: 16
+    batches_per_shape: 4
+    lr: 0.001
+    weight_decay: 0.0001
+    warmup_epochs: 1
+
+detect:
+  batch_size: 256
+  hdbscan:
+    min_cluster_size: 4
+    min_samples: 2
+    cluster_selection_epsilon: 0.0
+  # Patch centres closer than this many times the median nearest-centre geodesic
+  # spacing are neighbours when splitting a cluster into regions.
+  neighbourhood: 1.5
+  # Refinement adds points within refine_epsilon (times the median point spacing)
+  # of a region's points.
+  refine_epsilon: 2.0
+  delta_sim: 0.005
+  max_regions: 30
+  grow: true
+  grow_steps: 100
+  grow_delta: 0.01
+  seed: 0
+
+bench:
+  # Models in the benchmark tables (see docs/benchmark.md).
+  models: [symcl, symml, untrained, descriptor, oracle]
+  part_points: 512
+  iou_points: 4096
+  # PSB with the ICP oracle is O(patches^2) ICP runs: on this many test shapes per
+  # category, with this many patches per shape.
+  oracle_shapes: 2
+  oracle_patches: 64
+  # delta_sym per model for PSPSB: the best pooled F1 over this many thresholds
+  # (quantiles of the calibration shapes' part distances), train+val shapes only.
+  sweep_points: 40

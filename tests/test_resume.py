@@ -13,7 +13,7 @@ import pytest
 import yaml
 import zarr
 
-from partsym.pipeline import _icp_patch_clouds, read_icp_store
+from partsym.pipeline import icp_patch_clouds, read_icp_store
 
 REPO = Path(__file__).resolve().parents[1]
 SNAKEMAKE = REPO / ".venv" / "bin" / "snakemake"
@@ -88,7 +88,7 @@ def test_killed_icp_run_resumes_without_recomputing(tmp_path):
 
     cloud = next((tmp_path / "results/cache/sample").glob("*/*.npz"))
     patches = next((tmp_path / "results/cache/patches").glob(f"*/{cloud.stem}.zarr"))
-    clouds, _ = _icp_patch_clouds(cloud, patches, N_PATCHES, 256)
+    clouds, _ = icp_patch_clouds(cloud, patches, N_PATCHES, 256)
     reference = icp_distance_matrix(clouds, method="literal", seed=0, n_jobs=2)
     np.testing.assert_array_equal(matrix, reference)
 

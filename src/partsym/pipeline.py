@@ -316,7 +316,7 @@ def patch_status_table(
 ICP_FORMAT = "partsym.icp"
 
 
-def _icp_patch_clouds(
+def icp_patch_clouds(
     cloud_path, patch_path, n_patches: int, size: int
 ) -> tuple[list[np.ndarray], np.ndarray]:
     """The first ``n_patches`` patches of one size (the FPS order of the centres makes them an FPS)."""
@@ -391,7 +391,7 @@ def icp_matrix_job(
     partial_path = output.with_name(output.name.replace(".zarr", ".partial.zarr"))
 
     def work() -> None:
-        clouds, centres = _icp_patch_clouds(cloud_path, patch_path, n_patches, size)
+        clouds, centres = icp_patch_clouds(cloud_path, patch_path, n_patches, size)
         params = {
             "n_patches": n_patches,
             "size": size,

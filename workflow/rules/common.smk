@@ -30,6 +30,37 @@ ICP_KEY = stage_key(
     "icp", {k: v for k, v in config["icp"].items() if k != "row_block"}, PATCH_KEY
 )
 
+# Part clouds and the part x part d_ICP matrix of every shape (annotate stage).
+PARTS_KEY = stage_key(
+    "parts",
+    {k: config["annotate"][k] for k in ("points_per_part", "seed")} | {"icp": config["icp"]},
+    DATA_KEY,
+)
+# Ground-truth groups: the thresholds (given or calibrated) decide them.
+GT_KEY = stage_key(
+    "gt",
+    {k: config["annotate"][k] for k in ("max_parts", "delta_sym", "calibration_grid")},
+    PARTS_KEY,
+)
+# Encoders. Validation reads the val split's ICP matrices, so ICP_KEY is upstream of both.
+TRAIN_COMMON = {k: config["train"][k] for k in ("device", "seed", "encoder", "checkpoint_every")}
+SYMCL_KEY = stage_key(
+    "symcl", TRAIN_COMMON | {"symcl": config["train"]["symcl"]}, VIEW_KEY + ICP_KEY
+)
+SYMML_KEY = stage_key(
+    "symml",
+    TRAIN_COMMON | {"symml": config["train"]["symml"]},
+    ICP_KEY + (SYMCL_KEY if config["train"]["symml"]["init"] == "symcl" else ""),
+)
+UNTRAINED_KEY = stage_key("untrained", {k: TRAIN_COMMON[k] for k in ("seed", "encoder")})
+MODEL_KEYS = {"symcl": SYMCL_KEY, "symml": SYMML_KEY, "untrained": UNTRAINED_KEY}
+
+
+def model_path(name):
+    """The encoder file of a trained (or untrained) model of this config."""
+    return f"{CACHE}/models/{name}/{MODEL_KEYS[name]}/encoder.pt"
+
+
 if len(config["views"]["counts"]) != len(config["patches"]["sizes"]):
     raise WorkflowError("views.counts needs one entry per patches.sizes entry")
 if config["icp"]["size"] not in config["patches"]["sizes"]:
@@ -78,3 +109,22 @@ def train_sids_of(category_slug_name):
 
 def shape_seed(seed, sid):
     return derive_seed(seed, sid)
+
+
+def split_sids(*splits):
+    """Shape ids of every configured category in the given splits."""
+    return [s.sid for s in SHAPES if s.split in splits]
+
+
+def icp_sids_of(category_slug_name):
+    """Shapes with a patch ICP matrix: train (SymML supervision) and val (validation)."""
+    return sids_of(category_slug_name, splits=("train", "val"))
+
+
+def test_sids_of(category_slug_name):
+    return sids_of(category_slug_name, splits=("test",))
+
+
+def calibration_sids_of(category_slug_name):
+    """Thresholds are chosen on these shapes, never on the test split."""
+    return sids_of(category_slug_name, splits=("train", "val"))

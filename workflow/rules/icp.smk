@@ -1,4 +1,4 @@
-# ICP stage: the d_ICP matrix between FPS-chosen patches of every training shape.
+# ICP stage: the d_ICP matrix between FPS-chosen patches of every train and val shape.
 # Progress lives in {sid}.partial.zarr beside the declared output, so a killed job
 # resumes with --rerun-incomplete instead of starting over.
 
@@ -28,7 +28,7 @@ rule icp:
 rule icp_table:
     input:
         index=rules.dataset.output.index,
-        stores=lambda wc: expand(rules.icp.output.store, sid=train_sids_of(wc.category)),
+        stores=lambda wc: expand(rules.icp.output.store, sid=icp_sids_of(wc.category)),
     output:
         table=f"{RUN_DIR}/icp_{{category}}.csv",
     log:
@@ -36,6 +36,6 @@ rule icp_table:
     conda:
         ENV
     params:
-        sids=lambda wc: train_sids_of(wc.category),
+        sids=lambda wc: icp_sids_of(wc.category),
     script:
         "../scripts/icp_table.py"

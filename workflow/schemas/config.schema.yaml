@@ -106,3 +106,98 @@ properties:
         minimum: 1
         default: 4
         description: rows computed between two saves of the partial matrix
+  annotate:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      points_per_part: {type: integer, minimum: 16, default: 1024}
+      max_parts: {type: integer, minimum: 2, default: 30}
+      seed: {type: integer, minimum: 0, default: 0}
+      delta_sym:
+        type: object
+        default: {}
+        additionalProperties: {type: [number, "null"], exclusiveMinimum: 0}
+        description: per category (as in dataset.categories); missing or null = calibrated (synthetic only)
+      calibration_grid:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          start: {type: number, exclusiveMinimum: 0, default: 0.0005}
+          stop: {type: number, exclusiveMinimum: 0, default: 0.05}
+          num: {type: integer, minimum: 2, default: 25}
+  train:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      device: {type: string, enum: [auto, cpu, cuda], default: auto}
+      seed: {type: integer, minimum: 0, default: 0}
+      encoder: {type: string, enum: [fast, paper], default: fast}
+      checkpoint_every:
+        type: integer
+        minimum: 1
+        default: 1
+        description: epochs between two resume checkpoints
+      symcl:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          epochs: {type: integer, minimum: 1, default: 12}
+          batch_size: {type: integer, minimum: 2, default: 64}
+          lr: {type: number, exclusiveMinimum: 0, default: 0.002}
+          weight_decay: {type: number, minimum: 0, default: 0.0001}
+          temperature: {type: number, exclusiveMinimum: 0, default: 0.1}
+          warmup_epochs: {type: integer, minimum: 0, default: 1}
+      symml:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          init: {type: string, enum: [symcl, scratch], default: symcl}
+          epochs: {type: integer, minimum: 1, default: 12}
+          batch_patches: {type: integer, minimum: 3, default: 16}
+          batches_per_shape: {type: integer, minimum: 1, default: 4}
+          lr: {type: number, exclusiveMinimum: 0, default: 0.001}
+          weight_decay: {type: number, minimum: 0, default: 0.0001}
+          warmup_epochs: {type: integer, minimum: 0, default: 1}
+  detect:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      batch_size: {type: integer, minimum: 1, default: 256}
+      hdbscan:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          min_cluster_size: {type: integer, minimum: 2, default: 4}
+          min_samples: {type: integer, minimum: 1, default: 2}
+          cluster_selection_epsilon: {type: number, minimum: 0, default: 0.0}
+      neighbourhood: {type: number, exclusiveMinimum: 0, default: 1.5}
+      refine_epsilon: {type: number, minimum: 0, default: 2.0}
+      delta_sim: {type: number, exclusiveMinimum: 0, default: 0.005}
+      max_regions: {type: integer, minimum: 2, default: 30}
+      grow: {type: boolean, default: true}
+      grow_steps: {type: integer, minimum: 1, default: 100}
+      grow_delta: {type: number, exclusiveMinimum: 0, default: 0.01}
+      seed: {type: integer, minimum: 0, default: 0}
+  bench:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      models:
+        type: array
+        items: {type: string, enum: [symcl, symml, untrained, descriptor, oracle]}
+        minItems: 1
+        uniqueItems: true
+        default: [symcl, symml, untrained, descriptor, oracle]
+      part_points: {type: integer, minimum: 16, default: 512}
+      iou_points: {type: integer, minimum: 16, default: 4096}
+      oracle_shapes: {type: integer, minimum: 0, default: 2}
+      oracle_patches: {type: integer, minimum: 2, default: 64}
+      sweep_points: {type: integer, minimum: 2, default: 40}

@@ -1,0 +1,1 @@
+# annotate stage (in progress).

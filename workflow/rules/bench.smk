@@ -1,0 +1,1 @@
+# bench stage (in progress).
