@@ -66,3 +66,70 @@ def test_synthetic_chair_parts_against_constructed_groups(tmp_path):
     scores = pair_scores(threshold_groups(matrix, 0.005), truth)
     # Copies are found; near-misses may merge (d_ICP is scale invariant), so only recall is firm.
     assert scores.recall >= 0.9
+
+
+@pytest.fixture(scope="module")
+def chair_parts(tmp_path_factory):
+    from partsym.annotate import annotate_parts
+    from partsym.datasets import synthetic
+
+    root = tmp_path_factory.mktemp("annotate")
+    spec = synthetic.plan(categories=("Chair",), per_category=1, seed=0)[0]
+    directory = synthetic.write_shape(synthetic.generate_shape(spec), root)
+    return directory, annotate_parts(directory, points_per_part=256, icp={"restarts": 10}, n_jobs=2)
+
+
+def test_part_store_round_trip_and_corruption(chair_parts, tmp_path):
+    from partsym.annotate import load_part_set, save_part_set, save_part_set_failure
+    from partsym.errors import InputError
+    from partsym.io.store import ShapeFailed
+
+    _, parts = chair_parts
+    p = len(parts.part_ids)
+    assert parts.clouds.shape == (p, 256, 3) and parts.matrix.shape == (p, p)
+    assert np.allclose(parts.matrix, parts.matrix.T) and parts.constructed
+    path = tmp_path / "parts.npz"
+    save_part_set(parts, path)
+    again = load_part_set(path)
+    assert np.array_equal(again.matrix, parts.matrix) and again.constructed == parts.constructed
+    assert again.part_names == parts.part_names and again.params == parts.params
+    raw = bytearray(path.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF
+    path.write_bytes(bytes(raw))
+    with pytest.raises(InputError, match="parts.npz"):
+        load_part_set(path)
+    save_part_set_failure(path, "broken.obj: not a mesh")
+    with pytest.raises(ShapeFailed):
+        load_part_set(path)
+
+
+def test_shapes_over_max_parts_are_skipped(chair_parts):
+    from partsym.annotate import annotate_parts, ground_truth
+
+    directory, parts = chair_parts
+    limit = len(parts.part_ids) - 1
+    skipped = annotate_parts(directory, points_per_part=64, max_parts=limit)
+    assert skipped.matrix is None and f"max_parts {limit}" in skipped.skipped
+    record = ground_truth(skipped, 0.005)
+    assert record["groups"] == [] and record["skipped"] == skipped.skipped
+
+
+def test_delta_sym_choice_and_ground_truth(chair_parts):
+    from partsym.annotate import choose_delta_sym, ground_truth
+    from partsym.errors import InputError
+
+    _, parts = chair_parts
+    given = choose_delta_sym("Chair", [], given=0.004)
+    assert given["delta_sym"] == 0.004 and given["source"] == "config"
+    chosen = choose_delta_sym("Chair", [parts], grid={"start": 1e-4, "stop": 0.1, "num": 30})
+    assert chosen["source"] == "calibrated" and len(chosen["sweep"]) == 30
+    best = max(row["f1"] for row in chosen["sweep"])
+    assert next(r for r in chosen["sweep"] if r["threshold"] == chosen["delta_sym"])["f1"] == best
+    record = ground_truth(parts, chosen["delta_sym"], sid="s", category="Chair")
+    assert record["groups"] == threshold_groups(parts.matrix, chosen["delta_sym"])
+    for group, worst in zip(record["groups"], record["group_icp"], strict=True):
+        assert worst <= chosen["delta_sym"] * len(group)  # chained components can exceed δ
+    assert 0.0 <= record["precision"] <= 1.0 and 0.0 <= record["recall"] <= 1.0
+    real = type(parts)(**{**parts.__dict__, "constructed": None})
+    with pytest.raises(InputError, match="set annotate.delta_sym"):
+        choose_delta_sym("Chair", [real])

@@ -110,6 +110,31 @@ def test_tiny_patch_stage(tmp_path):
     assert planned.get("patches") == 2 and "sample" not in planned and "dataset" not in planned
 
 
+def test_tiny_annotate_stage(tmp_path):
+    config = dict(TINY, annotate={"points_per_part": 128}, icp=dict(TINY["icp"], restarts=8))
+    snakemake(tmp_path, "results/tiny/annotate_chair.csv", config=config)
+    table = pd.read_csv(tmp_path / "results/tiny/annotate_chair.csv")
+    assert (table["status"] == "ok").all() and len(table) == 2
+    assert table["delta_sym"].nunique() == 1 and (table["constructed_groups"] > 0).all()
+    assert table["precision"].between(0, 1).all() and table["recall"].between(0, 1).all()
+    # The threshold was calibrated on train+val shapes only.
+    (choice,) = (tmp_path / "results/cache/gt").glob("*/delta/chair.json")
+    calibrated = json.loads(choice.read_text())
+    assert calibrated["source"] == "calibrated"
+    assert calibrated["shapes"] == int((table["split"] != "test").sum())
+    # A given threshold replaces calibration and needs no calibration shapes.
+    given = dict(config, run="given", annotate=dict(config["annotate"], delta_sym={"Chair": 0.01}))
+    result = snakemake(tmp_path, "-n", "results/given/annotate_chair.csv", config=given)
+    planned = planned_jobs(result.stdout)
+    assert "parts" not in planned and planned["gt"] == 2
+
+
+def test_partnet_needs_given_delta_sym(tmp_path):
+    config = {"run": "pn", "dataset": {"kind": "partnet", "root": str(tmp_path), "categories": ["Chair"]}}
+    result = snakemake(tmp_path, "-n", "results/pn/clouds_chair.csv", config=config, check=False)
+    assert result.returncode != 0 and "annotate.delta_sym must be given" in result.stdout + result.stderr
+
+
 def test_bad_shape_is_recorded_and_skipped(tmp_path):
     sys.path.insert(0, str(REPO / "tests"))
     from test_partnet import write_minimal_partnet

@@ -30,20 +30,26 @@ ICP_KEY = stage_key(
     "icp", {k: v for k, v in config["icp"].items() if k != "row_block"}, PATCH_KEY
 )
 
-# Part clouds and the part x part d_ICP matrix of every shape (annotate stage).
+# Part clouds and the part x part d_ICP matrix of every shape (annotate stage);
+# shapes with more than max_parts parts are skipped, so max_parts belongs here.
 PARTS_KEY = stage_key(
     "parts",
-    {k: config["annotate"][k] for k in ("points_per_part", "seed")} | {"icp": config["icp"]},
+    {k: config["annotate"][k] for k in ("points_per_part", "max_parts", "seed")}
+    | {
+        "icp": {k: config["icp"][k] for k in ("restarts", "max_iter", "method", "seed")}
+    },
     DATA_KEY,
 )
 # Ground-truth groups: the thresholds (given or calibrated) decide them.
 GT_KEY = stage_key(
     "gt",
-    {k: config["annotate"][k] for k in ("max_parts", "delta_sym", "calibration_grid")},
+    {k: config["annotate"][k] for k in ("delta_sym", "calibration_grid")},
     PARTS_KEY,
 )
 # Encoders. Validation reads the val split's ICP matrices, so ICP_KEY is upstream of both.
-TRAIN_COMMON = {k: config["train"][k] for k in ("device", "seed", "encoder", "checkpoint_every")}
+TRAIN_COMMON = {
+    k: config["train"][k] for k in ("device", "seed", "encoder", "checkpoint_every")
+}
 SYMCL_KEY = stage_key(
     "symcl", TRAIN_COMMON | {"symcl": config["train"]["symcl"]}, VIEW_KEY + ICP_KEY
 )
@@ -52,7 +58,9 @@ SYMML_KEY = stage_key(
     TRAIN_COMMON | {"symml": config["train"]["symml"]},
     ICP_KEY + (SYMCL_KEY if config["train"]["symml"]["init"] == "symcl" else ""),
 )
-UNTRAINED_KEY = stage_key("untrained", {k: TRAIN_COMMON[k] for k in ("seed", "encoder")})
+UNTRAINED_KEY = stage_key(
+    "untrained", {k: TRAIN_COMMON[k] for k in ("seed", "encoder")}
+)
 MODEL_KEYS = {"symcl": SYMCL_KEY, "symml": SYMML_KEY, "untrained": UNTRAINED_KEY}
 
 
@@ -69,6 +77,18 @@ if config["icp"]["patches"] > config["sample"]["centres"]:
     raise WorkflowError("icp.patches may not exceed sample.centres")
 if max(config["patches"]["sizes"]) > config["sample"]["points"]:
     raise WorkflowError("patches.sizes may not exceed sample.points")
+
+if config["dataset"]["kind"] != "synthetic":
+    missing = [
+        c
+        for c in config["dataset"]["categories"]
+        if config["annotate"]["delta_sym"].get(c) is None
+    ]
+    if missing:
+        raise WorkflowError(
+            f"annotate.delta_sym must be given for {missing}: without the generator's "
+            "constructed groups the ground-truth threshold cannot be calibrated"
+        )
 
 DATA_DIR = f"{CACHE}/data/{DATA_KEY}"
 if config["dataset"]["kind"] == "synthetic":
@@ -128,3 +148,12 @@ def test_sids_of(category_slug_name):
 def calibration_sids_of(category_slug_name):
     """Thresholds are chosen on these shapes, never on the test split."""
     return sids_of(category_slug_name, splits=("train", "val"))
+
+
+def category_slug_of(sid):
+    return category_slug(SHAPE_BY_SID[sid].category)
+
+
+def given_delta_sym(category_slug_name):
+    """The configured delta_sym of a category, or None (calibrate it)."""
+    return config["annotate"]["delta_sym"].get(CATEGORY_BY_SLUG[category_slug_name])

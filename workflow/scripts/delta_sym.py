@@ -1,0 +1,13 @@
+"""Snakemake shim: delta_sym of one category (configured, or calibrated on train+val)."""
+
+from partsym.pipeline import delta_sym_job, log_to_file
+
+snakemake = globals()["snakemake"]
+log_to_file(snakemake.log[0])
+delta_sym_job(
+    snakemake.params.category,
+    list(snakemake.input.stores),
+    snakemake.output.choice,
+    given=snakemake.params.given,
+    grid=snakemake.params.grid,
+)
