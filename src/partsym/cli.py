@@ -124,6 +124,36 @@ def _cmd_index(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_detect(args: argparse.Namespace) -> int:
+    from partsym.detect import detect, write_detection
+
+    detection = detect(
+        args.shape,
+        model=args.model,
+        seed=args.seed,
+        n_points=args.points,
+        n_centres=args.centres,
+        sizes=tuple(args.sizes),
+        grow=False if args.no_grow else None,
+        n_jobs=args.jobs,
+        progress=not args.quiet,
+    )
+    written = write_detection(detection, args.output)
+    print(
+        json.dumps(
+            {
+                "source": detection.cloud.meta.get("source"),
+                "symmetries": len(detection.symmetries),
+                "regions": [len(s.regions) for s in detection.symmetries],
+                "counts": {k: v for k, v in detection.counts.items() if k != "centre_spacing"},
+                "seconds": {k: round(v, 2) for k, v in detection.timings.items()},
+                "written": [str(p) for p in written],
+            }
+        )
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="partsym", description="Partial extrinsic symmetry detection in 3D shapes."
@@ -178,6 +208,36 @@ def build_parser() -> argparse.ArgumentParser:
     index.add_argument("--categories", nargs="+", help="PartNet category names (default: all)")
     index.add_argument("-o", "--output", help="write the index as Parquet")
     index.set_defaults(run=_cmd_index)
+
+    detect_cmd = commands.add_parser(
+        "detect", help="detect partial symmetries of one shape (symmetries.json, PLYs, preview)"
+    )
+    detect_cmd.add_argument("shape", help="mesh or point file, or a PartNet shape folder")
+    detect_cmd.add_argument("-o", "--output", required=True, type=Path, help="output folder")
+    detect_cmd.add_argument(
+        "--model",
+        default="pretrained-symcl",
+        help="pretrained-symcl (default), pretrained-symml, descriptor, or an encoder .pt file",
+    )
+    detect_cmd.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    detect_cmd.add_argument(
+        "--points", type=int, default=2**14, help="points to sample (default 16384)"
+    )
+    detect_cmd.add_argument(
+        "--centres", type=int, default=256, help="FPS patch centres (default 256)"
+    )
+    detect_cmd.add_argument(
+        "--sizes",
+        type=int,
+        nargs="+",
+        default=[512, 1024, 2048],
+        help="patch sizes (default 512 1024 2048)",
+    )
+    detect_cmd.add_argument("--no-grow", action="store_true", help="skip region growing")
+    detect_cmd.add_argument(
+        "--jobs", type=int, default=2, help="worker processes/threads (default 2)"
+    )
+    detect_cmd.set_defaults(run=_cmd_detect)
     return parser
 
 

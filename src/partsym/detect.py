@@ -1,0 +1,581 @@
+"""Partial symmetry detection end to end, and its output files.
+
+The chain (DESIGN §3, paper §3.4-3.5)::
+
+    shape -> sample (cloud + FPS centres) -> geodesic patches (S sizes)
+          -> embed all C*S patches          (partsym.embedding)
+          -> cosine distance + HDBSCAN      (partsym.cluster)
+          -> regions per cluster, refined   (partsym.regions)
+          -> duplicates merged, ICP check   (partsym.verify)
+          -> region growing                 (partsym.grow)
+
+One :class:`~partsym.geodesic.GeodesicSolver` serves the patches, the centre
+neighbourhood and growing. :func:`detect` runs everything for one shape; the
+workflow calls the stage functions (:func:`find_symmetries`,
+:func:`grow_symmetries`) with artefacts read from disk. ``docs/detect.md``
+documents the parameters and the ``symmetries.json`` schema.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import sys
+import time
+from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from partsym import __version__
+from partsym.cloud import Cloud, sample_shape
+from partsym.errors import InputError
+from partsym.geodesic import GeodesicSolver
+from partsym.grow import Growth, grow_regions
+from partsym.icp import Alignment
+from partsym.patches import PatchSet, compute_patches
+from partsym.regions import (
+    Hypothesis,
+    Refiner,
+    centre_neighbourhood,
+    hypotheses_from_labels,
+    merge_duplicates,
+)
+from partsym.verify import REASONS, verify_regions
+
+__all__ = [
+    "DEFAULT_PARAMS",
+    "SYMMETRIES_FORMAT",
+    "Detection",
+    "Symmetry",
+    "detect",
+    "detection_params",
+    "detection_record",
+    "find_symmetries",
+    "grow_symmetries",
+    "group_recall",
+    "gt_part_groups",
+    "growth_record",
+    "symmetry_record",
+    "write_detection",
+]
+
+SYMMETRIES_FORMAT = "partsym.symmetries"
+SYMMETRIES_VERSION = 1
+
+#: The ``detect:`` section of ``config/config.yaml``, as defaults.
+DEFAULT_PARAMS: dict[str, Any] = {
+    "batch_size": 256,
+    "hdbscan": {"min_cluster_size": 4, "min_samples": 2, "cluster_selection_epsilon": 0.0},
+    "neighbourhood": 1.5,
+    "refine_epsilon": 2.0,
+    "delta_sim": 0.005,
+    "max_regions": 30,
+    "grow": True,
+    "grow_steps": 100,
+    "grow_delta": 0.01,
+    "seed": 0,
+}
+
+
+def detection_params(params: dict | None = None) -> dict[str, Any]:
+    """The defaults updated by ``params`` (nested for ``hdbscan``); unknown keys raise.
+
+    Raises
+    ------
+    InputError
+        An unknown key.
+    """
+    merged = copy.deepcopy(DEFAULT_PARAMS)
+    for key, value in (params or {}).items():
+        if key not in merged:
+            raise InputError(None, f"unknown detect parameter {key!r}; known: {sorted(merged)}")
+        if key == "hdbscan":
+            unknown = set(value) - set(merged["hdbscan"])
+            if unknown:
+                raise InputError(None, f"unknown hdbscan parameters {sorted(unknown)}")
+            merged["hdbscan"].update(value)
+        else:
+            merged[key] = value
+    return merged
+
+
+@dataclass
+class Symmetry:
+    """One accepted symmetry.
+
+    Attributes
+    ----------
+    regions : list of (m_i,) int64
+        Sorted cloud indices per region; region 0 is the reference.
+    pairwise : (R, R) float64
+        d_ICP between regions.
+    alignments : list of Alignment
+        Region 0 onto region ``j`` for ``j = 1 .. R-1`` (cloud coordinates).
+    clusters : list of int
+        The HDBSCAN clusters that gave these regions.
+    growth : Growth or None
+        Grown regions and their d_ICP curve (None before or without growing).
+    """
+
+    regions: list[np.ndarray]
+    pairwise: np.ndarray
+    alignments: list[Alignment]
+    clusters: list[int]
+    growth: Growth | None = None
+
+
+@dataclass
+class Detection:
+    """Everything :func:`detect` found for one shape.
+
+    Attributes
+    ----------
+    cloud : Cloud
+    patches : PatchSet
+    features : (C * S, d) float32
+        Patch embeddings, size-major (:func:`partsym.embedding.patch_rows`).
+    labels : (C * S,) int64
+        HDBSCAN cluster per patch, ``-1`` for noise.
+    symmetries : list of Symmetry
+    counts : dict
+        Clusters, hypotheses, merged duplicates, rejections by reason.
+    params : dict
+        The detection parameters used.
+    model : dict
+        Name and provenance of the embedder.
+    timings : dict
+        Wall-clock seconds per stage (not written to ``symmetries.json``, which
+        must be reproducible byte for byte).
+    """
+
+    cloud: Cloud
+    patches: PatchSet
+    features: np.ndarray
+    labels: np.ndarray
+    symmetries: list[Symmetry]
+    counts: dict[str, Any]
+    params: dict[str, Any]
+    model: dict[str, Any]
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def _progress_bar(total: int, desc: str, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="", disable=not enabled, file=sys.stderr, leave=False)
+
+
+def find_symmetries(
+    points: np.ndarray,
+    patches: PatchSet,
+    labels: np.ndarray,
+    params: dict | None = None,
+    *,
+    solver: GeodesicSolver | None = None,
+    n_jobs: int = 2,
+    progress: bool = False,
+) -> tuple[list[Symmetry], dict[str, Any]]:
+    """Regions per cluster, duplicates merged, ICP-verified (the ``verify`` stage).
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        The cloud.
+    patches : PatchSet
+    labels : (C * S,) int
+        Cluster per patch row (size-major), ``-1`` noise.
+    params : dict, optional
+        Detection parameters (:func:`detection_params`).
+    solver : GeodesicSolver, optional
+        Reuse one built on ``points``.
+    n_jobs : int
+        ICP threads.
+    progress : bool
+        A tqdm bar over hypotheses on stderr.
+
+    Returns
+    -------
+    symmetries : list of Symmetry
+        Without growth.
+    counts : dict
+        ``clusters``, ``hypotheses``, ``duplicates_merged``, ``accepted`` and
+        ``rejected`` (reason -> count).
+    """
+    params = detection_params(params)
+    points = np.asarray(points, dtype=np.float32)
+    labels = np.asarray(labels, dtype=np.int64)
+    solver = solver or GeodesicSolver(points)
+    neighbourhood = centre_neighbourhood(solver, patches.centres, float(params["neighbourhood"]))
+    refiner = Refiner(solver, float(params["refine_epsilon"]), patches.n_fps)
+    raw = hypotheses_from_labels(labels, patches, neighbourhood, refiner)
+    hypotheses: list[Hypothesis] = merge_duplicates(raw)
+    rejected: Counter[str] = Counter()
+    symmetries = []
+    bar = _progress_bar(len(hypotheses), "verify", progress)
+    with ThreadPoolExecutor(max_workers=max(1, n_jobs)) as pool:
+        for hypothesis in hypotheses:
+            outcome = verify_regions(
+                points,
+                hypothesis.regions,
+                delta_sim=float(params["delta_sim"]),
+                max_regions=int(params["max_regions"]),
+                seed=int(params["seed"]),
+                pool=pool,
+            )
+            bar.update(1)
+            if not outcome.accepted:
+                rejected[outcome.reason] += 1
+                continue
+            symmetries.append(
+                Symmetry(
+                    regions=hypothesis.regions,
+                    pairwise=outcome.pairwise,
+                    alignments=outcome.alignments,
+                    clusters=hypothesis.clusters,
+                )
+            )
+    bar.close()
+    counts = {
+        "clusters": int(len(np.unique(labels[labels >= 0]))),
+        "hypotheses": len(raw),
+        "duplicates_merged": len(raw) - len(hypotheses),
+        "accepted": len(symmetries),
+        "rejected": {reason: int(rejected.get(reason, 0)) for reason in REASONS[1:]},
+        "centre_spacing": neighbourhood.spacing,
+    }
+    return symmetries, counts
+
+
+def grow_symmetries(
+    solver: GeodesicSolver,
+    symmetries: list[Symmetry],
+    params: dict | None = None,
+    *,
+    n_jobs: int = 2,
+    progress: bool = False,
+    search: str = "coarse",
+) -> list[Symmetry]:
+    """Grow every symmetry's regions (the ``grow`` stage); sets ``growth`` in place.
+
+    Returns
+    -------
+    list of Symmetry
+        The same objects.
+    """
+    params = detection_params(params)
+    bar = _progress_bar(len(symmetries), "grow", progress)
+    with ThreadPoolExecutor(max_workers=max(1, n_jobs)) as pool:
+        for symmetry in symmetries:
+            symmetry.growth = grow_regions(
+                solver,
+                symmetry.regions,
+                steps=int(params["grow_steps"]),
+                grow_delta=float(params["grow_delta"]),
+                search=search,
+                initial_pairwise=symmetry.pairwise,
+                seed=int(params["seed"]),
+                pool=pool,
+            )
+            bar.update(1)
+    bar.close()
+    return symmetries
+
+
+def detect(
+    shape_or_cloud: Any,
+    *,
+    model: Any = "pretrained-symcl",
+    params: dict | None = None,
+    seed: int = 0,
+    n_points: int = 16384,
+    n_centres: int = 256,
+    sizes: tuple[int, ...] = (512, 1024, 2048),
+    grow: bool | None = None,
+    n_jobs: int = 2,
+    progress: bool = False,
+) -> Detection:
+    """Detect partial extrinsic symmetries of one shape.
+
+    Parameters
+    ----------
+    shape_or_cloud : path, Shape or Cloud
+        A mesh or point file (or PartNet shape folder), a loaded
+        :class:`~partsym.io.mesh.Shape`, or an already sampled :class:`Cloud`
+        (then ``n_points``/``n_centres``/``seed`` of sampling are not used).
+    model : str, path, PatchEncoder or callable
+        See :func:`partsym.embedding.resolve_embedder` (``"pretrained-symcl"``,
+        ``"pretrained-symml"``, an encoder file, ``"descriptor"``, a callable).
+    params : dict, optional
+        Detection parameters (the config's ``detect:`` section; defaults
+        :data:`DEFAULT_PARAMS`).
+    seed : int
+        Sampling seed.
+    n_points, n_centres : int
+        Cloud size and patch centres (paper: 65536, 2048).
+    sizes : tuple of int
+        Patch sizes (paper: 512 .. 8192).
+    grow : bool, optional
+        Override ``params["grow"]``.
+    n_jobs : int
+        Worker processes for patches, threads for ICP.
+    progress : bool
+        tqdm bars on stderr.
+
+    Returns
+    -------
+    Detection
+
+    Raises
+    ------
+    InputError
+        Unreadable or degenerate input, a missing model, bad parameters.
+    """
+    from partsym.embedding import embed_patches, resolve_embedder
+
+    params = detection_params(params)
+    if grow is not None:
+        params["grow"] = bool(grow)
+    timings: dict[str, float] = {}
+    started = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal started
+        now = time.perf_counter()
+        timings[name] = now - started
+        started = now
+
+    embedder = resolve_embedder(model, batch_size=int(params["batch_size"]))
+    if isinstance(shape_or_cloud, Cloud):
+        cloud = shape_or_cloud
+    else:
+        from partsym.io import load_any
+        from partsym.io.mesh import Shape
+
+        shape = shape_or_cloud if isinstance(shape_or_cloud, Shape) else load_any(shape_or_cloud)
+        cloud = sample_shape(shape, n_points, n_centres, seed=seed)
+    sizes = tuple(sorted({int(s) for s in sizes}))
+    if max(sizes) > len(cloud):
+        raise InputError(
+            cloud.meta.get("source"),
+            f"largest patch size {max(sizes)} exceeds the cloud's {len(cloud)} points",
+        )
+    lap("sample")
+    solver = GeodesicSolver(cloud.points)
+    patches = compute_patches(cloud.points, cloud.centres, sizes, solver=solver, n_jobs=n_jobs)
+    lap("patches")
+    n_rows = len(cloud.centres) * len(sizes)
+    bar = _progress_bar(n_rows, "embed", progress)
+    features = embed_patches(
+        cloud.points, patches, embedder, batch_size=int(params["batch_size"]), progress=bar.update
+    )
+    bar.close()
+    lap("embed")
+    from partsym.cluster import cluster_embeddings
+
+    labels = cluster_embeddings(features, **params["hdbscan"])
+    lap("cluster")
+    symmetries, counts = find_symmetries(
+        cloud.points, patches, labels, params, solver=solver, n_jobs=n_jobs, progress=progress
+    )
+    lap("verify")
+    if params["grow"]:
+        grow_symmetries(solver, symmetries, params, n_jobs=n_jobs, progress=progress)
+    lap("grow")
+    model_info = {"name": embedder.name, **embedder.info}
+    return Detection(
+        cloud, patches, features, labels, symmetries, counts, params, model_info, timings
+    )
+
+
+# ------------------------------------------------------------------ records
+def _number(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
+
+
+def _matrix(values: np.ndarray) -> list[list[float | None]]:
+    return [[_number(v) for v in row] for row in np.asarray(values, dtype=np.float64)]
+
+
+def growth_record(growth: Growth) -> dict[str, Any]:
+    """JSON record of one symmetry's growth (see docs/detect.md)."""
+    scale = growth.d_geo_max / max(growth.steps - 1, 1)
+    return {
+        "regions": [region.astype(int).tolist() for region in growth.regions],
+        "region_sizes": [int(len(region)) for region in growth.regions],
+        "step": growth.step,
+        "steps": growth.steps,
+        "delta_d": growth.delta_d,
+        "d_geo_max": growth.d_geo_max,
+        "pairwise_d_icp": _matrix(growth.pairwise),
+        "curve": [
+            {"step": int(s), "delta_d": float(s * scale), "d_icp": float(v), "complete": bool(c)}
+            for s, v, c in zip(growth.evaluated, growth.curve, growth.complete, strict=True)
+        ],
+    }
+
+
+def symmetry_record(symmetry: Symmetry, index: int) -> dict[str, Any]:
+    """JSON record of one symmetry (see docs/detect.md)."""
+    return {
+        "id": index,
+        "clusters": [int(c) for c in symmetry.clusters],
+        "regions": [region.astype(int).tolist() for region in symmetry.regions],
+        "region_sizes": [int(len(region)) for region in symmetry.regions],
+        "pairwise_d_icp": _matrix(symmetry.pairwise),
+        "max_d_icp": float(np.nanmax(symmetry.pairwise)),
+        "transforms": [
+            {
+                "from": 0,
+                "to": j + 1,
+                "matrix": alignment.matrix.tolist(),
+                "reflection": bool(alignment.reflection),
+                "translation": alignment.translation.tolist(),
+                "scale": float(alignment.scale),
+                "d_icp": float(alignment.distance),
+            }
+            for j, alignment in enumerate(symmetry.alignments)
+        ],
+        "grown": None if symmetry.growth is None else growth_record(symmetry.growth),
+    }
+
+
+def detection_record(detection: Detection) -> dict[str, Any]:
+    """The ``symmetries.json`` content of a detection (deterministic, no timings)."""
+    cloud, patches = detection.cloud, detection.patches
+    meta = cloud.meta
+    return {
+        "format": SYMMETRIES_FORMAT,
+        "version": SYMMETRIES_VERSION,
+        "partsym_version": __version__,
+        "input": {
+            "source": meta.get("source"),
+            "kind": meta.get("kind"),
+            "n_points": int(len(cloud)),
+            "n_centres": int(len(cloud.centres)),
+            "sample_seed": meta.get("seed"),
+            "sizes": [int(s) for s in patches.sizes],
+            "patch_method": patches.method,
+            "normalisation": {"centre": cloud.centre.tolist(), "scale": float(cloud.scale)},
+            "cloud": "cloud.ply",
+        },
+        "model": detection.model,
+        "parameters": detection.params,
+        "counts": {k: v for k, v in detection.counts.items() if k != "centre_spacing"},
+        "symmetries": [symmetry_record(s, i) for i, s in enumerate(detection.symmetries)],
+    }
+
+
+def write_detection(
+    detection: Detection, out: str | os.PathLike, *, preview: bool = True
+) -> list[Path]:
+    """Write ``symmetries.json``, ``cloud.ply``, ``symmetry_K.ply`` and ``preview.png``.
+
+    Files ``symmetry_K.ply`` left from an earlier run in ``out`` are removed, so
+    the folder always describes one detection.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    from partsym.io.ply import write_points_ply
+    from partsym.io.store import write_json
+    from partsym.viz import region_colours, write_preview
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in out.glob("symmetry_*.ply"):
+        stale.unlink()
+    cloud = detection.cloud
+    written = [out / "cloud.ply"]
+    write_points_ply(written[0], cloud.points, normals=cloud.normals, labels=cloud.part)
+    panels, titles = [], []
+    for index, symmetry in enumerate(detection.symmetries):
+        grown = symmetry.growth.regions if symmetry.growth is not None else None
+        colours, labels = region_colours(len(cloud), symmetry.regions, grown)
+        path = out / f"symmetry_{index}.ply"
+        write_points_ply(path, cloud.points, normals=cloud.normals, colors=colours, labels=labels)
+        written.append(path)
+        panels.append((symmetry.regions, grown))
+        titles.append(
+            f"symmetry {index}: {len(symmetry.regions)} regions, "
+            f"d_ICP {np.nanmax(symmetry.pairwise):.4f}"
+        )
+    json_path = out / "symmetries.json"
+    write_json(json_path, detection_record(detection))
+    written.insert(0, json_path)
+    if preview:
+        write_preview(out / "preview.png", cloud.points, panels, titles=titles)
+        written.append(out / "preview.png")
+    return written
+
+
+# ------------------------------------------------------------------ evaluation
+def group_recall(
+    regions_per_symmetry: list[list[np.ndarray]],
+    part: np.ndarray,
+    groups: list[list[int]],
+    *,
+    purity: float = 0.5,
+) -> tuple[float, list[bool]]:
+    """Fraction of ground-truth part groups that some detected symmetry recovers.
+
+    A group is recovered when one symmetry has regions in at least two distinct
+    parts of the group, each such region lying at least ``purity`` inside its
+    part (majority part by point count).
+
+    Parameters
+    ----------
+    regions_per_symmetry : list of list of (m,) int
+        E.g. ``[s.regions for s in detection.symmetries]`` (or the grown regions).
+    part : (n,) int
+        Part index of every cloud point (``cloud.part``).
+    groups : list of list of int
+        Part indices of each ground-truth group (see :func:`gt_part_groups`).
+    purity : float
+
+    Returns
+    -------
+    recall : float
+        NaN when there are no groups.
+    recovered : list of bool
+        Per group.
+    """
+    part = np.asarray(part)
+    hits: list[set[int]] = []
+    for regions in regions_per_symmetry:
+        parts = set()
+        for region in regions:
+            labels = part[np.asarray(region, dtype=np.int64)]
+            labels = labels[labels >= 0]
+            if not len(labels):
+                continue
+            values, counts = np.unique(labels, return_counts=True)
+            best = int(np.argmax(counts))
+            if counts[best] >= purity * len(region):
+                parts.add(int(values[best]))
+        hits.append(parts)
+    recovered = [any(len(set(g) & h) >= 2 for h in hits) for g in groups]
+    recall = float(np.mean(recovered)) if groups else float("nan")
+    return recall, recovered
+
+
+def gt_part_groups(gt_groups: dict, part_ids: list[int]) -> list[list[int]]:
+    """Ground-truth groups (``gt_groups.json``, PartNet leaf ids) as cloud part indices.
+
+    Parameters
+    ----------
+    gt_groups : dict
+        The parsed ``gt_groups.json``.
+    part_ids : list of int
+        ``cloud.meta["part_ids"]``: the leaf id of each part index.
+    """
+    position = {int(pid): i for i, pid in enumerate(part_ids)}
+    return [
+        [position[int(p)] for p in group["parts"] if int(p) in position]
+        for group in gt_groups.get("groups", [])
+    ]

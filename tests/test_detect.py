@@ -1,0 +1,370 @@
+"""Detection: regions from clusters, refinement, ICP verification, transforms, end to end.
+
+The scene: an L-shaped bracket (three bars of different lengths, so it has no
+self-symmetry) placed three times -- as is, rotated 90° about z, reflected in x
+-- plus a fourth L with other bar lengths (a near miss), all apart from each other.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial import cKDTree
+
+from partsym.cloud import sample_shape
+from partsym.cluster import cluster_embeddings, cosine_distance_matrix
+from partsym.detect import (
+    detect,
+    detection_params,
+    detection_record,
+    find_symmetries,
+    group_recall,
+    gt_part_groups,
+)
+from partsym.embedding import gather_patches, patch_rows
+from partsym.geodesic import GeodesicSolver
+from partsym.icp import chamfer_distance, icp_distance
+from partsym.io.mesh import shape_from_arrays
+from partsym.patches import compute_patches
+from partsym.regions import (
+    Hypothesis,
+    Refiner,
+    centre_neighbourhood,
+    hypotheses_from_labels,
+    merge_duplicates,
+)
+from partsym.verify import verify_regions
+
+ROTATE_Z = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+REFLECT_X = np.diag([-1.0, 1.0, 1.0])
+PLACEMENTS = [
+    (np.eye(3), (0.0, 0.0, 0.0)),
+    (ROTATE_Z, (2.0, 0.0, 0.0)),
+    (REFLECT_X, (0.0, 2.0, 0.0)),
+]
+
+
+def l_bracket(a: float, b: float, c: float, width: float = 0.12) -> trimesh.Trimesh:
+    bars = []
+    for axis, length in enumerate((a, b, c)):
+        extents = [width] * 3
+        extents[axis] = length
+        bar = trimesh.creation.box(extents)
+        shift = np.zeros(3)
+        shift[axis] = length / 2
+        bar.apply_translation(shift)
+        bars.append(bar)
+    return trimesh.util.concatenate(bars)
+
+
+def scene_shape():
+    parts = []
+    template = l_bracket(0.6, 0.4, 0.3)
+    for matrix, shift in PLACEMENTS:
+        transform = np.eye(4)
+        transform[:3, :3], transform[:3, 3] = matrix, shift
+        copy = template.copy()
+        copy.apply_transform(transform)
+        parts.append(copy)
+    near_miss = l_bracket(0.9, 0.2, 0.5)
+    near_miss.apply_translation((2.0, 2.0, 0.0))
+    parts.append(near_miss)
+    mesh = trimesh.util.concatenate(parts)
+    face_part = np.repeat(np.arange(len(parts)), [len(p.faces) for p in parts])
+    return shape_from_arrays(
+        mesh.vertices,
+        mesh.faces,
+        face_part=face_part,
+        part_names=["a", "b", "c", "near_miss"],
+        part_ids=[10, 11, 12, 13],
+        source="scene",
+    )
+
+
+def invariant_descriptor(patches: np.ndarray) -> np.ndarray:
+    """Rotation/reflection/translation/scale invariant features (a test stand-in for an encoder)."""
+    centred = patches - patches.mean(axis=1, keepdims=True)
+    radius = np.linalg.norm(centred, axis=2)
+    radius = radius / radius.max(axis=1, keepdims=True)
+    histogram = np.stack([np.histogram(r, bins=16, range=(0, 1))[0] for r in radius])
+    unit = centred / np.linalg.norm(centred, axis=2).max(axis=1)[:, None, None]
+    moments = np.einsum("bni,bnj->bij", unit, unit) / patches.shape[1]
+    return np.concatenate(
+        [histogram / patches.shape[1], 4 * np.sort(np.linalg.eigvalsh(moments), axis=1)], axis=1
+    )
+
+
+@pytest.fixture(scope="module")
+def scene():
+    cloud = sample_shape(scene_shape(), 3000, 48, seed=3)
+    solver = GeodesicSolver(cloud.points)
+    patches = compute_patches(cloud.points, cloud.centres, (128, 256), solver=solver)
+    return cloud, solver, patches
+
+
+@pytest.fixture(scope="module")
+def detection():
+    params = {"grow_steps": 20, "hdbscan": {"min_cluster_size": 3, "min_samples": 2}}
+    return detect(
+        scene_shape(),
+        model=invariant_descriptor,
+        params=params,
+        n_points=4096,
+        n_centres=48,
+        sizes=(384, 768),
+        seed=1,
+    )
+
+
+def part_points(cloud, index):
+    return np.flatnonzero(cloud.part == index)
+
+
+# ------------------------------------------------------------------ clustering
+def test_cosine_distance_matches_definition(rng):
+    features = rng.normal(size=(7, 5))
+    features[3] *= 10.0  # cosine distance ignores length
+    distance = cosine_distance_matrix(features)
+    unit = features / np.linalg.norm(features, axis=1, keepdims=True)
+    for i in range(7):
+        for j in range(7):
+            expected = 0.0 if i == j else 1.0 - float(unit[i] @ unit[j])
+            assert distance[i, j] == pytest.approx(expected, abs=1e-12)
+
+
+def test_hdbscan_separates_directions_and_labels_canonically(rng):
+    directions = np.eye(4)[[2, 0, 1]]
+    features = np.concatenate([d + 0.01 * rng.normal(size=(10, 4)) for d in directions])
+    labels = cluster_embeddings(features, min_cluster_size=4, min_samples=2)
+    assert [len(set(labels[k * 10 : (k + 1) * 10])) for k in range(3)] == [1, 1, 1]
+    assert labels[0] == 0 and labels[10] == 1 and labels[20] == 2
+
+
+# ------------------------------------------------------------------ regions
+def test_regions_from_hand_made_labels_follow_components(scene):
+    cloud, solver, patches = scene
+    sizes, positions = patch_rows(patches)
+    centre_part = cloud.part[patches.centres[positions]]
+    # one cluster: every patch centred on copy 0 or copy 1; a second: copy 2 only
+    labels = np.where(np.isin(centre_part, [0, 1]), 0, np.where(centre_part == 2, 1, -1))
+    neighbourhood = centre_neighbourhood(solver, patches.centres, 1.5)
+    refiner = Refiner(solver, 2.0, patches.n_fps)
+    hypotheses = hypotheses_from_labels(labels, patches, neighbourhood, refiner)
+    assert [len(h.regions) for h in hypotheses] == [2, 1]
+    for region, expected_part in zip(hypotheses[0].regions, (0, 1), strict=True):
+        part = cloud.part[region]
+        assert np.all(part == expected_part)
+        # the patches tile the whole copy
+        assert len(region) >= 0.9 * len(part_points(cloud, expected_part))
+
+
+def test_neighbourhood_splits_far_patches_on_one_component(scene):
+    cloud, solver, patches = scene
+    on_copy = np.flatnonzero(cloud.part[patches.centres] == 0)
+    points = cloud.points[patches.centres[on_copy]]
+    far_pair = np.unravel_index(
+        np.argmax(np.linalg.norm(points[:, None] - points[None], axis=2)), (len(on_copy),) * 2
+    )
+    labels = np.full(len(patch_rows(patches)[0]), -1)
+    labels[list(on_copy[list(far_pair)])] = 0  # the two farthest centres of copy 0, smallest size
+    neighbourhood = centre_neighbourhood(solver, patches.centres, 1.5)
+    hypotheses = hypotheses_from_labels(labels, patches, neighbourhood, Refiner(solver, 2.0))
+    assert len(hypotheses[0].regions) == 2
+    assert neighbourhood.spacing > 0 and neighbourhood.threshold == pytest.approx(
+        1.5 * neighbourhood.spacing
+    )
+
+
+def test_refinement_fills_in_the_fps_sample(scene):
+    cloud, solver, patches = scene
+    size = 256
+    refiner = Refiner(solver, 2.0, n_fps=64)  # pretend 64 stored points per patch
+    centre = int(patches.centres[0])
+    full = solver.nearest(np.array([centre]), size).index[0]
+    stored = full[np.linspace(0, size - 1, 64).astype(int)]
+    refined = refiner.refine({size: stored})
+    assert set(stored) <= set(refined)
+    covered = np.isin(full, refined).mean()
+    assert covered >= 0.95
+    assert len(refined) <= 1.6 * size
+    assert np.array_equal(Refiner(solver, 0.0).refine({size: stored}), np.unique(stored))
+
+
+def test_duplicates_are_merged():
+    a = [np.array([0, 1, 2]), np.array([5, 6, 7])]
+    b = [np.array([0, 1, 3]), np.array([5, 6, 7])]
+    merged = merge_duplicates(
+        [
+            Hypothesis([0], a, [np.array([0]), np.array([1])]),
+            Hypothesis([1], b, [np.array([2]), np.array([3])]),
+            Hypothesis([2], [r.copy() for r in a], [np.array([4]), np.array([5])]),
+        ]
+    )
+    assert [h.clusters for h in merged] == [[0, 2], [1]]
+    assert [r.tolist() for r in merged[0].patch_rows] == [[0, 4], [1, 5]]
+
+
+def test_find_symmetries_merges_duplicate_clusters(scene):
+    cloud, solver, patches = scene
+    sizes, positions = patch_rows(patches)
+    centre_part = cloud.part[patches.centres[positions]]
+    # the same regions from two clusters: copies 0/1 at size 128, and at size 256
+    labels = np.where(np.isin(centre_part, [0, 1]), np.where(sizes == 128, 0, 1), -1)
+    symmetries, counts = find_symmetries(
+        cloud.points, patches, labels, {"refine_epsilon": 3.0}, solver=solver
+    )
+    assert counts["hypotheses"] == 2
+    # regions of the two sizes cover each copy completely, so they coincide exactly
+    assert counts["duplicates_merged"] == 1
+    assert len(symmetries) == 1 and symmetries[0].clusters == [0, 1]
+
+
+# ------------------------------------------------------------------ verification
+def test_verification_accepts_copies_and_transforms_map_regions(scene):
+    cloud, _, _ = scene
+    regions = [part_points(cloud, k) for k in range(3)]
+    outcome = verify_regions(cloud.points, regions, delta_sim=0.005)
+    assert outcome.accepted and outcome.reason == "accepted"
+    assert np.isfinite(outcome.pairwise).all() and outcome.pairwise.max() <= 0.005
+    assert np.allclose(outcome.pairwise, outcome.pairwise.T)
+    points = cloud.to_input_units()
+    for j, alignment in enumerate(outcome.alignments, start=1):
+        assert alignment.distance == pytest.approx(outcome.pairwise[0, j])
+        mapped = alignment.apply(cloud.points[regions[0]])
+        target = cloud.points[regions[j]]
+        # chamfer in cloud units: a sample spacing is ~0.02, its square ~4e-4
+        assert chamfer_distance(mapped, target) < 2e-3
+        nearest, _ = cKDTree(target).query(mapped)
+        assert np.median(nearest) < 0.03
+    # the reflected copy is reported as a reflection (the L has no mirror symmetry)
+    assert outcome.alignments[1].reflection and not outcome.alignments[0].reflection
+    assert np.allclose(
+        outcome.alignments[0].matrix @ outcome.alignments[0].matrix.T, np.eye(3), atol=1e-9
+    )
+    assert points.shape == cloud.points.shape
+
+
+def test_verification_rejections(scene):
+    cloud, _, _ = scene
+    regions = [part_points(cloud, k) for k in range(4)]
+    assert verify_regions(cloud.points, regions[:1]).reason == "single region"
+    assert verify_regions(cloud.points, regions[:3], max_regions=2).reason == "too many regions"
+    outcome = verify_regions(cloud.points, [regions[0], regions[3]], delta_sim=0.005)
+    assert outcome.reason == "d_icp above delta_sim" and not outcome.accepted
+    # independent reference: the near miss really is farther than the bound
+    assert icp_distance(cloud.points[regions[0]], cloud.points[regions[3]]) > 0.005
+    line = np.flatnonzero(cloud.part >= 0)[:2]
+    assert verify_regions(cloud.points, [line, regions[0]]).reason == "degenerate region"
+
+
+# ------------------------------------------------------------------ end to end
+def test_detected_symmetries_pass_their_own_icp_check(detection):
+    assert detection.symmetries, "the invariant descriptor should find the copies"
+    points = detection.cloud.points
+    delta = detection.params["delta_sim"]
+    for symmetry in detection.symmetries:
+        regions = symmetry.regions
+        assert 2 <= len(regions) <= detection.params["max_regions"]
+        for i in range(len(regions)):
+            for j in range(i + 1, len(regions)):
+                value = icp_distance(
+                    points[regions[i]], points[regions[j]], seed=detection.params["seed"]
+                )
+                assert value == pytest.approx(symmetry.pairwise[i, j], abs=1e-12)
+                assert value <= delta
+        growth = symmetry.growth
+        assert growth is not None and np.nanmax(growth.pairwise) <= detection.params["grow_delta"]
+        for grown, region in zip(growth.regions, regions, strict=True):
+            assert set(region) <= set(grown)
+
+
+def test_detection_record_is_deterministic_json(detection):
+    again = detect(
+        scene_shape(),
+        model=invariant_descriptor,
+        params=detection.params,
+        n_points=4096,
+        n_centres=48,
+        sizes=(384, 768),
+        seed=1,
+    )
+    first = json.dumps(detection_record(detection), sort_keys=True, allow_nan=False)
+    assert first == json.dumps(detection_record(again), sort_keys=True, allow_nan=False)
+    record = json.loads(first)
+    assert record["counts"]["accepted"] == len(record["symmetries"])
+    for symmetry in record["symmetries"]:
+        assert len(symmetry["transforms"]) == len(symmetry["regions"]) - 1
+        assert all(max(r) < record["input"]["n_points"] for r in symmetry["regions"])
+
+
+def test_group_recall_of_constructed_groups(detection):
+    cloud = detection.cloud
+    gt = {"groups": [{"parts": [10, 11, 12]}, {"parts": [13, 99]}]}
+    groups = gt_part_groups(gt, cloud.meta["part_ids"])
+    assert groups == [[0, 1, 2], [3]]
+    copies = [[part_points(cloud, 0)[:50], part_points(cloud, 2)[:50]]]
+    recall, recovered = group_recall(copies, cloud.part, groups)
+    assert recovered == [True, False] and recall == 0.5
+    mixed = [
+        [
+            part_points(cloud, 0)[:50],
+            np.concatenate([part_points(cloud, 1)[:10], part_points(cloud, 3)[:40]]),
+        ]
+    ]
+    assert group_recall(mixed, cloud.part, groups)[1] == [False, False]
+    # the end-to-end run finds the copies (the integrator's recall test does this with trained weights)
+    assert group_recall([s.regions for s in detection.symmetries], cloud.part, groups)[1][0]
+
+
+def _messy_shape():
+    box = trimesh.creation.box((1.0, 0.6, 0.4))
+    open_box = trimesh.Trimesh(
+        box.vertices + (2.0, 0, 0), box.faces[2:], process=False
+    )  # two faces missing
+    sphere = trimesh.creation.icosphere(subdivisions=2, radius=0.3)
+    sphere.apply_translation((0.0, 2.0, 0.0))
+    # a non-manifold fan: three triangles sharing one edge
+    fan_vertices = np.array(
+        [[0, 0, 0], [0, 0, 1], [1, 0, 0.5], [-1, 0, 0.5], [0, 1, 0.5]], float
+    ) + (2.0, 2.0, 0)
+    fan_faces = np.array([[0, 1, 2], [0, 1, 3], [0, 1, 4]])
+    vertices = np.concatenate([box.vertices, open_box.vertices, sphere.vertices, fan_vertices])
+    offsets = np.cumsum([0, len(box.vertices), len(open_box.vertices), len(sphere.vertices)])
+    faces = np.concatenate(
+        [box.faces, open_box.faces + offsets[1], sphere.faces + offsets[2], fan_faces + offsets[3]]
+    )
+    return shape_from_arrays(vertices, faces, source="messy")
+
+
+def test_messy_mesh_runs():
+    result = detect(
+        _messy_shape(),
+        model=invariant_descriptor,
+        params={"grow_steps": 10},
+        n_points=2000,
+        n_centres=32,
+        sizes=(128, 256),
+    )
+    record = detection_record(result)
+    assert record["input"]["n_points"] == 2000
+    assert len(result.labels) == 64
+
+
+def test_unknown_parameter_is_an_input_error():
+    from partsym.errors import InputError
+
+    with pytest.raises(InputError, match="unknown detect parameter"):
+        detection_params({"delta": 1})
+
+
+def test_gathered_patches_are_size_major(scene):
+    cloud, _, patches = scene
+    coordinates = gather_patches(cloud.points, patches)
+    sizes, positions = patch_rows(patches)
+    assert coordinates.shape == (2 * len(patches.centres), patches.n_fps, 3)
+    row = len(patches.centres) + 5
+    assert sizes[row] == 256 and positions[row] == 5
+    assert np.array_equal(coordinates[row], cloud.points[patches.index[256][5]])
