@@ -1,0 +1,293 @@
+"""Benchmark metrics, PSPSB/PSB adapters, the threshold sweep and the tables."""
+
+from __future__ import annotations
+
+import inspect
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from partsym import bench
+from partsym.bench import (
+    CalibrationShape,
+    candidate_thresholds,
+    cosine_distances,
+    evaluate_psb_shape,
+    evaluate_pspsb_shape,
+    iou_matrix,
+    iou_points,
+    pspsb_point_groups,
+    pspsb_predict,
+    read_per_shape,
+    shape_metrics,
+    shape_record,
+    summarize,
+    sweep_thresholds,
+    write_per_shape,
+    write_summary,
+)
+
+A = list(range(0, 10))
+B = list(range(10, 20))
+
+
+# ----------------------------------------------------------------- one shape
+
+
+def test_perfect_prediction():
+    m = shape_metrics([B, A], [A, B], group_icp=[0.001, 0.003], truth_icp=[0.002, 0.002])
+    assert (m.n_pred, m.n_gt, m.iou, m.cov) == (2, 2, 1.0, 1.0)
+    assert m.icp == pytest.approx(0.002)
+    assert m.gt_icp == pytest.approx(0.002)
+    assert m.best_match == (1, 0)
+
+
+def test_empty_prediction_is_not_scored():
+    m = shape_metrics([], [A, B], truth_icp=[0.001, 0.003])
+    assert m.n_pred == 0 and m.n_gt == 2
+    assert math.isnan(m.icp) and math.isnan(m.iou) and math.isnan(m.cov)
+    assert m.gt_icp == pytest.approx(0.002)
+
+
+def test_over_segmentation_halves_iou_but_covers():
+    m = shape_metrics([A[:5], A[5:]], [A])
+    assert m.iou == pytest.approx(0.5)
+    assert m.cov == 1.0
+    assert m.best_match == (0, 0)
+
+
+def test_under_segmentation_ties_go_to_first_truth():
+    m = shape_metrics([A + B], [A, B])
+    assert m.iou == pytest.approx(0.5)
+    assert m.cov == pytest.approx(0.5)
+    assert m.best_match == (0,)
+
+
+def test_overlapping_predictions():
+    # P2 = 5..19 meets A in 5 of 20 points (0.25) and B in 10 of 15 (2/3)
+    m = shape_metrics([A, list(range(5, 20))], [A, B])
+    assert m.iou == pytest.approx((1.0 + 2.0 / 3.0) / 2.0)
+    assert m.cov == 1.0
+    assert m.best_match == (0, 1)
+
+
+def test_disjoint_prediction_matches_nothing():
+    m = shape_metrics([list(range(20, 30))], [A])
+    assert (m.iou, m.cov, m.n_covered, m.best_match) == (0.0, 0.0, 0, (-1,))
+
+
+def test_predictions_without_truth():
+    m = shape_metrics([A], [], group_icp=[0.004])
+    assert m.iou == 0.0 and math.isnan(m.cov) and m.icp == pytest.approx(0.004)
+
+
+def test_duplicate_indices_are_a_set():
+    assert iou_matrix([[1, 1, 2]], [[1, 2, 2, 3]])[0, 0] == pytest.approx(2 / 3)
+
+
+def test_metric_inputs_are_validated():
+    with pytest.raises(ValueError, match="group_icp"):
+        shape_metrics([A], [A], group_icp=[0.1, 0.2])
+    with pytest.raises(ValueError, match="negative"):
+        shape_metrics([[-1, 2]], [A])
+
+
+# ----------------------------------------------------------------- PSPSB
+
+
+def _five_parts():
+    d = np.ones((5, 5))
+    np.fill_diagonal(d, 0.0)
+    for (i, j), v in {(0, 1): 0.001, (1, 2): 0.002, (3, 4): 0.5}.items():
+        d[i, j] = d[j, i] = v
+    return d
+
+
+def test_pspsb_grouping_from_distances():
+    d = _five_parts()
+    assert pspsb_predict(d, 0.01) == [[0, 1, 2]]
+    assert pspsb_predict(d, 0.6) == [[0, 1, 2], [3, 4]]
+    assert pspsb_predict(d, 0.0001) == []
+
+
+def test_cosine_distances():
+    z = np.array([[1.0, 0.0], [2.0, 0.0], [0.0, 3.0], [-1.0, 0.0]])
+    d = cosine_distances(z)
+    assert d[0, 1] == pytest.approx(0.0) and d[0, 2] == pytest.approx(1.0)
+    assert d[0, 3] == pytest.approx(2.0) and np.allclose(d, d.T)
+
+
+def test_pspsb_shape_metrics():
+    point_part = np.repeat(np.arange(5), 2)  # two IoU points per part
+    part_icp = _five_parts() * 0.01
+    m, predicted = evaluate_pspsb_shape(
+        _five_parts(), 0.01, [[0, 1, 2], [3, 4]], point_part, part_icp
+    )
+    assert predicted == [[0, 1, 2]]
+    assert (m.iou, m.cov) == (1.0, 0.5)
+    assert m.icp == pytest.approx(0.01)  # max over parts 0-2: d(0,2) = 1.0 * 0.01
+    assert m.gt_icp == pytest.approx((0.01 + 0.005) / 2)
+
+
+def test_pspsb_point_groups_and_iou_points():
+    clouds = [np.random.default_rng(i).normal(size=(30, 3)) + 5 * i for i in range(3)]
+    points, part = iou_points(clouds, n_points=40)
+    assert points.shape == (40, 3) and part.shape == (40,)
+    assert set(part.tolist()) == {0, 1, 2}  # far-apart parts are all sampled
+    for i in range(3):  # each label is right
+        rows = part == i
+        assert np.all(np.isin(points[rows].round(9), clouds[i].round(9)).all(axis=1))
+    few, few_part = iou_points(clouds, n_points=1000)
+    assert len(few) == 90 and np.bincount(few_part).tolist() == [30, 30, 30]
+    groups = pspsb_point_groups([[0, 2]], np.array([0, 1, 2, 2, -1]))
+    assert groups[0].tolist() == [0, 2, 3]
+
+
+# ----------------------------------------------------------------- PSB
+
+
+def test_psb_shape_metrics():
+    point_part = np.array([0] * 4 + [1] * 4 + [2] * 4 + [-1] * 4)
+    symmetries = [[[0, 1, 2, 3], [4, 5, 6, 7]], [[8, 9], [12, 13]]]
+    region_icp = [np.array([[0.0, 0.002], [0.003, 0.0]]), 0.008]
+    part_icp = np.full((3, 3), 0.004)
+    m = evaluate_psb_shape(symmetries, region_icp, [[0, 1]], point_part, part_icp)
+    assert m.best_match == (0, -1)
+    assert m.iou == pytest.approx(0.5) and m.cov == 1.0
+    assert m.icp == pytest.approx((0.003 + 0.008) / 2)
+    assert m.gt_icp == pytest.approx(0.004)
+    with pytest.raises(ValueError, match="outside the cloud"):
+        evaluate_psb_shape([[[0], [99]]], None, [[0, 1]], point_part)
+
+
+# ----------------------------------------------------------------- sweep
+
+
+def _calibration_shape(pairs, n_parts, truth, sid="s", split="train"):
+    d = np.ones((n_parts, n_parts))
+    np.fill_diagonal(d, 0.0)
+    for (i, j), v in pairs.items():
+        d[i, j] = d[j, i] = v
+    return CalibrationShape(d, truth, np.repeat(np.arange(n_parts), 2), d, sid=sid, split=split)
+
+
+def test_sweep_picks_best_iou_then_cov():
+    shape = _calibration_shape(
+        {(0, 1): 0.01, (2, 3): 0.05, (0, 4): 0.3, (2, 4): 0.3}, 5, [[0, 1], [2, 3]]
+    )
+    threshold, sweep = sweep_thresholds([shape], candidates=[0.005, 0.02, 0.1, 0.5])
+    assert threshold == 0.1
+    assert sweep["n_models"].tolist() == [0, 1, 1, 1]
+    assert sweep["IoU"].tolist()[1:] == pytest.approx([1.0, 1.0, 0.4])
+    assert sweep["COV"].tolist()[1:] == pytest.approx([0.5, 1.0, 0.5])
+    assert sweep["chosen"].tolist() == [False, False, True, False]
+    assert sweep.loc[2, "pair_f1"] == pytest.approx(1.0)
+
+
+def test_sweep_needs_enough_models():
+    exact = _calibration_shape({(0, 1): 0.001}, 2, [[0, 1]], sid="exact")
+    loose = _calibration_shape({(0, 1): 0.05, (0, 2): 0.06, (1, 2): 0.06}, 3, [[0, 1]], sid="loose")
+    candidates = [0.002, 0.055, 0.07]
+    assert sweep_thresholds([exact, loose], candidates=candidates)[0] == 0.055
+    unguarded = sweep_thresholds([exact, loose], candidates=candidates, min_models_fraction=0)
+    assert unguarded[0] == 0.002
+
+
+def test_sweep_criteria():
+    shape = _calibration_shape({(0, 1): 0.01, (2, 3): 0.05}, 4, [[0, 1], [2, 3]])
+    for criterion in bench.CRITERIA:
+        assert sweep_thresholds([shape], candidates=[0.02, 0.1], criterion=criterion)[0] == 0.1
+    with pytest.raises(ValueError, match="criterion"):
+        sweep_thresholds([shape], criterion="cov")
+
+
+def test_sweep_refuses_test_shapes_and_takes_only_calibration_inputs():
+    parameters = inspect.signature(sweep_thresholds).parameters
+    assert not any("test" in name for name in parameters)
+    shape = _calibration_shape({(0, 1): 0.01}, 2, [[0, 1]], split="test")
+    with pytest.raises(ValueError, match="test"):
+        sweep_thresholds([shape], candidates=[0.1])
+
+
+def test_candidates_come_from_calibration_distances():
+    shape = _calibration_shape({(0, 1): 0.01, (2, 3): 0.05}, 4, [[0, 1], [2, 3]])
+    candidates = candidate_thresholds([shape], sweep_points=5, extra=())
+    observed = set(np.unique(shape._upper).tolist())
+    assert set(candidates.tolist()) <= observed
+    assert {0.01, 1.0} <= set(candidates.tolist())
+    with_paper = candidate_thresholds([shape], sweep_points=5)
+    assert set(bench.PAPER_THRESHOLDS) <= set(with_paper.tolist())
+    _, sweep = sweep_thresholds([shape], sweep_points=5)
+    assert len(sweep) == len(with_paper)
+
+
+def test_plot_sweep(tmp_path):
+    shape = _calibration_shape({(0, 1): 0.01}, 3, [[0, 1]])
+    _, sweep = sweep_thresholds([shape], candidates=[0.005, 0.02, 0.5])
+    bench.plot_sweep(sweep, tmp_path / "sweep.png")
+    assert (tmp_path / "sweep.png").read_bytes()[:4] == b"\x89PNG"
+
+
+# ----------------------------------------------------------------- tables
+
+
+def _per_shape():
+    rows = []
+    cases = {
+        "symcl": [
+            (
+                "s1",
+                shape_metrics([A, B], [A, B], group_icp=[0.001, 0.003], truth_icp=[0.002, 0.002]),
+            ),
+            ("s2", shape_metrics([A + B], [A, B], group_icp=[0.004], truth_icp=[0.001, 0.001])),
+            ("s3", shape_metrics([], [A], truth_icp=[0.003])),
+            ("s4", shape_metrics([A], [], group_icp=[0.006])),
+        ],
+        "symml": [
+            ("s1", shape_metrics([], [A, B], truth_icp=[0.002, 0.002])),
+            ("s2", shape_metrics([], [A, B], truth_icp=[0.001, 0.001])),
+            ("s3", shape_metrics([], [A], truth_icp=[0.003])),
+            ("s4", shape_metrics([], [])),
+        ],
+    }
+    for model, shapes in cases.items():
+        for sid, metrics in shapes:
+            rows.append(shape_record(sid, model, metrics, category="chair", threshold=0.1))
+    return pd.DataFrame(rows)
+
+
+def test_summary_aggregates_over_shapes_with_predictions():
+    summary = summarize(_per_shape())
+    assert summary["model"].tolist() == ["symcl", "symml"]
+    cl, ml = summary.iloc[0], summary.iloc[1]
+    assert cl["#Models"] == 3 and cl["n_shapes"] == 4
+    assert cl["ICP"] == pytest.approx((0.002 + 0.004 + 0.006) / 3)
+    assert cl["IoU"] == pytest.approx((1.0 + 0.5 + 0.0) / 3)
+    assert cl["COV"] == pytest.approx((1.0 + 0.5) / 2)  # s4 has nothing to cover
+    assert cl["gt_icp"] == pytest.approx((0.002 + 0.001 + 0.003) / 3)
+    assert cl["n_shapes_with_gt"] == 3 and cl["threshold"] == 0.1
+    assert ml["#Models"] == 0 and math.isnan(ml["IoU"]) and math.isnan(ml["ICP"])
+    assert ml["gt_icp"] == pytest.approx(cl["gt_icp"])
+
+
+def test_writers_round_trip(tmp_path):
+    per_shape = _per_shape()
+    summary = summarize(per_shape)
+    write_summary(summary, tmp_path / "pspsb_chair.csv")
+    back = pd.read_csv(tmp_path / "pspsb_chair.csv")
+    assert back.columns.tolist()[:8] == list(bench.SUMMARY_COLUMNS)
+    assert back["#Models"].tolist() == [3, 0]
+    write_per_shape(per_shape, tmp_path / "pspsb_chair.parquet", {"threshold": {"symcl": 0.1}})
+    frame, params = read_per_shape(tmp_path / "pspsb_chair.parquet")
+    assert params == {"threshold": {"symcl": 0.1}}
+    pd.testing.assert_frame_equal(frame, per_shape)
+    with pytest.raises(ValueError, match="lacks"):
+        summarize(per_shape.drop(columns="cov"))
+
+
+def test_sweep_takes_the_middle_of_a_plateau():
+    shape = _calibration_shape({(0, 1): 0.01, (0, 2): 0.3, (1, 2): 0.3}, 3, [[0, 1]])
+    threshold, _ = sweep_thresholds([shape], candidates=[0.02, 0.03, 0.04, 0.05, 0.5])
+    assert threshold == 0.03

@@ -1,0 +1,126 @@
+"""The benchmark report on synthetic inputs: files exist, tables and figures present."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from partsym.bench import CalibrationShape, shape_metrics, shape_record, summarize, sweep_thresholds
+from partsym.report import (
+    markdown_table,
+    plot_group_panels,
+    plot_growth_curves,
+    read_benchmark_tsv,
+    runtime_table,
+    write_report,
+)
+
+HEADER = "s\th:m:s\tmax_rss\tmax_vms\tmax_uss\tmax_pss\tio_in\tio_out\tmean_load\tcpu_time\n"
+
+
+def _benchmark(path, seconds, rss, cpu="1.5"):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(HEADER + f"{seconds}\t0:00:0{int(seconds)}\t{rss}\t1\t1\t1\t0\t0\t50\t{cpu}\n")
+    return path
+
+
+def test_runtime_table_aggregates_per_rule(tmp_path):
+    root = tmp_path / "benchmarks"
+    _benchmark(root / "icp" / "a.tsv", 2.0, 100.0)
+    _benchmark(root / "icp" / "b.tsv", 4.0, 300.0)
+    _benchmark(root / "sample" / "a.tsv", 1.0, "NA", cpu="-")
+    table = runtime_table(root)
+    assert table["rule"].tolist() == ["icp", "sample"]
+    icp = table.iloc[0]
+    assert (icp["jobs"], icp["total_s"], icp["mean_s"], icp["max_s"]) == (2, 6.0, 3.0, 4.0)
+    assert icp["max_rss_mb"] == 300.0 and icp["cpu_s"] == 3.0
+    assert np.isnan(table.iloc[1]["max_rss_mb"]) and np.isnan(table.iloc[1]["cpu_s"])
+    assert runtime_table([]).empty
+
+
+def test_benchmark_file_with_rule_name_column(tmp_path):
+    path = tmp_path / "x.tsv"
+    path.write_text("s\th:m:s\tmax_rss\trule_name\n0.5\t0:00:00\t10\ttrain_symcl\n")
+    assert read_benchmark_tsv(path)["s"].tolist() == [0.5]
+    assert runtime_table([path])["rule"].tolist() == ["train_symcl"]
+    bad = tmp_path / "bad.tsv"
+    bad.write_text("a\tb\n1\t2\n")
+    with pytest.raises(ValueError, match="benchmark"):
+        read_benchmark_tsv(bad)
+
+
+def test_markdown_table():
+    text = markdown_table(pd.DataFrame({"model": ["a|b"], "IoU": [0.5], "COV": [float("nan")]}))
+    assert text.splitlines() == ["| model | IoU | COV |", "|---|---|---|", "| a\\|b | 0.5000 | – |"]
+    small = markdown_table(pd.DataFrame({"threshold": [0.00025, 0.0]}))
+    assert small.splitlines()[2:] == ["| 0.00025 |", "| 0.0000 |"]
+
+
+def _figures(tmp_path):
+    rng = np.random.default_rng(0)
+    points = rng.normal(size=(300, 3))
+    groups = [np.arange(0, 50), np.arange(50, 90)]
+    render = plot_group_panels(
+        points,
+        {"GT": groups, "SymCL": groups[:1], "SymML": [np.arange(40, 120)]},
+        tmp_path / "src" / "render.png",
+        title="shape 1",
+        max_points=200,
+    )
+    growth = plot_growth_curves(
+        {"Symmetry 1": [0.002, 0.004, 0.009, 0.02], "Symmetry 2": [0.001, 0.015]},
+        tmp_path / "src" / "growth.png",
+        steps=[[0, 10, 20, 40], [0, 5]],
+        chosen=[20, 0],
+    )
+    return render, growth
+
+
+def test_figures_are_png(tmp_path):
+    for path in _figures(tmp_path):
+        assert path.read_bytes()[:4] == b"\x89PNG"
+    with pytest.raises(ValueError, match="up"):
+        plot_group_panels(np.zeros((3, 3)), {"GT": []}, tmp_path / "x.png", up="w")
+    with pytest.raises(ValueError, match="steps"):
+        plot_growth_curves([[0.1, 0.2]], tmp_path / "y.png", steps=[[0, 1, 2]])
+
+
+def test_write_report(tmp_path):
+    a, b = list(range(10)), list(range(10, 20))
+    per_shape = pd.DataFrame(
+        [
+            shape_record("s1", "symcl", shape_metrics([a, b], [a, b], group_icp=[0.001, 0.002])),
+            shape_record("s1", "symml", shape_metrics([a + b], [a, b], group_icp=[0.003])),
+        ]
+    )
+    table = summarize(per_shape)
+    distances = np.array([[0.0, 0.01, 1.0], [0.01, 0.0, 1.0], [1.0, 1.0, 0.0]])
+    calibration = [CalibrationShape(distances, [[0, 1]], np.repeat(np.arange(3), 2), split="val")]
+    _, sweep = sweep_thresholds(calibration, candidates=[0.005, 0.05, 2.0])
+    runtimes = runtime_table([_benchmark(tmp_path / "benchmarks" / "icp" / "a.tsv", 2.0, 10.0)])
+    render, growth = _figures(tmp_path)
+
+    out = write_report(
+        tmp_path / "report",
+        pspsb_tables={"chair": table},
+        psb_tables={"chair": table},
+        sweeps={"symcl / chair": sweep},
+        runtimes=runtimes,
+        figures={"GT vs SymCL vs SymML": render, "Region growing": growth},
+        notes="Synthetic test run.",
+        params={"bench.iou_points": 4096},
+    )
+    markdown = out["markdown"].read_text()
+    page = out["html"].read_text()
+    assert "## PSPSB (pre-segmented)" in markdown and "## PSB (full shape)" in markdown
+    assert "| model | ICP | IoU | COV | #Models |" in markdown
+    assert "| symcl | 0.0015 | 1.0000 | 1.0000 | 1 |" in markdown
+    assert "![GT vs SymCL vs SymML](figures/render.png)" in markdown
+    assert "figures/sweep_symcl___chair.png" in markdown
+    assert "| icp | 1 | 2.0000 |" in markdown
+    assert page.count("<table") == 5  # 2 benchmarks, sweep choice, runtimes, parameters
+    assert page.count("data:image/png;base64,") == 3
+    for name in ("render.png", "growth.png", "sweep_symcl___chair.png"):
+        assert (tmp_path / "report" / "figures" / name).is_file()
+    assert len(out["figures"]) == 3
