@@ -1,0 +1,77 @@
+"""The SLURM profiles, and a real one-node SLURM run of a tiny target (opt-in).
+
+The real run (tests/slurm/run_slurm_test.sh) starts munged, slurmctld and slurmd on
+localhost and takes 2.5-4 minutes on 2 cores, so it runs only with
+PARTSYM_SLURM_TEST=1 (it installs slurm-wlm and munge with apt-get when they are
+missing and it runs as root). The profile checks below are cheap and always run.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+SCRIPT = REPO / "tests" / "slurm" / "run_slurm_test.sh"
+SLURM = REPO / "profiles" / "slurm" / "config.yaml"
+SLURM_GPU = REPO / "profiles" / "slurm-gpu" / "config.yaml"
+SNAKEMAKE = Path(sys.executable).parent / "snakemake"
+GPU_RULES = ("train_symcl", "train_symml", "embed")
+
+
+def load(path: Path) -> dict:
+    return yaml.safe_load(path.read_text())
+
+
+def test_slurm_profiles_agree_except_for_the_gpu_lines():
+    cpu, gpu = load(SLURM), load(SLURM_GPU)
+    assert cpu["executor"] == gpu["executor"] == "slurm"
+    for rule in GPU_RULES:
+        assert gpu["set-resources"][rule].pop("gres") == "gpu:1"
+        # GPU jobs get their own (shorter) limits; everything else must be the same.
+        cpu["set-resources"].pop(rule), gpu["set-resources"].pop(rule)
+        cpu["set-threads"].pop(rule), gpu["set-threads"].pop(rule)
+    assert cpu == gpu
+
+
+@pytest.mark.skipif(not SNAKEMAKE.exists(), reason="snakemake not installed beside python")
+def test_slurm_profile_dry_run_groups_per_shape_jobs(tmp_path):
+    """The profile parses (resources, threads, groups) and plans the tiny target."""
+    pytest.importorskip("snakemake_executor_plugin_slurm")
+    overlay = tmp_path / "overlay.yaml"
+    overlay.write_text(yaml.safe_dump({
+        "run": "tiny",
+        "dataset": {"kind": "synthetic", "categories": ["Chair"], "per_category": 2, "seed": 3},
+        "sample": {"points": 2048, "centres": 32},
+        "patches": {"sizes": [128, 256], "points_per_patch": 64},
+        "views": {"counts": [4, 2]},
+        "icp": {"patches": 6, "size": 256},
+    }))
+    result = subprocess.run(
+        [str(SNAKEMAKE), "-s", str(REPO / "Snakefile"), "-d", str(tmp_path), "-n",
+         "--workflow-profile", str(SLURM.parent), "results/tiny/icp_chair.csv",
+         "--configfile", str(overlay)],
+        capture_output=True, text=True, cwd=tmp_path)
+    out = result.stdout + result.stderr
+    assert result.returncode == 0, out[-3000:]
+    assert "runtime=10" in out and "mem_mb=6000" in out  # the patches rule's limits
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(os.environ.get("PARTSYM_SLURM_TEST") != "1",
+                    reason="real SLURM test: set PARTSYM_SLURM_TEST=1 (root; 2.5-4 min"
+                           + ("" if shutil.which("slurmctld") or Path("/usr/sbin/slurmctld").exists()
+                              else "; installs slurm-wlm and munge") + ")")
+def test_tiny_target_through_a_real_slurm_cluster():
+    result = subprocess.run(["bash", str(SCRIPT)], capture_output=True, text=True, cwd=REPO,
+                            env=dict(os.environ, PYTHON=sys.executable, SNAKEMAKE=str(SNAKEMAKE)))
+    if result.returncode == 77:
+        pytest.skip(result.stderr.strip().splitlines()[-1])
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-6000:]
+    assert "PASS" in result.stderr
