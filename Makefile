@@ -6,8 +6,8 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.partsym-installed
 CORES ?= 2
-# The furthest target that exists today; becomes results/psb_chair.csv with the benchmark stage.
-TARGET ?= results/patches_chair.csv
+# The main job: both chair benchmark tables (results/psb_chair.csv, results/pspsb_chair.csv) and the report.
+TARGET ?= results/report.md
 
 .PHONY: setup run test lint clean-results
 

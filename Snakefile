@@ -24,7 +24,22 @@ include: "workflow/rules/detect.smk"
 include: "workflow/rules/bench.smk"
 
 
+# Trivial steps run beside Snakemake, not as cluster jobs (profiles/slurm).
+localrules:
+    dataset,
+    clouds_table,
+    patches_table,
+    icp_table,
+    annotate_table,
+    delta_sym,
+    gt,
+    pspsb,
+    psb,
+    report,
+    untrained_model,
+
+
 rule all:
     default_target: True
     input:
-        expand(f"{RUN_DIR}/clouds_{{category}}.csv", category=sorted(CATEGORY_BY_SLUG)),
+        f"{RUN_DIR}/report.md",

@@ -58,25 +58,30 @@ annotate:
 train:
   # One encoder per method, trained on the train split of every configured category;
   # validated on the val split's ICP matrices. device: auto = CUDA when present.
+  # Sized for ~8 min on 2 CPU cores (docs/training.md); config/paper.yaml has the
+  # paper's schedule.
   device: auto
   seed: 0
   encoder: fast
   checkpoint_every: 1
   symcl:
-    epochs: 12
-    batch_size: 64
+    epochs: 2
+    batch_size: 32
     lr: 0.002
     weight_decay: 0.0001
     temperature: 0.1
-    warmup_epochs: 1
+    pairs_per_epoch: null  # null = every view pair once per epoch
+    # fraction allowed: warm-up steps = round(warmup_epochs * steps per epoch)
+    warmup_epochs: 0.25
   symml:
     init: symcl
-    epochs: 12
+    epochs: 3
     batch_patches: 16
-    batches_per_shape: 4
+    batches_per_shape: 2
+    shapes_per_epoch: null  # null = every training shape once per epoch
     lr: 0.001
     weight_decay: 0.0001
-    warmup_epochs: 1
+    warmup_epochs: 0.25
 
 detect:
   batch_size: 256
@@ -87,14 +92,16 @@ detect:
   # Patch centres closer than this many times the median nearest-centre geodesic
   # spacing are neighbours when splitting a cluster into regions.
   neighbourhood: 1.5
-  # Refinement adds points within refine_epsilon (times the median point spacing)
-  # of a region's points.
+  # Refinement adds points within refine_epsilon * h * sqrt(s / 512) of a region's
+  # points (h: median point spacing; s: the patch size, whose stored 512-point FPS
+  # sample is about that sparse), filling the sample back in (docs/detect.md).
   refine_epsilon: 2.0
   delta_sim: 0.005
   max_regions: 30
   grow: true
   grow_steps: 100
   grow_delta: 0.01
+  # seed of the ICP restarts (verification and growing)
   seed: 0
 
 bench:
@@ -106,6 +113,20 @@ bench:
   # category, with this many patches per shape.
   oracle_shapes: 2
   oracle_patches: 64
-  # delta_sym per model for PSPSB: the best pooled F1 over this many thresholds
-  # (quantiles of the calibration shapes' part distances), train+val shapes only.
+  # delta_sym per model for PSPSB, chosen on the train+val shapes only (never test):
+  # candidates are this many quantiles of the calibration shapes' part distances
+  # plus the paper's Table 4 values; criterion iou (the paper's: best IoU), iou_cov
+  # (harmonic mean of IoU and COV) or pair_f1 (pooled F1 of part pairs); only
+  # thresholds predicting on >= min_models_fraction of the sweep's largest #Models
+  # are eligible (docs/benchmark.md).
   sweep_points: 40
+  sweep_criterion: iou
+  min_models_fraction: 0.9
+  # Fixed delta_sym per model instead of the sweep, e.g. the paper's
+  # {symcl: 0.025, symml: 0.00025}; a model left out is swept.
+  thresholds: {}
+  # Test shapes per category rendered in the report (GT vs SymCL vs SymML).
+  render_shapes: 3
+  # Categories in results/report.md (other categories' tables are one target away:
+  # results/psb_table.csv, ...).
+  report_categories: [Chair]

@@ -1,5 +1,5 @@
 # The paper's sizes (§3.1, §4): for a GPU machine or a cluster.
-# Use: snakemake --configfile config/paper.yaml --profile profiles/slurm ...
+# Use: snakemake --workflow-profile profiles/slurm --configfile config/paper.yaml -- results/paper/psb_chair.csv
 run: paper
 
 sample:
@@ -14,3 +14,24 @@ views:
 
 icp:
   patches: 64
+
+train:
+  # Paper §4: SymCL batch 16, 500 epochs of 10k view pairs; SymML 50 epochs of 10k
+  # shapes, one batch of 16 patches per shape. The paper names no learning rate,
+  # temperature or warm-up; these are ours.
+  encoder: paper
+  symcl:
+    epochs: 500
+    batch_size: 16
+    pairs_per_epoch: 10000
+    lr: 0.001
+    temperature: 0.1
+    warmup_epochs: 5
+  symml:
+    init: symcl
+    epochs: 50
+    batch_patches: 16
+    batches_per_shape: 1
+    shapes_per_epoch: 10000
+    lr: 0.0005
+    warmup_epochs: 1

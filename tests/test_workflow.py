@@ -151,8 +151,13 @@ def test_bad_shape_is_recorded_and_skipped(tmp_path):
     config = {"run": "pn", "dataset": {"kind": "partnet", "root": str(root), "categories": ["Chair"]},
               "sample": {"points": 1024, "centres": 8},
               "patches": {"sizes": [128], "points_per_patch": 32}, "views": {"counts": [4]},
-              "icp": {"patches": 4, "size": 128}}
-    snakemake(tmp_path / "work", "results/pn/clouds_chair.csv", "results/pn/patches_chair.csv", config=config)
+              "icp": {"patches": 4, "size": 128, "restarts": 8}, "annotate": {"delta_sym": {"Chair": 0.005},
+              "points_per_part": 64}}
+    snakemake(tmp_path / "work", "results/pn/clouds_chair.csv", "results/pn/patches_chair.csv",
+              "results/pn/annotate_chair.csv", config=config)
+    annotated = pd.read_csv(tmp_path / "work/results/pn/annotate_chair.csv").set_index("sid")
+    assert annotated.loc[1234, "status"] == "ok" and annotated.loc[1234, "delta_sym"] == 0.005
+    assert annotated.loc[5678, "status"] == "failed" and "new-2.obj" in annotated.loc[5678, "message"]
     patches = pd.read_csv(tmp_path / "work/results/pn/patches_chair.csv").set_index("sid")
     assert patches.loc[1234, "status"] == "ok" and patches.loc[1234, "patches"] == 8
     assert patches.loc[5678, "status"] == "failed" and "new-2.obj" in patches.loc[5678, "message"]

@@ -157,3 +157,81 @@ def category_slug_of(sid):
 def given_delta_sym(category_slug_name):
     """The configured delta_sym of a category, or None (calibrate it)."""
     return config["annotate"]["delta_sym"].get(CATEGORY_BY_SLUG[category_slug_name])
+
+
+# ------------------------------------------------------------- benchmark inputs
+ENCODER_MODELS = [m for m in config["bench"]["models"] if m in MODEL_KEYS]
+
+
+def bench_entries(category_slug_name, splits):
+    """(sid, split, part store, gt record) of a category's shapes in ``splits``."""
+    return [
+        (
+            s,
+            SHAPE_BY_SID[s].split,
+            expand(rules.parts.output.store, sid=s)[0],
+            expand(rules.gt.output.record, sid=s)[0],
+        )
+        for s in sids_of(category_slug_name, splits=splits)
+    ]
+
+
+def bench_inputs(category_slug_name, splits):
+    entries = bench_entries(category_slug_name, splits)
+    return [e[2] for e in entries] + [e[3] for e in entries]
+
+
+DETECTION_STAGE = "grown" if config["detect"]["grow"] else "symmetries"
+
+
+def psb_test_sids(category_slug_name, model):
+    """Test shapes a model is evaluated on: all, or the first few for the ICP oracle."""
+    sids = test_sids_of(category_slug_name)
+    return sids[: config["bench"]["oracle_shapes"]] if model == "oracle" else sids
+
+
+def psb_entries(category_slug_name):
+    """Model -> (sid, cloud, part store, gt record, detection record) per test shape."""
+    return {
+        model: [
+            (
+                sid,
+                expand(rules.sample.output.cloud, sid=sid)[0],
+                expand(rules.parts.output.store, sid=sid)[0],
+                expand(rules.gt.output.record, sid=sid)[0],
+                f"{CACHE}/{DETECTION_STAGE}/{model}/{DETECT_KEYS[DETECTION_STAGE][model]}/{sid}.json",
+            )
+            for sid in psb_test_sids(category_slug_name, model)
+        ]
+        for model in config["bench"]["models"]
+    }
+
+
+REPORT_SLUGS = [category_slug(c) for c in config["bench"]["report_categories"]]
+
+
+def report_categories():
+    """Per report category: its tables and the shapes to render."""
+    entries = {}
+    for slug in REPORT_SLUGS:
+        detections = psb_entries(slug)
+        renders = []
+        for sid in test_sids_of(slug)[: config["bench"]["render_shapes"]]:
+            paths = {
+                m: e[4] for m, rows in detections.items() for e in rows if e[0] == sid
+            }
+            renders.append(
+                (
+                    sid,
+                    expand(rules.sample.output.cloud, sid=sid)[0],
+                    expand(rules.gt.output.record, sid=sid)[0],
+                    paths,
+                )
+            )
+        entries[CATEGORY_BY_SLUG[slug]] = {
+            "pspsb": f"{RUN_DIR}/pspsb_{slug}.csv",
+            "psb": f"{RUN_DIR}/psb_{slug}.csv",
+            "sweeps": f"{RUN_DIR}/pspsb_sweeps_{slug}.csv",
+            "renders": renders,
+        }
+    return entries

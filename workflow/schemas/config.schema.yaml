@@ -145,24 +145,42 @@ properties:
         additionalProperties: false
         default: {}
         properties:
-          epochs: {type: integer, minimum: 1, default: 12}
-          batch_size: {type: integer, minimum: 2, default: 64}
+          epochs: {type: integer, minimum: 1, default: 2}
+          batch_size: {type: integer, minimum: 2, default: 32}
           lr: {type: number, exclusiveMinimum: 0, default: 0.002}
           weight_decay: {type: number, minimum: 0, default: 0.0001}
           temperature: {type: number, exclusiveMinimum: 0, default: 0.1}
-          warmup_epochs: {type: integer, minimum: 0, default: 1}
+          pairs_per_epoch:
+            type: [integer, "null"]
+            minimum: 2
+            default: null
+            description: view pairs drawn per epoch (null = all; paper 10000)
+          warmup_epochs:
+            type: number
+            minimum: 0
+            default: 0.25
+            description: linear warm-up length in epochs (fractions allowed)
       symml:
         type: object
         additionalProperties: false
         default: {}
         properties:
           init: {type: string, enum: [symcl, scratch], default: symcl}
-          epochs: {type: integer, minimum: 1, default: 12}
+          epochs: {type: integer, minimum: 1, default: 3}
           batch_patches: {type: integer, minimum: 3, default: 16}
-          batches_per_shape: {type: integer, minimum: 1, default: 4}
+          batches_per_shape: {type: integer, minimum: 1, default: 2}
+          shapes_per_epoch:
+            type: [integer, "null"]
+            minimum: 1
+            default: null
+            description: shapes drawn per epoch (null = all; paper 10000)
           lr: {type: number, exclusiveMinimum: 0, default: 0.001}
           weight_decay: {type: number, minimum: 0, default: 0.0001}
-          warmup_epochs: {type: integer, minimum: 0, default: 1}
+          warmup_epochs:
+            type: number
+            minimum: 0
+            default: 0.25
+            description: linear warm-up length in epochs (fractions allowed)
   detect:
     type: object
     additionalProperties: false
@@ -201,3 +219,18 @@ properties:
       oracle_shapes: {type: integer, minimum: 0, default: 2}
       oracle_patches: {type: integer, minimum: 2, default: 64}
       sweep_points: {type: integer, minimum: 2, default: 40}
+      sweep_criterion: {type: string, enum: [iou, iou_cov, pair_f1], default: iou}
+      min_models_fraction: {type: number, minimum: 0, maximum: 1, default: 0.9}
+      thresholds:
+        type: object
+        default: {}
+        propertyNames: {enum: [symcl, symml, untrained, descriptor, oracle]}
+        additionalProperties: {type: number, exclusiveMinimum: 0}
+        description: fixed PSPSB delta_sym per model; a model left out is chosen by the sweep
+      render_shapes: {type: integer, minimum: 0, default: 3}
+      report_categories:
+        type: array
+        items: {type: string}
+        minItems: 1
+        default: [Chair]
+        description: categories (as in dataset.categories) whose tables go into report.md

@@ -1,0 +1,13 @@
+"""Snakemake shim: the PSB table of one category (whole-shape detection, every model)."""
+
+from partsym.pipeline import log_to_file, psb_job
+
+snakemake = globals()["snakemake"]
+log_to_file(snakemake.log[0])
+psb_job(
+    snakemake.params.category,
+    {model: [tuple(e) for e in entries] for model, entries in snakemake.params.detections.items()},
+    grown=snakemake.params.grown,
+    table=snakemake.output.table,
+    per_shape=snakemake.output.per_shape,
+)

@@ -1,0 +1,16 @@
+"""Snakemake shim: the PSPSB table of one category (thresholds swept on train+val)."""
+
+from partsym.pipeline import log_to_file, pspsb_job
+
+snakemake = globals()["snakemake"]
+log_to_file(snakemake.log[0])
+pspsb_job(
+    snakemake.params.category,
+    dict(snakemake.params.models),
+    [tuple(entry) for entry in snakemake.params.calibration],
+    [tuple(entry) for entry in snakemake.params.test],
+    params=snakemake.params.bench,
+    table=snakemake.output.table,
+    per_shape=snakemake.output.per_shape,
+    sweeps=snakemake.output.sweeps,
+)

@@ -1,0 +1,12 @@
+"""Snakemake shim: the run's report (tables, threshold sweeps, renders, runtimes)."""
+
+from partsym.pipeline import log_to_file, report_job
+
+snakemake = globals()["snakemake"]
+log_to_file(snakemake.log[0])
+report_job(
+    snakemake.params.out_dir,
+    dict(snakemake.params.categories),
+    logs=snakemake.params.logs,
+    params=dict(snakemake.params.settings),
+)
