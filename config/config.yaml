@@ -70,7 +70,9 @@ train:
     lr: 0.002
     weight_decay: 0.0001
     temperature: 0.1
-    pairs_per_epoch: null  # null = every view pair once per epoch
+    # a random 800 of the ~1120 pairs per epoch (null = all): keeps the default run
+    # within ~8 min on 2 cores
+    pairs_per_epoch: 800
     # fraction allowed: warm-up steps = round(warmup_epochs * steps per epoch)
     warmup_epochs: 0.25
   symml:

@@ -165,3 +165,43 @@ def test_bad_shape_is_recorded_and_skipped(tmp_path):
     assert table.loc[1234, "status"] == "ok"
     assert table.loc[5678, "status"] == "failed" and "new-2.obj" in table.loc[5678, "message"]
     assert table.loc[9999, "status"] == "failed" and "data_v0/9999: no such file" in table.loc[9999, "message"]
+
+
+END_TO_END = dict(
+    TINY,
+    run="e2e",
+    dataset=dict(TINY["dataset"], per_category=3),
+    icp=dict(TINY["icp"], restarts=8),
+    annotate={"points_per_part": 128},
+    train={
+        "symcl": {"epochs": 1, "batch_size": 8},
+        "symml": {"epochs": 1, "batch_patches": 4, "batches_per_shape": 1},
+    },
+    detect={"grow_steps": 10},
+    bench={"oracle_shapes": 1, "oracle_patches": 8, "render_shapes": 1},
+)
+
+
+def test_tiny_end_to_end_benchmark(tmp_path):
+    """The main job's whole DAG on a tiny config: dataset to report."""
+    snakemake(tmp_path, "results/e2e/report.md", config=END_TO_END)
+    models = ["symcl", "symml", "untrained", "descriptor", "oracle"]
+    for bench in ("pspsb", "psb"):
+        table = pd.read_csv(tmp_path / f"results/e2e/{bench}_chair.csv")
+        assert list(table["model"]) == models
+        assert {"ICP", "IoU", "COV", "#Models", "gt_icp", "n_shapes_with_gt"} <= set(table.columns)
+        for column in ("IoU", "COV"):
+            values = table[column].dropna()
+            assert ((values >= 0) & (values <= 1)).all(), (bench, column)
+        assert (table["ICP"].dropna() >= 0).all()
+        assert (table["#Models"] <= table["n_shapes"]).all()
+        per_shape = pd.read_parquet(tmp_path / f"results/e2e/{bench}_chair.parquet")
+        assert set(per_shape["model"]) == set(models)
+    pspsb = pd.read_csv(tmp_path / "results/e2e/pspsb_chair.csv")
+    assert pspsb["threshold"].notna().all()
+    report = (tmp_path / "results/e2e/report.md").read_text()
+    assert "PSPSB" in report and "PSB" in report and "symml" in report
+    assert (tmp_path / "results/e2e/report.html").stat().st_size > 1000
+    # Every stage's artefacts are cached: a second request has nothing to do.
+    again = snakemake(tmp_path, "-n", "results/e2e/report.md", config=END_TO_END)
+    assert "Nothing to be done" in again.stdout + again.stderr

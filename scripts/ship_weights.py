@@ -1,0 +1,111 @@
+"""Ship the workflow's trained encoders as the package's pretrained weights.
+
+Copies SymCL's and SymML's ``encoder.pt`` (trained by the workflow's train stage)
+to ``src/partsym/weights/pretrained-{symcl,symml}.pt`` and writes beside each
+
+* ``pretrained-*.json``: the training config, data fingerprint, final validation
+  metrics, epochs, the source file and its SHA-256, the git commit of the checkout,
+  the command that shipped it;
+* ``pretrained-*.train_log.csv``: the training log (step, epoch, loss, lr, and the
+  validation metrics at each epoch end).
+
+    .venv/bin/python scripts/ship_weights.py                  # the only trained models under results/
+    .venv/bin/python scripts/ship_weights.py --symcl results/cache/models/symcl/<key>/encoder.pt \
+        --symml results/cache/models/symml/<key>/encoder.pt
+
+Without a path, the single ``results/cache/models/{method}/*/encoder.pt`` of the
+work directory is used; when several configs trained one, name it explicitly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "src"))
+
+from partsym.io.store import atomic_path, write_json  # noqa: E402
+from partsym.nn.encoder import load_encoder  # noqa: E402
+from partsym.train import read_train_log  # noqa: E402
+
+WEIGHTS = REPO / "src" / "partsym" / "weights"
+
+
+def find_encoder(workdir: Path, method: str) -> Path:
+    found = sorted((workdir / "results" / "cache" / "models" / method).glob("*/encoder.pt"))
+    if len(found) != 1:
+        listed = "\n  ".join(map(str, found)) or "(none)"
+        raise SystemExit(
+            f"{method}: expected one trained encoder under {workdir}/results/cache/models/"
+            f"{method}/, found:\n  {listed}\npass --{method} PATH"
+        )
+    return found[0]
+
+
+def git_commit() -> str | None:
+    try:
+        result = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True, check=True
+        )
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain"], cwd=REPO, capture_output=True, text=True, check=True
+        )
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return result.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+
+
+def ship(method: str, source: Path) -> None:
+    model = load_encoder(source)  # refuses anything that is not an encoder file
+    extra = model.provenance["extra"]
+    if extra.get("method") != method:
+        raise SystemExit(f"{source} was trained by {extra.get('method')!r}, not {method!r}")
+    name = f"pretrained-{method}"
+    target = WEIGHTS / f"{name}.pt"
+    with atomic_path(target) as tmp:
+        shutil.copyfile(source, tmp)
+    log_path = source.parent / "train_log.parquet"
+    if log_path.exists():
+        frame = read_train_log(log_path)
+        with atomic_path(WEIGHTS / f"{name}.train_log.csv") as tmp:
+            frame.to_csv(tmp, index=False)
+    else:
+        print(f"warning: {log_path} missing; no training log shipped", file=sys.stderr)
+    write_json(
+        WEIGHTS / f"{name}.json",
+        {
+            "name": name,
+            "method": method,
+            "config": extra.get("params"),
+            "fingerprint": extra.get("fingerprint"),
+            "epochs": extra.get("epochs"),
+            "validation": extra.get("validation"),
+            "validation_shapes": extra.get("validation_shapes"),
+            "source": str(source),
+            "sha256": hashlib.sha256(target.read_bytes()).hexdigest(),
+            "partsym_version": model.provenance.get("partsym_version"),
+            "torch_version": model.provenance.get("torch_version"),
+            "git_commit": git_commit(),
+            "command": " ".join(sys.argv),
+        },
+    )
+    print(f"{method}: {source} -> {target} (validation {extra.get('validation')})")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--symcl", type=Path, help="SymCL encoder.pt (default: find it)")
+    parser.add_argument("--symml", type=Path, help="SymML encoder.pt (default: find it)")
+    parser.add_argument("--workdir", type=Path, default=REPO, help="the workflow's work directory")
+    args = parser.parse_args()
+    for method in ("symcl", "symml"):
+        ship(method, getattr(args, method) or find_encoder(args.workdir, method))
+
+
+if __name__ == "__main__":
+    main()
