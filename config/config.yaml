@@ -72,7 +72,7 @@ train:
     temperature: 0.1
     # a random 800 of the ~1120 pairs per epoch (null = all): keeps the default run
     # within ~8 min on 2 cores
-    pairs_per_epoch: 800
+    pairs_per_epoch: 640
     # fraction allowed: warm-up steps = round(warmup_epochs * steps per epoch)
     warmup_epochs: 0.25
   symml:
@@ -114,7 +114,7 @@ bench:
   # PSB with the ICP oracle is O(patches^2) ICP runs: on this many test shapes per
   # category, with this many patches per shape.
   oracle_shapes: 2
-  oracle_patches: 64
+  oracle_patches: 32
   # delta_sym per model for PSPSB, chosen on the train+val shapes only (never test):
   # candidates are this many quantiles of the calibration shapes' part distances
   # plus the paper's Table 4 values; criterion iou (the paper's: best IoU), iou_cov

@@ -35,3 +35,7 @@ train:
     shapes_per_epoch: 10000
     lr: 0.0005
     warmup_epochs: 1
+
+bench:
+  # The oracle's patch d_ICP matrix, as the ICP stage's (64 patches).
+  oracle_patches: 64

@@ -116,3 +116,63 @@ def test_corrupt_icp_store_is_detected_and_rebuilt(tmp_path):
     subprocess.run(command(tmp_path, target, "--forcerun", "icp"), check=True, capture_output=True)
     rebuilt, _, _ = read_icp_store(store)
     np.testing.assert_array_equal(rebuilt, good)
+
+
+TRAIN_CONFIG = dict(
+    CONFIG,
+    run="train_resume",
+    dataset=dict(CONFIG["dataset"], per_category=3),
+    patches={"sizes": [128, 256], "points_per_patch": 128},
+    views={"counts": [16, 8]},
+    icp={"patches": 4, "size": 256, "restarts": 4},
+    train={"checkpoint_every": 1, "symcl": {"epochs": 30, "batch_size": 8}},
+)
+
+
+@pytest.mark.slow
+def test_killed_training_resumes_from_its_checkpoint(tmp_path):
+    import shutil
+
+    import torch
+
+    (tmp_path / "overlay.yaml").write_text(yaml.safe_dump(TRAIN_CONFIG))
+    target = "train_symcl"
+    process = subprocess.Popen(command(tmp_path, target), stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL, start_new_session=True)
+    checkpoints = []
+    deadline = time.monotonic() + 400
+    try:
+        while time.monotonic() < deadline and process.poll() is None:
+            checkpoints = sorted((tmp_path / "results/cache/models/symcl").glob("*/checkpoints/epoch-*.pt"))
+            if checkpoints and int(checkpoints[-1].stem.split("-")[1]) >= 3:
+                break
+            time.sleep(0.05)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+    assert checkpoints, "training finished or stalled before it could be killed part-way"
+    model_dir = checkpoints[-1].parents[1]
+    assert not (model_dir / "encoder.pt").exists()
+
+    subprocess.run(command(tmp_path, "--unlock"), check=True, capture_output=True)
+    rerun = subprocess.run(command(tmp_path, target, "--rerun-incomplete"), capture_output=True, text=True)
+    assert rerun.returncode == 0, rerun.stderr[-3000:]
+    log = next((tmp_path / "results/logs/train/symcl").glob("*.log")).read_text()
+    assert "resuming from" in log and "training from the start" not in log
+    resumed = torch.load(model_dir / "encoder.pt", map_location="cpu", weights_only=True)
+    shutil.copy(model_dir / "train_log.parquet", tmp_path / "resumed_log.parquet")
+
+    # The same weights as an uninterrupted run: drop the checkpoints and train again.
+    shutil.rmtree(model_dir / "checkpoints")
+    again = subprocess.run(command(tmp_path, target, "--forcerun", target), capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr[-3000:]
+    fresh = torch.load(model_dir / "encoder.pt", map_location="cpu", weights_only=True)
+    assert resumed["state_dict"].keys() == fresh["state_dict"].keys()
+    for key, value in fresh["state_dict"].items():
+        assert torch.equal(value, resumed["state_dict"][key]), key
+    import pandas as pd
+
+    resumed_log = pd.read_parquet(tmp_path / "resumed_log.parquet")
+    fresh_log = pd.read_parquet(model_dir / "train_log.parquet")
+    pd.testing.assert_frame_equal(resumed_log, fresh_log)

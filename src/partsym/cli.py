@@ -127,6 +127,11 @@ def _cmd_index(args: argparse.Namespace) -> int:
 def _cmd_detect(args: argparse.Namespace) -> int:
     from partsym.detect import detect, write_detection
 
+    # The run's log goes beside its outputs as well as to stderr.
+    args.output.mkdir(parents=True, exist_ok=True)
+    handler = logging.FileHandler(args.output / "detect.log", mode="w")
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    logging.getLogger().addHandler(handler)
     detection = detect(
         args.shape,
         model=args.model,

@@ -19,6 +19,7 @@ documents the parameters and the ``symmetries.json`` schema.
 from __future__ import annotations
 
 import copy
+import logging
 import os
 import sys
 import time
@@ -45,6 +46,8 @@ from partsym.regions import (
     merge_duplicates,
 )
 from partsym.verify import REASONS, verify_regions
+
+log = logging.getLogger("partsym.detect")
 
 __all__ = [
     "DEFAULT_PARAMS",
@@ -342,11 +345,12 @@ def detect(
     timings: dict[str, float] = {}
     started = time.perf_counter()
 
-    def lap(name: str) -> None:
+    def lap(name: str, detail: str = "") -> None:
         nonlocal started
         now = time.perf_counter()
         timings[name] = now - started
         started = now
+        log.info("%s: %.1f s%s", name, timings[name], f" ({detail})" if detail else "")
 
     embedder = resolve_embedder(model, batch_size=int(params["batch_size"]))
     if isinstance(shape_or_cloud, Cloud):
@@ -363,25 +367,28 @@ def detect(
             cloud.meta.get("source"),
             f"largest patch size {max(sizes)} exceeds the cloud's {len(cloud)} points",
         )
-    lap("sample")
+    lap(
+        "sample",
+        f"{len(cloud)} points, {len(cloud.centres)} centres from {cloud.meta.get('source')}",
+    )
     solver = GeodesicSolver(cloud.points)
     patches = compute_patches(cloud.points, cloud.centres, sizes, solver=solver, n_jobs=n_jobs)
-    lap("patches")
+    lap("patches", f"sizes {list(sizes)}")
     n_rows = len(cloud.centres) * len(sizes)
     bar = _progress_bar(n_rows, "embed", progress)
     features = embed_patches(
         cloud.points, patches, embedder, batch_size=int(params["batch_size"]), progress=bar.update
     )
     bar.close()
-    lap("embed")
+    lap("embed", f"{n_rows} patches with {embedder.name}")
     from partsym.cluster import cluster_embeddings
 
     labels = cluster_embeddings(features, **params["hdbscan"])
-    lap("cluster")
+    lap("cluster", f"{int(labels.max()) + 1} hypotheses")
     symmetries, counts = find_symmetries(
         cloud.points, patches, labels, params, solver=solver, n_jobs=n_jobs, progress=progress
     )
-    lap("verify")
+    lap("verify", f"{len(symmetries)} accepted")
     if params["grow"]:
         grow_symmetries(solver, symmetries, params, n_jobs=n_jobs, progress=progress)
     lap("grow")

@@ -8,6 +8,8 @@ rule sample:
         cloud=f"{CACHE}/sample/{SAMPLE_KEY}/{{sid}}.npz",
     log:
         f"{LOGS}/sample/{SAMPLE_KEY}/{{sid}}.log",
+    benchmark:
+        f"{LOGS}/sample/{SAMPLE_KEY}/{{sid}}.benchmark.tsv"
     conda:
         ENV
     params:

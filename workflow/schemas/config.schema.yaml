@@ -217,7 +217,7 @@ properties:
       part_points: {type: integer, minimum: 16, default: 512}
       iou_points: {type: integer, minimum: 16, default: 4096}
       oracle_shapes: {type: integer, minimum: 0, default: 2}
-      oracle_patches: {type: integer, minimum: 2, default: 64}
+      oracle_patches: {type: integer, minimum: 2, default: 32}
       sweep_points: {type: integer, minimum: 2, default: 40}
       sweep_criterion: {type: string, enum: [iou, iou_cov, pair_f1], default: iou}
       min_models_fraction: {type: number, minimum: 0, maximum: 1, default: 0.9}
