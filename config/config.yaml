@@ -70,7 +70,7 @@ train:
     lr: 0.002
     weight_decay: 0.0001
     temperature: 0.1
-    # a random 800 of the ~1120 pairs per epoch (null = all): keeps the default run
+    # a random 640 of the ~1120 pairs per epoch (null = all): keeps the default run
     # within ~8 min on 2 cores
     pairs_per_epoch: 640
     # fraction allowed: warm-up steps = round(warmup_epochs * steps per epoch)

@@ -47,20 +47,26 @@ def find_encoder(workdir: Path, method: str) -> Path:
     return found[0]
 
 
-def git_commit() -> str | None:
+def git_commit(workdir: Path) -> str | None:
+    """HEAD of the checkout that trained (``workdir``), ``-dirty`` if its tracked files
+    or any untracked file outside ``src/partsym/weights`` differ."""
     try:
         result = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True, check=True
+            ["git", "rev-parse", "HEAD"], cwd=workdir, capture_output=True, text=True, check=True
         )
         dirty = subprocess.run(
-            ["git", "status", "--porcelain"], cwd=REPO, capture_output=True, text=True, check=True
+            ["git", "status", "--porcelain", "--", ".", ":!src/partsym/weights"],
+            cwd=workdir,
+            capture_output=True,
+            text=True,
+            check=True,
         )
     except (OSError, subprocess.CalledProcessError):
         return None
     return result.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
 
 
-def ship(method: str, source: Path) -> None:
+def ship(method: str, source: Path, workdir: Path) -> None:
     model = load_encoder(source)  # refuses anything that is not an encoder file
     extra = model.provenance["extra"]
     if extra.get("method") != method:
@@ -90,7 +96,7 @@ def ship(method: str, source: Path) -> None:
             "sha256": hashlib.sha256(target.read_bytes()).hexdigest(),
             "partsym_version": model.provenance.get("partsym_version"),
             "torch_version": model.provenance.get("torch_version"),
-            "git_commit": git_commit(),
+            "git_commit": git_commit(workdir),
             "command": " ".join(sys.argv),
         },
     )
@@ -104,7 +110,7 @@ def main() -> None:
     parser.add_argument("--workdir", type=Path, default=REPO, help="the workflow's work directory")
     args = parser.parse_args()
     for method in ("symcl", "symml"):
-        ship(method, getattr(args, method) or find_encoder(args.workdir, method))
+        ship(method, getattr(args, method) or find_encoder(args.workdir, method), args.workdir)
 
 
 if __name__ == "__main__":
