@@ -367,8 +367,8 @@ def test_save_rejects_non_json_extra(tmp_path: Path):
 def test_load_errors(tmp_path: Path):
     with pytest.raises(InputError, match="not found"):
         load_encoder(tmp_path / "missing.pt")
-    with pytest.raises(InputError, match="pretrained-symcl.pt"):
-        load_encoder("pretrained-symcl")
+    with pytest.raises(InputError, match="pretrained-none.pt"):
+        load_encoder("pretrained-none")  # no shipped weights of that name
     not_encoder = tmp_path / "other.pt"
     torch.save({"something": 1}, not_encoder)
     with pytest.raises(InputError, match="not a partsym encoder"):
