@@ -349,9 +349,9 @@ def save_part_set(parts: PartSet, path: str | os.PathLike) -> None:
 
 def save_part_set_failure(path: str | os.PathLike, message: str) -> None:
     """Record at ``path`` that the shape's parts could not be annotated, and why."""
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as handle:
-            np.savez(handle, **{FAILED_KEY: np.array(message)})
+    from partsym.cloud import save_cloud_failure  # the same .npz failure record
+
+    save_cloud_failure(path, message)
 
 
 def load_part_set(path: str | os.PathLike) -> PartSet:

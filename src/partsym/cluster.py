@@ -64,10 +64,6 @@ def cluster_embeddings(
         Cluster of each row, ``-1`` for noise; clusters are numbered 0.. in order
         of their first row, so the labelling depends on the data only.
     """
-    features = np.asarray(features)
-    n = len(features)
-    if n < max(2, min_cluster_size):
-        return np.full(n, -1, dtype=np.int64)
     return cluster_distances(
         cosine_distance_matrix(features),
         min_cluster_size=min_cluster_size,
