@@ -13,6 +13,15 @@ dataset:
   per_category: 6
   seed: 0
 
+batching:
+  # The per-shape stages run one Snakemake job per batch of up to this many shapes
+  # of one category and split (each shape keeps its own cached artefact); fewer,
+  # longer jobs keep the DAG of a large dataset small (docs/cluster.md).
+  shapes_per_job: 50
+  # Detection (embed, cluster, verify, grow) batches test shapes on its own: at paper
+  # scale a CPU embeds one shape in ~20 min.
+  detect_shapes_per_job: 10
+
 sample:
   points: 16384
   centres: 256

@@ -124,3 +124,27 @@ def test_write_report(tmp_path):
     for name in ("render.png", "growth.png", "sweep_symcl___chair.png"):
         assert (tmp_path / "report" / "figures" / name).is_file()
     assert len(out["figures"]) == 3
+
+
+def test_report_runtimes_keep_to_this_runs_stage_keys(tmp_path):
+    """results/logs holds every config's jobs; the report counts its own only."""
+    from partsym.pipeline import _run_benchmarks
+
+    header = "s\th:m:s\tmax_rss\tcpu_time\n"
+    files = {
+        "sample/aaaa/chair-train-000.benchmark.tsv": 1.0,
+        "sample/aaaa/chair-test-000.benchmark.tsv": 2.0,
+        "sample/bbbb/chair-train-000.benchmark.tsv": 100.0,  # another config's key
+        "train/symcl/k1.benchmark.tsv": 10.0,
+        "train/symcl/k2.benchmark.tsv": 1000.0,
+    }
+    for name, seconds in files.items():
+        path = tmp_path / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(header + f"{seconds}\t0:00:01\t10\t{seconds}\n")
+    table = _run_benchmarks(tmp_path, ["sample/aaaa", "train/symcl/k1.benchmark.tsv", "icp/none"])
+    rows = table.set_index("rule")
+    assert rows.loc["sample", "jobs"] == 2 and rows.loc["sample", "total_s"] == 3.0
+    assert rows.loc["train", "jobs"] == 1 and rows.loc["train", "total_s"] == 10.0
+    assert _run_benchmarks(tmp_path, None).set_index("rule").loc["sample", "jobs"] == 3
+    assert _run_benchmarks(tmp_path, ["icp/none"]) is None

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import time
@@ -25,7 +26,8 @@ if not SNAKEMAKE.exists():
 N_PATCHES = 20
 CONFIG = {
     "run": "resume",
-    "dataset": {"kind": "synthetic", "categories": ["Chair"], "per_category": 2, "seed": 3},
+    # 3 chairs: one test, two train (one ICP batch job of two shapes)
+    "dataset": {"kind": "synthetic", "categories": ["Chair"], "per_category": 3, "seed": 3},
     "sample": {"points": 2048, "centres": 32},
     "patches": {"sizes": [128, 256], "points_per_patch": 64},
     "views": {"counts": [4, 2]},
@@ -50,17 +52,22 @@ def done_rows(partial: Path) -> int:
 
 @pytest.mark.slow
 def test_killed_icp_run_resumes_without_recomputing(tmp_path):
+    """Two training chairs share one ICP batch job; it is killed inside the second
+    shape's matrix. The rerun reuses the first shape (batch journal) and the second's
+    finished rows (partial store), and ends with the uninterrupted matrices."""
     tmp_path.mkdir(exist_ok=True)
     (tmp_path / "overlay.yaml").write_text(yaml.safe_dump(CONFIG))
     process = subprocess.Popen(command(tmp_path, TARGET), stdout=subprocess.DEVNULL,
                                stderr=subprocess.DEVNULL, start_new_session=True)
+    icp_dir = tmp_path / "results/cache/icp"
     partial = None
-    deadline = time.monotonic() + 300
+    deadline = time.monotonic() + 400
     try:
         while time.monotonic() < deadline and process.poll() is None:
-            found = list((tmp_path / "results/cache/icp").glob("*/*.partial.zarr"))
-            if found and 3 <= done_rows(found[0]) <= N_PATCHES - 6:
-                partial = found[0]
+            second = list(icp_dir.glob("*/chair_0002.partial.zarr"))
+            if list(icp_dir.glob("*/chair_0001.zarr")) and second \
+                    and 3 <= done_rows(second[0]) <= N_PATCHES - 6:
+                partial = second[0]
                 break
             time.sleep(0.05)
     finally:
@@ -69,32 +76,39 @@ def test_killed_icp_run_resumes_without_recomputing(tmp_path):
         process.wait()
     assert partial is not None, "the run finished or stalled before it could be killed part-way"
     killed_at = done_rows(partial)
-    final_store = Path(str(partial).replace(".partial.zarr", ".zarr"))
+    first_store = partial.with_name("chair_0001.zarr")
+    first_matrix, _, _ = read_icp_store(first_store)
+    final_store = partial.with_name("chair_0002.zarr")
     assert not final_store.exists()
+    journal = next(icp_dir.glob("*/batches/chair-train-000.progress.jsonl"))
 
     subprocess.run(command(tmp_path, "--unlock"), check=True, capture_output=True)
     rerun = subprocess.run(command(tmp_path, TARGET, "--rerun-incomplete"), capture_output=True, text=True)
     assert rerun.returncode == 0, rerun.stderr[-3000:]
-    log = next((tmp_path / "results/logs/icp").glob("*/*.log")).read_text()
-    reused = int(log.split(" of ")[0].rsplit(" ", 1)[-1])
+    log = next((tmp_path / "results/logs/icp").glob("*/chair-train-000.log")).read_text()
+    assert "batch chair-train-000: resumed, 1 of 2 shapes reused" in log
+    assert "chair_0001" not in log.split("resumed, 1 of 2 shapes reused")[1].split("rows reused")[0]
+    reused = int(re.search(rf"(\d+) of {N_PATCHES} rows reused", log).group(1))
     assert reused >= killed_at  # every row marked done before the kill was kept
-    assert f"{reused} of {N_PATCHES} rows reused" in log
-    assert not partial.exists()
+    assert not partial.exists() and not journal.exists()
 
+    np.testing.assert_array_equal(read_icp_store(first_store)[0], first_matrix)
     matrix, _, params = read_icp_store(final_store)
     assert params["reused_rows"] == reused
-    # The same matrix as an uninterrupted computation.
+    # The same matrices as an uninterrupted computation.
     from partsym.icp import icp_distance_matrix
 
-    cloud = next((tmp_path / "results/cache/sample").glob("*/*.npz"))
-    patches = next((tmp_path / "results/cache/patches").glob(f"*/{cloud.stem}.zarr"))
-    clouds, _ = icp_patch_clouds(cloud, patches, N_PATCHES, 256)
-    reference = icp_distance_matrix(clouds, method="literal", seed=0, n_jobs=2)
-    np.testing.assert_array_equal(matrix, reference)
+    for sid, result in (("chair_0001", first_matrix), ("chair_0002", matrix)):
+        cloud = next((tmp_path / "results/cache/sample").glob(f"*/{sid}.npz"))
+        patches = next((tmp_path / "results/cache/patches").glob(f"*/{sid}.zarr"))
+        clouds, _ = icp_patch_clouds(cloud, patches, N_PATCHES, 256)
+        reference = icp_distance_matrix(clouds, method="literal", seed=0, n_jobs=2)
+        np.testing.assert_array_equal(result, reference)
 
 
 def test_corrupt_icp_store_is_detected_and_rebuilt(tmp_path):
-    config = dict(CONFIG, run="corrupt", icp=dict(CONFIG["icp"], patches=6, method="fast", row_block=3))
+    config = dict(CONFIG, run="corrupt", dataset=dict(CONFIG["dataset"], per_category=2),
+                  icp=dict(CONFIG["icp"], patches=6, method="fast", row_block=3))
     (tmp_path / "overlay.yaml").write_text(yaml.safe_dump(config))
     target = "results/corrupt/icp_chair.csv"
     subprocess.run(command(tmp_path, target), check=True, capture_output=True)

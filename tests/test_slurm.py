@@ -9,6 +9,7 @@ missing and it runs as root). The profile checks below are cheap and always run.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -41,8 +42,8 @@ def test_slurm_profiles_agree_except_for_the_gpu_lines():
 
 
 @pytest.mark.skipif(not SNAKEMAKE.exists(), reason="snakemake not installed beside python")
-def test_slurm_profile_dry_run_groups_per_shape_jobs(tmp_path):
-    """The profile parses (resources, threads, groups) and plans the tiny target."""
+def test_slurm_profile_dry_run_plans_batch_jobs(tmp_path):
+    """The profile parses (resources, threads) and plans the tiny target, a job per batch."""
     pytest.importorskip("snakemake_executor_plugin_slurm")
     overlay = tmp_path / "overlay.yaml"
     overlay.write_text(yaml.safe_dump({
@@ -60,7 +61,11 @@ def test_slurm_profile_dry_run_groups_per_shape_jobs(tmp_path):
         capture_output=True, text=True, cwd=tmp_path)
     out = result.stdout + result.stderr
     assert result.returncode == 0, out[-3000:]
-    assert "runtime=10" in out and "mem_mb=6000" in out  # the patches rule's limits
+    assert "runtime=60" in out and "mem_mb=16000" in out  # the patches rule's limits
+    # The ICP table needs the train shape only: one batch job per per-shape stage.
+    for rule in ("sample", "patches", "icp"):
+        assert re.search(rf"^{rule}\s+1$", out, re.M), out
+    assert "batch=chair-train-000" in out
 
 
 @pytest.mark.slow

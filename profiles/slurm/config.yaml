@@ -14,7 +14,7 @@ jobs: 200                      # SLURM jobs queued or running at once
 max-jobs-per-second: 5         # sbatch rate
 max-status-checks-per-second: 1
 local-cores: 1                 # the localrules (dataset index, status tables) run beside Snakemake
-cores: 8                       # the most CPUs one SLURM job asks for (caps group jobs and threads)
+cores: 8                       # the most CPUs one SLURM job asks for (caps threads)
 
 rerun-incomplete: true         # a killed job's output is removed and redone; ICP keeps its .partial.zarr
 keep-going: true               # one failed shape does not stop the others
@@ -31,39 +31,44 @@ default-resources:
   mem_mb: 2000
   runtime: "30 * attempt"      # minutes
 
-# Threads per rule (the scripts pass them to partsym as n_jobs / torch threads).
+# Threads per rule (the scripts pass them to partsym as worker processes, n_jobs or
+# torch threads). The per-shape stages run one job per batch of
+# batching.shapes_per_job (50) shapes, detection per batch of
+# batching.detect_shapes_per_job (10) test shapes, so each SLURM job is minutes to
+# hours of work rather than seconds (docs/cluster.md).
 set-threads:
-  sample: 1
-  patches: 2
-  views: 2
-  icp: 4
-  parts: 2
+  sample: 4
+  patches: 8
+  views: 8
+  icp: 8
+  parts: 8
   train_symcl: 8
   train_symml: 8
   untrained_model: 1
   embed: 4
-  cluster: 1
-  verify: 4
-  grow: 4
+  cluster: 2
+  verify: 8
+  grow: 8
 
 set-resources:
-  # Paper scale, wall on the threads above: sample ~5 s, patches ~30 s, views ~15 s,
-  # icp ~30 s per shape (docs/cluster.md); limits are ~10x that, doubled on the retry.
+  # Paper scale, per shape: sample ~5 s, patches ~55 s CPU (1-2 GB per process),
+  # views ~12 s CPU, icp ~95 s CPU (docs/cluster.md). Limits are for a full batch,
+  # a few times the estimate, doubled on the retry.
   sample:
-    mem_mb: 2000
-    runtime: "5 * attempt"
-  patches:
-    mem_mb: "6000 * attempt"
-    runtime: "10 * attempt"
-  views:
-    mem_mb: "4000 * attempt"
-    runtime: "5 * attempt"
-  icp:
-    mem_mb: 2000
-    runtime: "10 * attempt"
-  parts:
-    mem_mb: 2000
+    mem_mb: 4000
     runtime: "20 * attempt"
+  patches:
+    mem_mb: "16000 * attempt"
+    runtime: "60 * attempt"
+  views:
+    mem_mb: "8000 * attempt"
+    runtime: "20 * attempt"
+  icp:
+    mem_mb: 4000
+    runtime: "120 * attempt"
+  parts:
+    mem_mb: 4000
+    runtime: "120 * attempt"
   train_symcl:
     mem_mb: 32000
     runtime: "2880 * attempt"  # 48 h on CPU; with a GPU (profiles/slurm-gpu) far less
@@ -75,28 +80,13 @@ set-resources:
     runtime: 10
   embed:
     mem_mb: "8000 * attempt"
-    runtime: "60 * attempt"
+    runtime: "600 * attempt"   # ~20 min CPU per shape with the paper encoder
   cluster:
-    mem_mb: "16000 * attempt"  # 10 240 x 10 240 precomputed distances at paper scale
-    runtime: "30 * attempt"
+    mem_mb: "32000 * attempt"  # 10 240 x 10 240 precomputed distances per worker at paper scale
+    runtime: "120 * attempt"
   verify:
     mem_mb: "8000 * attempt"
-    runtime: "60 * attempt"
+    runtime: "300 * attempt"
   grow:
     mem_mb: "8000 * attempt"
-    runtime: "60 * attempt"
-
-# The per-shape stages of a shape run in one SLURM job, and several shapes share it:
-# one job holds up to 8 shapes' chains (sample -> patches -> views -> icp; ~1-2 min of
-# work each at paper scale on the 8 cores) instead of thousands of sub-minute jobs.
-# A group job asks for at most `cores` CPUs, the largest memory of a layer of jobs
-# that run side by side, and the sum of its layers' runtimes.
-groups:
-  sample: shape
-  patches: shape
-  views: shape
-  icp: shape
-  parts: annotate
-group-components:
-  shape: 8
-  annotate: 32
+    runtime: "300 * attempt"

@@ -873,12 +873,29 @@ def psb_job(
     return summary
 
 
+def _run_benchmarks(logs: Path, benchmarks: list[str] | None) -> pd.DataFrame | None:
+    """Per-rule runtimes of the selected benchmark files; the rule is the first folder."""
+    from partsym.report import runtime_table
+
+    places = [logs] if benchmarks is None else [logs / b for b in benchmarks]
+    files = set()
+    for place in places:
+        if place.is_dir():
+            files.update(place.rglob("*.benchmark.tsv"))
+        elif place.is_file():
+            files.add(place)
+    if not files:
+        return None
+    return runtime_table(sorted(files), rule_of=lambda p: p.relative_to(logs).parts[0])
+
+
 def report_job(
     out_dir: str | os.PathLike,
     categories: dict[str, dict],
     *,
     logs: str | os.PathLike,
     params: dict,
+    benchmarks: list[str] | None = None,
     render_models: tuple[str, ...] = ("symcl", "symml"),
 ) -> dict:
     """``report.md`` and ``report.html``: the benchmark tables, the PSPSB threshold sweeps,
@@ -893,15 +910,19 @@ def report_job(
         (sweep CSV path), ``renders``: list of (sid, cloud, gt record, {model:
         detection record}) for the shapes to draw.
     logs : path
-        Folder searched for Snakemake ``benchmark:`` files (``<rule>/.../*.tsv``).
+        Folder of the Snakemake ``benchmark:`` files (``<rule>/.../*.tsv``).
     params : dict
         Listed at the end of the report.
+    benchmarks : list of str, optional
+        Only these folders (searched recursively) or files, relative to ``logs``:
+        this run's stage keys, so that other configs' jobs in the same ``logs``
+        stay out of its runtime table. Default: all of ``logs``.
     """
     import tempfile
 
     from partsym.cloud import load_cloud
     from partsym.detect_jobs import read_symmetries
-    from partsym.report import plot_group_panels, plot_growth_curves, runtime_table, write_report
+    from partsym.report import plot_group_panels, plot_growth_curves, write_report
 
     logs = Path(logs)
     pspsb, psb, sweeps, figures = {}, {}, {}, []
@@ -954,9 +975,7 @@ def report_job(
                                        bound=params.get("grow_delta", 0.01),
                                        title=f"Region growing, {category} {sid}")  # fmt: skip
                     figures.append((f"{category} {sid}: max pairwise d_ICP over growth", curve_png))
-        runtimes = runtime_table(
-            sorted(logs.rglob("*.benchmark.tsv")), rule_of=lambda p: p.relative_to(logs).parts[0]
-        ) if logs.is_dir() else None  # fmt: skip
+        runtimes = _run_benchmarks(logs, benchmarks)
         return write_report(
             out_dir,
             pspsb_tables=pspsb,

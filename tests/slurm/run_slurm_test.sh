@@ -227,12 +227,15 @@ ran="$(grep -c 'JobState=COMPLETED' "$TMP/log/jobcomp.txt" 2>/dev/null)"
 history="$(squeue -h --states=all -o '%i %j %T' 2>/dev/null | grep -c COMPLETED)"
 logs="$(find "$TMP/slurm/.snakemake/slurm_logs" -name '*.log' 2>/dev/null | wc -l)"
 say "SLURM: $submitted submissions, $ran completed jobs in the job log, $history in squeue, $logs job logs"
-# At least the per-shape group; the dataset and table rules too unless they are localrules.
+# At least the batch jobs; the dataset and table rules too unless they are localrules.
 [ "$submitted" -ge 1 ] || fail "no SLURM submission in the Snakemake log"
 [ "${ran:-0}" -ge "$submitted" ] || fail "slurmctld's job log records ${ran:-0} completed jobs, expected $submitted"
 [ "$logs" -ge "$submitted" ] || fail "expected a .snakemake/slurm_logs file per SLURM job"
-grep -q 'group_shape' <<<"$(find "$TMP/slurm/.snakemake/slurm_logs" -maxdepth 1)" \
-  || fail "the per-shape rules were not grouped (no group_shape SLURM logs)"
+# The per-shape stages ran as batch jobs: a SLURM log for each rule's batch.
+for rule in sample patches icp; do
+  find "$TMP/slurm/.snakemake/slurm_logs" -path "*rule_$rule*" -name '*.log' | grep -q . \
+    || fail "no SLURM log of a $rule batch job"
+done
 
 # --- same outputs ---------------------------------------------------------------------------
 "$PYTHON" "$HERE/compare_outputs.py" "$TMP/local" "$TMP/slurm" "$RUN" || fail "outputs differ"

@@ -7,23 +7,31 @@ rule parts:
     input:
         index=rules.dataset.output.index,
     output:
-        store=f"{CACHE}/parts/{PARTS_KEY}/{{sid}}.npz",
+        manifest=manifest_pattern("parts"),
     log:
-        f"{LOGS}/parts/{PARTS_KEY}/{{sid}}.log",
+        f"{LOGS}/parts/{PARTS_KEY}/{{batch}}.log",
     benchmark:
-        f"{LOGS}/parts/{PARTS_KEY}/{{sid}}.benchmark.tsv"
+        f"{LOGS}/parts/{PARTS_KEY}/{{batch}}.benchmark.tsv"
     conda:
         ENV
     threads: 2
     resources:
         mem_mb=2000,
     params:
-        shape=lambda wc: f"{DATA_ROOT}/data_v0/{wc.sid}",
+        # (sid, shape folder, part store, seed) per shape of the batch
+        shapes=lambda wc: [
+            (
+                sid,
+                f"{DATA_ROOT}/data_v0/{sid}",
+                artefact("parts", sid),
+                shape_seed(config["annotate"]["seed"], sid),
+            )
+            for sid in batch_sids(wc)
+        ],
         # Only what the part store depends on: a changed param triggers a rerun.
         points_per_part=config["annotate"]["points_per_part"],
         max_parts=config["annotate"]["max_parts"],
         icp={k: config["icp"][k] for k in ("restarts", "max_iter", "method", "seed")},
-        seed=lambda wc: shape_seed(config["annotate"]["seed"], wc.sid),
     script:
         "../scripts/parts.py"
 
@@ -33,7 +41,7 @@ rule delta_sym:
         stores=lambda wc: (
             []
             if given_delta_sym(wc.category) is not None
-            else expand(rules.parts.output.store, sid=calibration_sids_of(wc.category))
+            else manifests("parts", calibration_sids_of(wc.category))
         ),
     output:
         choice=f"{CACHE}/gt/{GT_KEY}/delta/{{category}}.json",
@@ -44,6 +52,11 @@ rule delta_sym:
     params:
         category=lambda wc: CATEGORY_BY_SLUG[wc.category],
         given=lambda wc: given_delta_sym(wc.category),
+        stores=lambda wc: (
+            []
+            if given_delta_sym(wc.category) is not None
+            else [artefact("parts", sid) for sid in calibration_sids_of(wc.category)]
+        ),
         grid=config["annotate"]["calibration_grid"],
     script:
         "../scripts/delta_sym.py"
@@ -51,18 +64,23 @@ rule delta_sym:
 
 rule gt:
     input:
-        parts=rules.parts.output.store,
+        parts=manifest_pattern("parts"),
         delta=lambda wc: expand(
-            rules.delta_sym.output.choice, category=category_slug_of(wc.sid)
+            rules.delta_sym.output.choice, category=batch_category(wc)
         ),
     output:
-        record=f"{CACHE}/gt/{GT_KEY}/{{sid}}.json",
+        manifest=manifest_pattern("gt"),
     log:
-        f"{LOGS}/gt/{GT_KEY}/{{sid}}.log",
+        f"{LOGS}/gt/{GT_KEY}/{{batch}}.log",
     conda:
         ENV
     params:
-        category=lambda wc: SHAPE_BY_SID[wc.sid].category,
+        # (sid, part store, GT record) per shape of the batch
+        shapes=lambda wc: [
+            (sid, artefact("parts", sid), artefact("gt", sid))
+            for sid in batch_sids(wc)
+        ],
+        category=lambda wc: CATEGORY_BY_SLUG[batch_category(wc)],
     script:
         "../scripts/gt.py"
 
@@ -70,7 +88,7 @@ rule gt:
 rule annotate_table:
     input:
         index=rules.dataset.output.index,
-        records=lambda wc: expand(rules.gt.output.record, sid=sids_of(wc.category)),
+        records=lambda wc: manifests("gt", sids_of(wc.category)),
     output:
         table=f"{RUN_DIR}/annotate_{{category}}.csv",
     log:
@@ -78,6 +96,6 @@ rule annotate_table:
     conda:
         ENV
     params:
-        sids=lambda wc: sids_of(wc.category),
+        records=lambda wc: {sid: artefact("gt", sid) for sid in sids_of(wc.category)},
     script:
         "../scripts/annotate_table.py"

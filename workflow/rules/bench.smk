@@ -33,12 +33,7 @@ rule pspsb:
 
 rule psb:
     input:
-        shapes=lambda wc: [
-            path
-            for entries in psb_entries(wc.category).values()
-            for e in entries
-            for path in e[1:]
-        ],
+        shapes=lambda wc: psb_inputs(wc.category),
     output:
         table=f"{RUN_DIR}/psb_{{category}}.csv",
         per_shape=f"{RUN_DIR}/psb_{{category}}.parquet",
@@ -76,6 +71,25 @@ rule report:
     params:
         categories=report_categories(),
         logs=LOGS,
+        # This config's benchmark records only (other runs share results/logs).
+        benchmarks=(
+            [
+                f"sample/{SAMPLE_KEY}",
+                f"patches/{PATCH_KEY}",
+                f"views/{VIEW_KEY}",
+                f"icp/{ICP_KEY}",
+                f"parts/{PARTS_KEY}",
+                f"train/symcl/{SYMCL_KEY}.benchmark.tsv",
+                f"train/symml/{SYMML_KEY}.benchmark.tsv",
+                f"pspsb/{config['run']}",
+                f"psb/{config['run']}",
+            ]
+            + [
+                f"{stage}/{model}/{key}"
+                for stage, keys in DETECT_KEYS.items()
+                for model, key in keys.items()
+            ]
+        ),
         out_dir=lambda wc, output: os.path.dirname(output.markdown) or ".",
         settings={
             "run": config["run"],

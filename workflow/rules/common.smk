@@ -12,6 +12,7 @@ os.environ.update(
 )
 sys.path.insert(0, SRC_DIR)
 
+from partsym.batches import BATCH_PATTERN, plan_batches  # noqa: E402
 from partsym.datasets.index import category_slug, plan_dataset  # noqa: E402
 from partsym.errors import InputError  # noqa: E402
 from partsym.provenance import derive_seed, stage_key  # noqa: E402
@@ -103,10 +104,70 @@ except InputError as error:
 SHAPE_BY_SID = {s.sid: s for s in SHAPES}
 CATEGORY_BY_SLUG = {category_slug(c): c for c in config["dataset"]["categories"]}
 
+# The per-shape stages run one job per batch of shapes of one category and split
+# (partsym.batches): each shape's artefact is <stage dir>/<sid><ext>, the job's
+# declared output the batch manifest <stage dir>/batches/<batch>.json.
+BATCHES = plan_batches(
+    ((s.sid, category_slug(s.category), s.split) for s in SHAPES),
+    config["batching"]["shapes_per_job"],
+)
+BATCH_OF = {sid: batch for batch, sids in BATCHES.items() for sid in sids}
+# Detection runs on the test shapes in batches of its own size: per shape it costs
+# minutes (CPU embedding at paper scale), not seconds.
+DETECT_BATCHES = plan_batches(
+    ((s.sid, category_slug(s.category), s.split) for s in SHAPES if s.split == "test"),
+    config["batching"]["detect_shapes_per_job"],
+)
+DETECT_BATCH_OF = {sid: batch for batch, sids in DETECT_BATCHES.items() for sid in sids}
+STAGE_DIRS = {
+    "sample": (f"{CACHE}/sample/{SAMPLE_KEY}", ".npz"),
+    "patches": (f"{CACHE}/patches/{PATCH_KEY}", ".zarr"),
+    "views": (f"{CACHE}/views/{VIEW_KEY}", ".zarr"),
+    "icp": (f"{CACHE}/icp/{ICP_KEY}", ".zarr"),
+    "parts": (f"{CACHE}/parts/{PARTS_KEY}", ".npz"),
+    "gt": (f"{CACHE}/gt/{GT_KEY}", ".json"),
+}
+
 
 wildcard_constraints:
     sid="[A-Za-z0-9_.-]+",
     category="[a-z0-9_]+",
+    batch=BATCH_PATTERN,
+
+
+def artefact(stage, sid):
+    """The cached artefact of one shape in a per-shape stage."""
+    folder, ext = STAGE_DIRS[stage]
+    return f"{folder}/{sid}{ext}"
+
+
+def manifest_pattern(stage):
+    """The declared output of a per-shape stage's batch job, with a {batch} wildcard."""
+    return f"{STAGE_DIRS[stage][0]}/batches/{{batch}}.json"
+
+
+def batches_of(sids):
+    """The batches holding these shapes, in plan order, each once."""
+    return list(dict.fromkeys(BATCH_OF[s] for s in sids))
+
+
+def manifests(stage, sids):
+    """The batch manifests a job reading these shapes' artefacts of ``stage`` needs."""
+    return [manifest_pattern(stage).format(batch=b) for b in batches_of(sids)]
+
+
+def batch_sids(wildcards):
+    return BATCHES[wildcards.batch]
+
+
+def batch_category(wildcards):
+    """The category slug of a batch (a batch holds one category and split)."""
+    return category_slug(SHAPE_BY_SID[BATCHES[wildcards.batch][0]].category)
+
+
+def batch_threads(most):
+    """Threads of a batch job whose shapes run side by side: no more than its shapes."""
+    return lambda wildcards: max(1, min(most, len(BATCHES[wildcards.batch])))
 
 
 def sids_of(category_slug_name, splits=None):
@@ -169,16 +230,16 @@ def bench_entries(category_slug_name, splits):
         (
             s,
             SHAPE_BY_SID[s].split,
-            expand(rules.parts.output.store, sid=s)[0],
-            expand(rules.gt.output.record, sid=s)[0],
+            artefact("parts", s),
+            artefact("gt", s),
         )
         for s in sids_of(category_slug_name, splits=splits)
     ]
 
 
 def bench_inputs(category_slug_name, splits):
-    entries = bench_entries(category_slug_name, splits)
-    return [e[2] for e in entries] + [e[3] for e in entries]
+    sids = sids_of(category_slug_name, splits=splits)
+    return manifests("parts", sids) + manifests("gt", sids)
 
 
 DETECTION_STAGE = "grown" if config["detect"]["grow"] else "symmetries"
@@ -196,10 +257,10 @@ def psb_entries(category_slug_name):
         model: [
             (
                 sid,
-                expand(rules.sample.output.cloud, sid=sid)[0],
-                expand(rules.parts.output.store, sid=sid)[0],
-                expand(rules.gt.output.record, sid=sid)[0],
-                f"{CACHE}/{DETECTION_STAGE}/{model}/{DETECT_KEYS[DETECTION_STAGE][model]}/{sid}.json",
+                artefact("sample", sid),
+                artefact("parts", sid),
+                artefact("gt", sid),
+                detect_artefact(DETECTION_STAGE, model, sid),
             )
             for sid in psb_test_sids(category_slug_name, model)
         ]
@@ -223,8 +284,8 @@ def report_categories():
             renders.append(
                 (
                     sid,
-                    expand(rules.sample.output.cloud, sid=sid)[0],
-                    expand(rules.gt.output.record, sid=sid)[0],
+                    artefact("sample", sid),
+                    artefact("gt", sid),
                     paths,
                 )
             )
@@ -235,3 +296,56 @@ def report_categories():
             "renders": renders,
         }
     return entries
+
+
+def psb_inputs(category_slug_name):
+    """Batch manifests behind psb_entries: test shapes' clouds, parts, GT, detections."""
+    sids = test_sids_of(category_slug_name)
+    paths = manifests("sample", sids) + manifests("parts", sids) + manifests("gt", sids)
+    for model in config["bench"]["models"]:
+        paths += detect_manifests(
+            DETECTION_STAGE, model, psb_test_sids(category_slug_name, model)
+        )
+    return paths
+
+
+# ------------------------------------------------------------- detection paths
+DETECT_EXTENSIONS = {
+    "embed": ".npy",
+    "clusters": ".parquet",
+    "symmetries": ".json",
+    "grown": ".json",
+}
+
+
+def detect_dir(stage, model):
+    # DETECT_KEYS is defined in detect.smk; these helpers run after parsing.
+    return f"{CACHE}/{stage}/{model}/{DETECT_KEYS[stage][model]}"
+
+
+def detect_artefact(stage, model, sid):
+    """One test shape's artefact of a detection stage and model."""
+    return f"{detect_dir(stage, model)}/{sid}{DETECT_EXTENSIONS[stage]}"
+
+
+def detect_manifests(stage, model, sids):
+    """The detection batch manifests (DETECT_BATCHES) holding these test shapes."""
+    batches = dict.fromkeys(DETECT_BATCH_OF[s] for s in sids)
+    return [f"{detect_dir(stage, model)}/batches/{b}.json" for b in batches]
+
+
+def detect_sids(wildcards):
+    """The shapes of a detection batch a model runs on (the ICP oracle: the first few)."""
+    sids = DETECT_BATCHES[wildcards.batch]
+    if wildcards.model == "oracle":
+        slug = category_slug(SHAPE_BY_SID[sids[0]].category)
+        chosen = set(psb_test_sids(slug, "oracle"))
+        sids = [s for s in sids if s in chosen]
+    return list(sids)
+
+
+def detect_inputs(*stages):
+    """Input function: the upstream batch manifests behind a detection batch's shapes."""
+    return lambda wc: [
+        path for stage in stages for path in manifests(stage, detect_sids(wc))
+    ]

@@ -1,8 +1,8 @@
-# Detection stages per test shape and model: embed -> cluster -> verify -> grow.
+# Detection stages per batch of test shapes and model: embed -> cluster -> verify -> grow.
 # {model}: symcl, symml, untrained (encoder files of the train stage) or descriptor
 # (the hand-crafted baseline, no file). Artefacts: {CACHE}/<stage>/{model}/<key>/,
-# the key covering the stage's detect parameters and everything upstream.
-# Benchmarks ask for DETECT_KEYS["grown"][model] paths of the test shapes.
+# the key covering the stage's detect parameters and everything upstream: one file
+# per shape (detect_artefact) and one manifest per batch job (detect_manifests).
 from partsym.detect_jobs import DETECT_MODELS, checked_key, detect_stage_keys
 
 DETECT = config["detect"]
@@ -23,21 +23,30 @@ wildcard_constraints:
 
 rule embed:
     input:
-        cloud=rules.sample.output.cloud,
-        patches=rules.patches.output.store,
+        upstream=detect_inputs("sample", "patches"),
         model=lambda wc: ([] if wc.model == "descriptor" else [model_path(wc.model)]),
     output:
-        embed=f"{CACHE}/embed/{{model}}/{{key}}/{{sid}}.npy",
+        manifest=f"{CACHE}/embed/{{model}}/{{key}}/batches/{{batch}}.json",
     log:
-        f"{LOGS}/embed/{{model}}/{{key}}/{{sid}}.log",
+        f"{LOGS}/embed/{{model}}/{{key}}/{{batch}}.log",
     benchmark:
-        f"{LOGS}/embed/{{model}}/{{key}}/{{sid}}.benchmark.tsv"
+        f"{LOGS}/embed/{{model}}/{{key}}/{{batch}}.benchmark.tsv"
     conda:
         ENV
     threads: 2
     resources:
         mem_mb=3000,
     params:
+        # (sid, cloud, patch store, embeddings) per shape
+        shapes=lambda wc: [
+            (
+                sid,
+                artefact("sample", sid),
+                artefact("patches", sid),
+                detect_artefact("embed", wc.model, sid),
+            )
+            for sid in detect_sids(wc)
+        ],
         model=lambda wc, input: (
             "descriptor" if wc.model == "descriptor" else input.model[0]
         ),
@@ -49,24 +58,32 @@ rule embed:
 
 rule cluster:
     input:
-        embed=lambda wc: (
-            f"{CACHE}/embed/{wc.model}/{DETECT_KEYS['embed'][wc.model]}/{wc.sid}.npy"
-        ),
-        patches=rules.patches.output.store,
+        embed=lambda wc: detect_manifests("embed", wc.model, detect_sids(wc)),
+        upstream=detect_inputs("patches"),
     output:
-        clusters=f"{CACHE}/clusters/{{model}}/{{key}}/{{sid}}.parquet",
+        manifest=f"{CACHE}/clusters/{{model}}/{{key}}/batches/{{batch}}.json",
     log:
-        f"{LOGS}/clusters/{{model}}/{{key}}/{{sid}}.log",
+        f"{LOGS}/clusters/{{model}}/{{key}}/{{batch}}.log",
     benchmark:
-        f"{LOGS}/clusters/{{model}}/{{key}}/{{sid}}.benchmark.tsv"
+        f"{LOGS}/clusters/{{model}}/{{key}}/{{batch}}.benchmark.tsv"
     wildcard_constraints:
         model="|".join(m for m in DETECT_MODELS if m != "oracle"),
     conda:
         ENV
-    threads: 1
+    threads: lambda wc: max(1, min(2, len(detect_sids(wc))))
     resources:
         mem_mb=2000,
     params:
+        # (sid, embeddings, patch store, clusters) per shape
+        shapes=lambda wc: [
+            (
+                sid,
+                detect_artefact("embed", wc.model, sid),
+                artefact("patches", sid),
+                detect_artefact("clusters", wc.model, sid),
+            )
+            for sid in detect_sids(wc)
+        ],
         key=lambda wc: checked_key(DETECT_KEYS, "clusters", wc),
         hdbscan=DETECT["hdbscan"],
     script:
@@ -75,23 +92,31 @@ rule cluster:
 
 rule verify:
     input:
-        cloud=rules.sample.output.cloud,
-        patches=rules.patches.output.store,
-        clusters=lambda wc: (
-            f"{CACHE}/clusters/{wc.model}/{DETECT_KEYS['clusters'][wc.model]}/{wc.sid}.parquet"
-        ),
+        upstream=detect_inputs("sample", "patches"),
+        clusters=lambda wc: detect_manifests("clusters", wc.model, detect_sids(wc)),
     output:
-        symmetries=f"{CACHE}/symmetries/{{model}}/{{key}}/{{sid}}.json",
+        manifest=f"{CACHE}/symmetries/{{model}}/{{key}}/batches/{{batch}}.json",
     log:
-        f"{LOGS}/symmetries/{{model}}/{{key}}/{{sid}}.log",
+        f"{LOGS}/symmetries/{{model}}/{{key}}/{{batch}}.log",
     benchmark:
-        f"{LOGS}/symmetries/{{model}}/{{key}}/{{sid}}.benchmark.tsv"
+        f"{LOGS}/symmetries/{{model}}/{{key}}/{{batch}}.benchmark.tsv"
     conda:
         ENV
     threads: 2
     resources:
         mem_mb=2000,
     params:
+        # (sid, cloud, patch store, clusters, symmetries) per shape
+        shapes=lambda wc: [
+            (
+                sid,
+                artefact("sample", sid),
+                artefact("patches", sid),
+                detect_artefact("clusters", wc.model, sid),
+                detect_artefact("symmetries", wc.model, sid),
+            )
+            for sid in detect_sids(wc)
+        ],
         key=lambda wc: checked_key(DETECT_KEYS, "symmetries", wc),
         detect=DETECT,
     script:
@@ -100,22 +125,30 @@ rule verify:
 
 rule grow:
     input:
-        cloud=rules.sample.output.cloud,
-        symmetries=lambda wc: (
-            f"{CACHE}/symmetries/{wc.model}/{DETECT_KEYS['symmetries'][wc.model]}/{wc.sid}.json"
-        ),
+        upstream=detect_inputs("sample"),
+        symmetries=lambda wc: detect_manifests("symmetries", wc.model, detect_sids(wc)),
     output:
-        grown=f"{CACHE}/grown/{{model}}/{{key}}/{{sid}}.json",
+        manifest=f"{CACHE}/grown/{{model}}/{{key}}/batches/{{batch}}.json",
     log:
-        f"{LOGS}/grown/{{model}}/{{key}}/{{sid}}.log",
+        f"{LOGS}/grown/{{model}}/{{key}}/{{batch}}.log",
     benchmark:
-        f"{LOGS}/grown/{{model}}/{{key}}/{{sid}}.benchmark.tsv"
+        f"{LOGS}/grown/{{model}}/{{key}}/{{batch}}.benchmark.tsv"
     conda:
         ENV
     threads: 2
     resources:
         mem_mb=2000,
     params:
+        # (sid, cloud, symmetries, grown regions) per shape
+        shapes=lambda wc: [
+            (
+                sid,
+                artefact("sample", sid),
+                detect_artefact("symmetries", wc.model, sid),
+                detect_artefact("grown", wc.model, sid),
+            )
+            for sid in detect_sids(wc)
+        ],
         key=lambda wc: checked_key(DETECT_KEYS, "grown", wc),
         detect=DETECT,
     script:
@@ -124,14 +157,13 @@ rule grow:
 
 rule oracle_cluster:
     input:
-        cloud=rules.sample.output.cloud,
-        patches=rules.patches.output.store,
+        upstream=detect_inputs("sample", "patches"),
     output:
-        clusters=f"{CACHE}/clusters/{{model}}/{{key}}/{{sid}}.parquet",
+        manifest=f"{CACHE}/clusters/{{model}}/{{key}}/batches/{{batch}}.json",
     log:
-        f"{LOGS}/clusters/{{model}}/{{key}}/{{sid}}.log",
+        f"{LOGS}/clusters/{{model}}/{{key}}/{{batch}}.log",
     benchmark:
-        f"{LOGS}/clusters/{{model}}/{{key}}/{{sid}}.benchmark.tsv"
+        f"{LOGS}/clusters/{{model}}/{{key}}/{{batch}}.benchmark.tsv"
     wildcard_constraints:
         model="oracle",
     conda:
@@ -140,6 +172,16 @@ rule oracle_cluster:
     resources:
         mem_mb=2000,
     params:
+        # (sid, cloud, patch store, clusters) per shape
+        shapes=lambda wc: [
+            (
+                sid,
+                artefact("sample", sid),
+                artefact("patches", sid),
+                detect_artefact("clusters", wc.model, sid),
+            )
+            for sid in detect_sids(wc)
+        ],
         key=lambda wc: checked_key(DETECT_KEYS, "clusters", wc),
         hdbscan=DETECT["hdbscan"],
         oracle=ORACLE,

@@ -1,24 +1,35 @@
-# ICP stage: the d_ICP matrix between FPS-chosen patches of every train and val shape.
-# Progress lives in {sid}.partial.zarr beside the declared output, so a killed job
+# ICP stage: the d_ICP matrix between FPS-chosen patches of every train and val shape,
+# one job per batch of shapes (common.smk). Progress lives in {sid}.partial.zarr
+# beside each shape's store and in the batch's progress journal, so a killed job
 # resumes with --rerun-incomplete instead of starting over.
 
 
 rule icp:
     input:
-        cloud=rules.sample.output.cloud,
-        patches=rules.patches.output.store,
+        clouds=manifest_pattern("sample"),
+        patches=manifest_pattern("patches"),
     output:
-        store=directory(f"{CACHE}/icp/{ICP_KEY}/{{sid}}.zarr"),
+        manifest=manifest_pattern("icp"),
     log:
-        f"{LOGS}/icp/{ICP_KEY}/{{sid}}.log",
+        f"{LOGS}/icp/{ICP_KEY}/{{batch}}.log",
     benchmark:
-        f"{LOGS}/icp/{ICP_KEY}/{{sid}}.benchmark.tsv"
+        f"{LOGS}/icp/{ICP_KEY}/{{batch}}.benchmark.tsv"
     conda:
         ENV
     threads: 2
     resources:
         mem_mb=2000,
     params:
+        # (sid, cloud, patch store, ICP store) per shape of the batch
+        shapes=lambda wc: [
+            (
+                sid,
+                artefact("sample", sid),
+                artefact("patches", sid),
+                artefact("icp", sid),
+            )
+            for sid in batch_sids(wc)
+        ],
         icp=config["icp"],
         key=ICP_KEY,
     script:
@@ -28,7 +39,7 @@ rule icp:
 rule icp_table:
     input:
         index=rules.dataset.output.index,
-        stores=lambda wc: expand(rules.icp.output.store, sid=icp_sids_of(wc.category)),
+        stores=lambda wc: manifests("icp", icp_sids_of(wc.category)),
     output:
         table=f"{RUN_DIR}/icp_{{category}}.csv",
     log:
@@ -36,6 +47,8 @@ rule icp_table:
     conda:
         ENV
     params:
-        sids=lambda wc: icp_sids_of(wc.category),
+        stores=lambda wc: {
+            sid: artefact("icp", sid) for sid in icp_sids_of(wc.category)
+        },
     script:
         "../scripts/icp_table.py"

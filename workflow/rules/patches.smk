@@ -1,21 +1,27 @@
-# Patch stage: multi-size geodesic patches per shape; SymCL view pairs per training shape.
+# Patch stage: multi-size geodesic patches per shape; SymCL view pairs per training
+# shape. One job per batch of shapes (common.smk).
 
 
 rule patches:
     input:
-        cloud=rules.sample.output.cloud,
+        clouds=manifest_pattern("sample"),
     output:
-        store=directory(f"{CACHE}/patches/{PATCH_KEY}/{{sid}}.zarr"),
+        manifest=manifest_pattern("patches"),
     log:
-        f"{LOGS}/patches/{PATCH_KEY}/{{sid}}.log",
+        f"{LOGS}/patches/{PATCH_KEY}/{{batch}}.log",
     benchmark:
-        f"{LOGS}/patches/{PATCH_KEY}/{{sid}}.benchmark.tsv"
+        f"{LOGS}/patches/{PATCH_KEY}/{{batch}}.benchmark.tsv"
     conda:
         ENV
-    threads: 1
+    threads: batch_threads(2)
     resources:
         mem_mb=2000,
     params:
+        # (sid, cloud, patch store) per shape of the batch
+        shapes=lambda wc: [
+            (sid, artefact("sample", sid), artefact("patches", sid))
+            for sid in batch_sids(wc)
+        ],
         method=config["patches"]["method"],
         sizes=config["patches"]["sizes"],
         n_fps=config["patches"]["points_per_patch"],
@@ -26,19 +32,29 @@ rule patches:
 
 rule views:
     input:
-        cloud=rules.sample.output.cloud,
+        clouds=manifest_pattern("sample"),
     output:
-        store=directory(f"{CACHE}/views/{VIEW_KEY}/{{sid}}.zarr"),
+        manifest=manifest_pattern("views"),
     log:
-        f"{LOGS}/views/{VIEW_KEY}/{{sid}}.log",
+        f"{LOGS}/views/{VIEW_KEY}/{{batch}}.log",
     benchmark:
-        f"{LOGS}/views/{VIEW_KEY}/{{sid}}.benchmark.tsv"
+        f"{LOGS}/views/{VIEW_KEY}/{{batch}}.benchmark.tsv"
     conda:
         ENV
-    threads: 1
+    threads: batch_threads(2)
     resources:
         mem_mb=2000,
     params:
+        # (sid, cloud, view store, seed) per shape of the batch
+        shapes=lambda wc: [
+            (
+                sid,
+                artefact("sample", sid),
+                artefact("views", sid),
+                shape_seed(config["views"]["seed"], sid),
+            )
+            for sid in batch_sids(wc)
+        ],
         method=config["patches"]["method"],
         sizes=config["patches"]["sizes"],
         n_fps=config["patches"]["points_per_patch"],
@@ -46,7 +62,6 @@ rule views:
         offset=config["views"]["offset"],
         anisotropic=config["views"]["anisotropic"],
         reflection=config["views"]["reflection"],
-        seed=lambda wc: shape_seed(config["views"]["seed"], wc.sid),
         key=VIEW_KEY,
     script:
         "../scripts/views.py"
@@ -55,10 +70,8 @@ rule views:
 rule patches_table:
     input:
         index=rules.dataset.output.index,
-        patches=lambda wc: expand(rules.patches.output.store, sid=sids_of(wc.category)),
-        views=lambda wc: expand(
-            rules.views.output.store, sid=train_sids_of(wc.category)
-        ),
+        patches=lambda wc: manifests("patches", sids_of(wc.category)),
+        views=lambda wc: manifests("views", train_sids_of(wc.category)),
     output:
         table=f"{RUN_DIR}/patches_{{category}}.csv",
     log:
@@ -66,7 +79,11 @@ rule patches_table:
     conda:
         ENV
     params:
-        sids=lambda wc: sids_of(wc.category),
-        train_sids=lambda wc: train_sids_of(wc.category),
+        patches=lambda wc: {
+            sid: artefact("patches", sid) for sid in sids_of(wc.category)
+        },
+        views=lambda wc: {
+            sid: artefact("views", sid) for sid in train_sids_of(wc.category)
+        },
     script:
         "../scripts/patches_table.py"

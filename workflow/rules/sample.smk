@@ -1,22 +1,34 @@
-# Sample stage: a normalised point cloud and its FPS patch centres per shape.
+# Sample stage: a normalised point cloud and its FPS patch centres per shape,
+# one job per batch of shapes (common.smk).
 
 
 rule sample:
     input:
         index=rules.dataset.output.index,
     output:
-        cloud=f"{CACHE}/sample/{SAMPLE_KEY}/{{sid}}.npz",
+        manifest=manifest_pattern("sample"),
     log:
-        f"{LOGS}/sample/{SAMPLE_KEY}/{{sid}}.log",
+        f"{LOGS}/sample/{SAMPLE_KEY}/{{batch}}.log",
     benchmark:
-        f"{LOGS}/sample/{SAMPLE_KEY}/{{sid}}.benchmark.tsv"
+        f"{LOGS}/sample/{SAMPLE_KEY}/{{batch}}.benchmark.tsv"
     conda:
         ENV
+    threads: batch_threads(2)
+    resources:
+        mem_mb=2000,
     params:
-        shape=lambda wc: f"{DATA_ROOT}/data_v0/{wc.sid}",
+        # (sid, shape folder, cloud, seed) per shape of the batch
+        shapes=lambda wc: [
+            (
+                sid,
+                f"{DATA_ROOT}/data_v0/{sid}",
+                artefact("sample", sid),
+                shape_seed(config["sample"]["seed"], sid),
+            )
+            for sid in batch_sids(wc)
+        ],
         points=config["sample"]["points"],
         centres=config["sample"]["centres"],
-        seed=lambda wc: shape_seed(config["sample"]["seed"], wc.sid),
     script:
         "../scripts/sample.py"
 
@@ -24,7 +36,7 @@ rule sample:
 rule clouds_table:
     input:
         index=rules.dataset.output.index,
-        clouds=lambda wc: expand(rules.sample.output.cloud, sid=sids_of(wc.category)),
+        clouds=lambda wc: manifests("sample", sids_of(wc.category)),
     output:
         table=f"{RUN_DIR}/clouds_{{category}}.csv",
     log:
@@ -32,6 +44,6 @@ rule clouds_table:
     conda:
         ENV
     params:
-        sids=lambda wc: sids_of(wc.category),
+        clouds=lambda wc: {sid: artefact("sample", sid) for sid in sids_of(wc.category)},
     script:
         "../scripts/clouds_table.py"

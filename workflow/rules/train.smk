@@ -8,12 +8,22 @@ TRAIN_SIDS = split_sids("train")
 VAL_SIDS = split_sids("val")
 
 
+VAL_INPUTS = (
+    manifests("sample", VAL_SIDS)
+    + manifests("patches", VAL_SIDS)
+    + manifests("icp", VAL_SIDS)
+)
+# (cloud, patch store, ICP store) per val shape
+VAL_SHAPES = [
+    (artefact("sample", s), artefact("patches", s), artefact("icp", s))
+    for s in VAL_SIDS
+]
+
+
 rule train_symcl:
     input:
-        views=expand(rules.views.output.store, sid=TRAIN_SIDS),
-        val_clouds=expand(rules.sample.output.cloud, sid=VAL_SIDS),
-        val_patches=expand(rules.patches.output.store, sid=VAL_SIDS),
-        val_icp=expand(rules.icp.output.store, sid=VAL_SIDS),
+        views=manifests("views", TRAIN_SIDS),
+        validation=VAL_INPUTS,
     output:
         encoder=model_path("symcl"),
         train_log=os.path.join(
@@ -29,6 +39,8 @@ rule train_symcl:
     resources:
         mem_mb=4000,
     params:
+        views=[artefact("views", s) for s in TRAIN_SIDS],
+        validation=VAL_SHAPES,
         train=config["train"],
     script:
         "../scripts/train_symcl.py"
@@ -36,12 +48,12 @@ rule train_symcl:
 
 rule train_symml:
     input:
-        clouds=expand(rules.sample.output.cloud, sid=TRAIN_SIDS),
-        patches=expand(rules.patches.output.store, sid=TRAIN_SIDS),
-        icp=expand(rules.icp.output.store, sid=TRAIN_SIDS),
-        val_clouds=expand(rules.sample.output.cloud, sid=VAL_SIDS),
-        val_patches=expand(rules.patches.output.store, sid=VAL_SIDS),
-        val_icp=expand(rules.icp.output.store, sid=VAL_SIDS),
+        train=(
+            manifests("sample", TRAIN_SIDS)
+            + manifests("patches", TRAIN_SIDS)
+            + manifests("icp", TRAIN_SIDS)
+        ),
+        validation=VAL_INPUTS,
         init=(
             [model_path("symcl")]
             if config["train"]["symml"]["init"] == "symcl"
@@ -62,6 +74,12 @@ rule train_symml:
     resources:
         mem_mb=4000,
     params:
+        # (cloud, patch store, ICP store) per training shape
+        shapes=[
+            (artefact("sample", s), artefact("patches", s), artefact("icp", s))
+            for s in TRAIN_SIDS
+        ],
+        validation=VAL_SHAPES,
         train=config["train"],
     script:
         "../scripts/train_symml.py"

@@ -39,6 +39,21 @@ properties:
         type: integer
         minimum: 0
         default: 0
+  batching:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      shapes_per_job:
+        type: integer
+        minimum: 1
+        default: 50
+        description: the most shapes of one category and split in one per-shape-stage job
+      detect_shapes_per_job:
+        type: integer
+        minimum: 1
+        default: 10
+        description: the most test shapes of one category in one detection-stage job
   sample:
     type: object
     additionalProperties: false

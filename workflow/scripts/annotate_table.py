@@ -9,7 +9,7 @@ from partsym.pipeline import annotate_status_table, log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-records = dict(zip(snakemake.params.sids, snakemake.input.records, strict=True))
+records = dict(snakemake.params.records)
 table = annotate_status_table(records, read_index(snakemake.input.index))
 scored = table[(table["status"] == "ok") & table["true_positive"].notna()]
 for split, rows in scored.groupby("split"):

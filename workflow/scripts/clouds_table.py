@@ -6,7 +6,7 @@ from partsym.pipeline import log_to_file, sample_status_table
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-clouds = dict(zip(snakemake.params.sids, snakemake.input.clouds, strict=True))
+clouds = dict(snakemake.params.clouds)
 table = sample_status_table(clouds, read_index(snakemake.input.index))
 with atomic_path(snakemake.output.table) as tmp:
     table.to_csv(tmp, index=False)

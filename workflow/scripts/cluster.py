@@ -1,13 +1,16 @@
-"""Snakemake shim for the cluster stage: embeddings to HDBSCAN labels (Parquet)."""
+"""Snakemake shim for the cluster stage: embeddings to HDBSCAN labels (Parquet) per shape of a batch."""
 
+from functools import partial
+
+from partsym.batches import BatchTask, run_batch
 from partsym.detect_jobs import cluster_job
 from partsym.pipeline import log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-cluster_job(
-    snakemake.input.embed,
-    snakemake.input.patches,
-    snakemake.output.clusters,
-    hdbscan=dict(snakemake.params.hdbscan),
-)
+hdbscan = dict(snakemake.params.hdbscan)
+tasks = [
+    BatchTask(sid, out, partial(cluster_job, embed, patches, out, hdbscan=hdbscan))
+    for sid, embed, patches, out in snakemake.params.shapes
+]
+run_batch(snakemake.output.manifest, tasks, workers=snakemake.threads)

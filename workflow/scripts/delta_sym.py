@@ -6,7 +6,7 @@ snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
 delta_sym_job(
     snakemake.params.category,
-    list(snakemake.input.stores),
+    list(snakemake.params.stores),
     snakemake.output.choice,
     given=snakemake.params.given,
     grid=snakemake.params.grid,

@@ -1,13 +1,17 @@
-"""Snakemake shim: ground-truth part groups of one shape at its category's delta_sym."""
+"""Snakemake shim: ground-truth part groups of each shape of a batch at its category's delta_sym."""
 
+from functools import partial
+
+from partsym.batches import BatchTask, run_batch
 from partsym.pipeline import gt_job, log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-gt_job(
-    snakemake.input.parts,
-    snakemake.input.delta[0],
-    snakemake.output.record,
-    sid=snakemake.wildcards.sid,
-    category=snakemake.params.category,
-)
+params = snakemake.params
+delta = snakemake.input.delta[0]
+tasks = [
+    BatchTask(sid, record, partial(gt_job, parts, delta, record, sid=sid,
+                                   category=params.category))
+    for sid, parts, record in params.shapes
+]  # fmt: skip
+run_batch(snakemake.output.manifest, tasks)

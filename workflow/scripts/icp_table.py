@@ -6,7 +6,7 @@ from partsym.pipeline import icp_status_table, log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-stores = dict(zip(snakemake.params.sids, snakemake.input.stores, strict=True))
+stores = dict(snakemake.params.stores)
 table = icp_status_table(stores, read_index(snakemake.input.index))
 with atomic_path(snakemake.output.table) as tmp:
     table.to_csv(tmp, index=False)

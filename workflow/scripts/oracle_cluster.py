@@ -1,18 +1,18 @@
-"""Snakemake shim for the ICP oracle's cluster stage: HDBSCAN on a patch d_ICP matrix."""
+"""Snakemake shim for the ICP oracle's cluster stage: HDBSCAN on a patch d_ICP matrix per shape."""
 
+from functools import partial
+
+from partsym.batches import BatchTask, run_batch
 from partsym.detect_jobs import oracle_cluster_job
 from partsym.pipeline import log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
 oracle = snakemake.params.oracle
-oracle_cluster_job(
-    snakemake.input.cloud,
-    snakemake.input.patches,
-    snakemake.output.clusters,
-    hdbscan=dict(snakemake.params.hdbscan),
-    n_patches=oracle["patches"],
-    size=oracle["size"],
-    icp=dict(oracle["icp"]),
-    n_jobs=snakemake.threads,
-)
+options = dict(hdbscan=dict(snakemake.params.hdbscan), n_patches=oracle["patches"],
+               size=oracle["size"], icp=dict(oracle["icp"]), n_jobs=snakemake.threads)  # fmt: skip
+tasks = [
+    BatchTask(sid, out, partial(oracle_cluster_job, cloud, patches, out, **options))
+    for sid, cloud, patches, out in snakemake.params.shapes
+]
+run_batch(snakemake.output.manifest, tasks)

@@ -1,15 +1,16 @@
-"""Snakemake shim for the patches stage: one cloud to one patch store (or a failure record)."""
+"""Snakemake shim for the patches stage: each cloud of a batch to one patch store (or a failure record)."""
 
+from functools import partial
+
+from partsym.batches import BatchTask, run_batch
 from partsym.pipeline import log_to_file, patch_job
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-patch_job(
-    snakemake.input.cloud,
-    snakemake.output.store,
-    method=snakemake.params.method,
-    sizes=snakemake.params.sizes,
-    n_fps=snakemake.params.n_fps,
-    n_jobs=snakemake.threads,
-    key=snakemake.params.key,
-)
+params = snakemake.params
+tasks = [
+    BatchTask(sid, store, partial(patch_job, cloud, store, method=params.method,
+                                  sizes=params.sizes, n_fps=params.n_fps, key=params.key))
+    for sid, cloud, store in params.shapes
+]  # fmt: skip
+run_batch(snakemake.output.manifest, tasks, workers=snakemake.threads)

@@ -6,8 +6,8 @@ from partsym.pipeline import log_to_file, patch_status_table
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-patches = dict(zip(snakemake.params.sids, snakemake.input.patches, strict=True))
-views = dict(zip(snakemake.params.train_sids, snakemake.input.views, strict=True))
+patches = dict(snakemake.params.patches)
+views = dict(snakemake.params.views)
 table = patch_status_table(patches, views, read_index(snakemake.input.index))
 with atomic_path(snakemake.output.table) as tmp:
     table.to_csv(tmp, index=False)

@@ -8,5 +8,6 @@ report_job(
     snakemake.params.out_dir,
     dict(snakemake.params.categories),
     logs=snakemake.params.logs,
+    benchmarks=list(snakemake.params.benchmarks),
     params=dict(snakemake.params.settings),
 )

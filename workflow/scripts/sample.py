@@ -1,13 +1,16 @@
-"""Snakemake shim for the sample stage: one shape to one cloud (or a failure record)."""
+"""Snakemake shim for the sample stage: each shape of a batch to one cloud (or a failure record)."""
 
+from functools import partial
+
+from partsym.batches import BatchTask, run_batch
 from partsym.pipeline import log_to_file, sample_job
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-sample_job(
-    snakemake.params.shape,
-    snakemake.output.cloud,
-    points=snakemake.params.points,
-    centres=snakemake.params.centres,
-    seed=snakemake.params.seed,
-)
+params = snakemake.params
+tasks = [
+    BatchTask(sid, cloud, partial(sample_job, shape, cloud, points=params.points,
+                                  centres=params.centres, seed=seed))
+    for sid, shape, cloud, seed in params.shapes
+]  # fmt: skip
+run_batch(snakemake.output.manifest, tasks, workers=snakemake.threads)

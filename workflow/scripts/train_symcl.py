@@ -10,14 +10,12 @@ from partsym.train import load_icp_shapes, train_symcl  # noqa: E402
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-inputs = snakemake.input
-validation = load_icp_shapes(
-    zip(inputs.val_clouds, inputs.val_patches, inputs.val_icp, strict=True)
-)
+params = snakemake.params
+validation = load_icp_shapes([tuple(shape) for shape in params.validation])
 train_symcl(
-    list(inputs.views),
+    list(params.views),
     os.path.dirname(snakemake.output.encoder),
-    params=snakemake.params.train,
+    params=params.train,
     validation=validation,
     threads=snakemake.threads,
 )

@@ -10,16 +10,14 @@ from partsym.train import load_icp_shapes, train_symml  # noqa: E402
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-inputs = snakemake.input
-shapes = load_icp_shapes(zip(inputs.clouds, inputs.patches, inputs.icp, strict=True))
-validation = load_icp_shapes(
-    zip(inputs.val_clouds, inputs.val_patches, inputs.val_icp, strict=True)
-)
+params = snakemake.params
+shapes = load_icp_shapes([tuple(shape) for shape in params.shapes])
+validation = load_icp_shapes([tuple(shape) for shape in params.validation])
 train_symml(
     shapes,
     os.path.dirname(snakemake.output.encoder),
-    params=snakemake.params.train,
-    init=inputs.init[0] if inputs.init else None,
+    params=params.train,
+    init=snakemake.input.init[0] if snakemake.input.init else None,
     validation=validation,
     threads=snakemake.threads,
 )

@@ -1,16 +1,17 @@
-"""Snakemake shim for the verify stage: clusters to ICP-verified symmetries (JSON)."""
+"""Snakemake shim for the verify stage: clusters to ICP-verified symmetries (JSON) per shape of a batch."""
 
+from functools import partial
+
+from partsym.batches import BatchTask, run_batch
 from partsym.detect_jobs import verify_job
 from partsym.pipeline import log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-verify_job(
-    snakemake.input.cloud,
-    snakemake.input.patches,
-    snakemake.input.clusters,
-    snakemake.output.symmetries,
-    params=dict(snakemake.params.detect),
-    model=snakemake.wildcards.model,
-    n_jobs=snakemake.threads,
-)
+options = dict(params=dict(snakemake.params.detect), model=snakemake.wildcards.model,
+               n_jobs=snakemake.threads)  # fmt: skip
+tasks = [
+    BatchTask(sid, out, partial(verify_job, cloud, patches, clusters, out, **options))
+    for sid, cloud, patches, clusters, out in snakemake.params.shapes
+]
+run_batch(snakemake.output.manifest, tasks)

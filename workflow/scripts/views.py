@@ -1,21 +1,18 @@
-"""Snakemake shim for the views stage: SymCL view pairs of one training shape."""
+"""Snakemake shim for the views stage: SymCL view pairs of each training shape of a batch."""
 
+from functools import partial
+
+from partsym.batches import BatchTask, run_batch
 from partsym.pipeline import log_to_file, view_job
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
 params = snakemake.params
-view_job(
-    snakemake.input.cloud,
-    snakemake.output.store,
-    method=params.method,
-    sizes=params.sizes,
-    counts=params.counts,
-    n_fps=params.n_fps,
-    seed=params.seed,
-    offset=params.offset,
-    anisotropic=params.anisotropic,
-    reflection=params.reflection,
-    n_jobs=snakemake.threads,
-    key=params.key,
-)
+options = dict(method=params.method, sizes=params.sizes, counts=params.counts,
+               n_fps=params.n_fps, offset=params.offset, anisotropic=params.anisotropic,
+               reflection=params.reflection, key=params.key)  # fmt: skip
+tasks = [
+    BatchTask(sid, store, partial(view_job, cloud, store, seed=seed, **options))
+    for sid, cloud, store, seed in params.shapes
+]
+run_batch(snakemake.output.manifest, tasks, workers=snakemake.threads)
