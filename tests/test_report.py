@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -148,3 +151,29 @@ def test_report_runtimes_keep_to_this_runs_stage_keys(tmp_path):
     assert rows.loc["train", "jobs"] == 1 and rows.loc["train", "total_s"] == 10.0
     assert _run_benchmarks(tmp_path, None).set_index("rule").loc["sample", "jobs"] == 3
     assert _run_benchmarks(tmp_path, ["icp/none"]) is None
+
+
+def test_stage_resources_counts_the_shapes_of_batch_jobs(tmp_path):
+    """scripts/stage_resources.py divides a batch job's time by its manifest's shapes."""
+    import subprocess
+    import sys
+
+    header = "s\th:m:s\tmax_rss\tcpu_time\n"
+    logs, cache = tmp_path / "results/logs", tmp_path / "results/cache"
+    for batch, seconds, shapes in (("chair-train-000", 10.0, 4), ("chair-test-000", 5.0, 1)):
+        tsv = logs / "icp/k1" / f"{batch}.benchmark.tsv"
+        tsv.parent.mkdir(parents=True, exist_ok=True)
+        tsv.write_text(header + f"{seconds}\t0:00:10\t100\t{2 * seconds}\n")
+        manifest = cache / "icp/k1/batches" / f"{batch}.json"
+        manifest.parent.mkdir(parents=True, exist_ok=True)
+        manifest.write_text(json.dumps({"shapes": [{"sid": str(i)} for i in range(shapes)]}))
+    train = logs / "train/symcl/k2.benchmark.tsv"
+    train.parent.mkdir(parents=True)
+    train.write_text(header + "30.0\t0:00:30\t500\t60.0\n")
+    script = Path(__file__).resolve().parents[1] / "scripts" / "stage_resources.py"
+    out = subprocess.run([sys.executable, str(script), "--results", str(tmp_path / "results")],
+                         capture_output=True, text=True, check=True).stdout  # fmt: skip
+    rows = {line.split()[0]: line.split()[1:] for line in out.splitlines()[2:]}
+    # jobs, shapes, wall_s, cpu_s, max_job_wall_s, max_rss_mb, wall/shape, cpu/shape
+    assert rows["icp"][:3] == ["2", "5", "15.0"] and rows["icp"][6:] == ["3.0", "6.0"]
+    assert rows["train"][:2] == ["1", "1"] and rows["train"][6] == "30.0"

@@ -1,16 +1,16 @@
-"""The SLURM profiles, and a real one-node SLURM run of a tiny target (opt-in).
+"""The SLURM profiles, and a real one-node SLURM run of a tiny target.
 
 The real run (tests/slurm/run_slurm_test.sh) starts munged, slurmctld and slurmd on
-localhost and takes 2.5-4 minutes on 2 cores, so it runs only with
-PARTSYM_SLURM_TEST=1 (it installs slurm-wlm and munge with apt-get when they are
-missing and it runs as root). The profile checks below are cheap and always run.
+localhost and takes ~1.5 minutes on 2 cores (it installs slurm-wlm and munge with
+apt-get when they are missing and it runs as root). It is skipped, with the
+reason, when SLURM cannot be installed or its daemons cannot start, and with
+PARTSYM_SLURM_TEST=0.
 """
 
 from __future__ import annotations
 
 import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -69,11 +69,11 @@ def test_slurm_profile_dry_run_plans_batch_jobs(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(os.environ.get("PARTSYM_SLURM_TEST") != "1",
-                    reason="real SLURM test: set PARTSYM_SLURM_TEST=1 (root; 2.5-4 min"
-                           + ("" if shutil.which("slurmctld") or Path("/usr/sbin/slurmctld").exists()
-                              else "; installs slurm-wlm and munge") + ")")
+@pytest.mark.skipif(os.environ.get("PARTSYM_SLURM_TEST") == "0",
+                    reason="real SLURM test switched off (PARTSYM_SLURM_TEST=0)")
 def test_tiny_target_through_a_real_slurm_cluster():
+    pytest.importorskip("snakemake_executor_plugin_slurm",
+                        reason="snakemake-executor-plugin-slurm missing (pip install -e '.[dev]')")
     result = subprocess.run(["bash", str(SCRIPT)], capture_output=True, text=True, cwd=REPO,
                             env=dict(os.environ, PYTHON=sys.executable, SNAKEMAKE=str(SNAKEMAKE)))
     if result.returncode == 77:

@@ -130,7 +130,6 @@ STAGE_DIRS = {
 
 
 wildcard_constraints:
-    sid="[A-Za-z0-9_.-]+",
     category="[a-z0-9_]+",
     batch=BATCH_PATTERN,
 
