@@ -109,6 +109,10 @@ detect:
   refine_epsilon: 2.0
   delta_sim: 0.005
   max_regions: 30
+  # A hypothesis rejected for its distances is split into the groups of its regions
+  # whose pairs are all within delta_sim (docs/detect.md); false: the paper's rule,
+  # reject it whole.
+  split_rejected: true
   grow: true
   grow_steps: 100
   grow_delta: 0.01

@@ -36,7 +36,7 @@ from partsym.regions import (
     hypotheses_from_labels,
     merge_duplicates,
 )
-from partsym.verify import verify_regions
+from partsym.verify import split_regions, verify_regions
 
 ROTATE_Z = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 REFLECT_X = np.diag([-1.0, 1.0, 1.0])
@@ -245,6 +245,68 @@ def test_verification_accepts_copies_and_transforms_map_regions(scene):
         outcome.alignments[0].matrix @ outcome.alignments[0].matrix.T, np.eye(3), atol=1e-9
     )
     assert points.shape == cloud.points.shape
+
+
+def test_rejected_hypothesis_splits_into_groups_within_delta_sim(scene):
+    """[near miss, copy 0, copy 1, copy 2] fails as a whole; the three copies pass."""
+    cloud, _, _ = scene
+    copies = [part_points(cloud, k) for k in range(3)]
+    regions = [part_points(cloud, 3), *copies]
+    outcome = verify_regions(cloud.points, regions, delta_sim=0.005)
+    assert not outcome.accepted and outcome.reason == "d_icp above delta_sim"
+    groups = split_regions(cloud.points, regions, delta_sim=0.005, known=outcome)
+    assert [members for members, _ in groups] == [[1, 2, 3]]
+    members, group = groups[0]
+    # every pair of the group is within the bound, and equals an independent check
+    whole = verify_regions(cloud.points, copies, delta_sim=0.005)
+    assert whole.accepted
+    np.testing.assert_allclose(group.pairwise, whole.pairwise)
+    assert [a.distance for a in group.alignments] == [a.distance for a in whole.alignments]
+    # the near miss in the middle: its copies on either side still group, anchor first
+    mixed = [copies[0], part_points(cloud, 3), copies[1]]
+    assert [m for m, _ in split_regions(cloud.points, mixed, delta_sim=0.005)] == [[0, 2]]
+    # nothing within the bound: no group
+    assert split_regions(cloud.points, [copies[0], part_points(cloud, 3)], delta_sim=0.005) == []
+
+
+def test_groups_obey_the_bound_for_every_pair():
+    """A chain a~b~c with a, c apart: the greedy group never holds both a and c."""
+    rng = np.random.default_rng(0)
+    base = rng.normal(size=(400, 3)) * [1.0, 0.5, 0.25]
+    stretch = [np.diag([1.0 + e, 1.0, 1.0]) for e in (0.0, 0.25, 0.5)]
+    parts = [base @ m + [3.0 * k, 0, 0] for k, m in enumerate(stretch)]
+    points = np.concatenate(parts)
+    regions = [np.arange(400 * k, 400 * (k + 1)) for k in range(3)]
+    pairwise = np.array([[icp_distance(points[a], points[b]) if i < j else 0.0
+                          for j, b in enumerate(regions)] for i, a in enumerate(regions)])  # fmt: skip
+    pairwise = np.maximum(pairwise, pairwise.T)
+    bound = (max(pairwise[0, 1], pairwise[1, 2]) + pairwise[0, 2]) / 2
+    assert pairwise[0, 2] > bound >= max(pairwise[0, 1], pairwise[1, 2])  # a chain
+    groups = split_regions(points, regions, delta_sim=bound)
+    for members, group in groups:
+        assert group.pairwise.max() <= bound
+        assert not {0, 2} <= set(members)
+    assert [m for m, _ in groups] == [[0, 1]]
+
+
+def test_find_symmetries_splits_or_rejects_a_mixed_cluster(scene):
+    cloud, solver, patches = scene
+    sizes, positions = patch_rows(patches)
+    centre_part = cloud.part[patches.centres[positions]]
+    # one cluster over the three copies and the near miss, at the smaller size
+    labels = np.where((sizes == 128) & (centre_part >= 0), 0, -1)
+    params = {"refine_epsilon": 3.0}
+    split, counts = find_symmetries(cloud.points, patches, labels, params, solver=solver)
+    whole, whole_counts = find_symmetries(cloud.points, patches, labels,
+                                          dict(params, split_rejected=False), solver=solver)  # fmt: skip
+    assert whole == [] and whole_counts["rejected"]["d_icp above delta_sim"] == 1
+    assert counts["split"] == {"hypotheses": 1, "groups": len(split)} and len(split) >= 1
+    for symmetry in split:
+        assert symmetry.split_from == 4 and np.nanmax(symmetry.pairwise) <= 0.005
+    # the accepted group is the three copies: each region lies in one copy
+    parts = [set(np.unique(cloud.part[r])) for r in split[0].regions]
+    assert len(split[0].regions) == 3 and all(len(p) == 1 for p in parts)
+    assert set().union(*parts) == {0, 1, 2}
 
 
 def test_verification_rejections(scene):

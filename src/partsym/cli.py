@@ -140,6 +140,7 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         n_centres=args.centres,
         sizes=tuple(args.sizes),
         grow=False if args.no_grow else None,
+        params={"split_rejected": False} if args.no_split else None,
         n_jobs=args.jobs,
         progress=not args.quiet,
     )
@@ -239,6 +240,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="patch sizes (default 512 1024 2048)",
     )
     detect_cmd.add_argument("--no-grow", action="store_true", help="skip region growing")
+    detect_cmd.add_argument(
+        "--no-split",
+        action="store_true",
+        help="reject a hypothesis whose regions are not all within delta_sim (the paper's "
+        "rule) instead of splitting it into groups that are",
+    )
     detect_cmd.add_argument(
         "--jobs", type=int, default=2, help="worker processes/threads (default 2)"
     )

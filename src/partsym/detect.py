@@ -45,7 +45,7 @@ from partsym.regions import (
     hypotheses_from_labels,
     merge_duplicates,
 )
-from partsym.verify import REASONS, verify_regions
+from partsym.verify import REASONS, split_regions, verify_regions
 
 log = logging.getLogger("partsym.detect")
 
@@ -77,6 +77,7 @@ DEFAULT_PARAMS: dict[str, Any] = {
     "refine_epsilon": 2.0,
     "delta_sim": 0.005,
     "max_regions": 30,
+    "split_rejected": True,
     "grow": True,
     "grow_steps": 100,
     "grow_delta": 0.01,
@@ -122,6 +123,9 @@ class Symmetry:
         The HDBSCAN clusters that gave these regions.
     growth : Growth or None
         Grown regions and their d_ICP curve (None before or without growing).
+    split_from : int or None
+        The region count of the rejected hypothesis this group was split from
+        (``split_rejected``); None for a hypothesis accepted whole.
     """
 
     regions: list[np.ndarray]
@@ -129,6 +133,7 @@ class Symmetry:
     alignments: list[Alignment]
     clusters: list[int]
     growth: Growth | None = None
+    split_from: int | None = None
 
 
 @dataclass
@@ -205,8 +210,9 @@ def find_symmetries(
     symmetries : list of Symmetry
         Without growth.
     counts : dict
-        ``clusters``, ``hypotheses``, ``duplicates_merged``, ``accepted`` and
-        ``rejected`` (reason -> count).
+        ``clusters``, ``hypotheses``, ``duplicates_merged``, ``accepted``,
+        ``rejected`` (reason -> count) and ``split`` (rejected hypotheses that
+        ``split_rejected`` split into accepted groups, and those groups).
     """
     params = detection_params(params)
     points = np.asarray(points, dtype=np.float32)
@@ -217,6 +223,7 @@ def find_symmetries(
     raw = hypotheses_from_labels(labels, patches, neighbourhood, refiner)
     hypotheses: list[Hypothesis] = merge_duplicates(raw)
     rejected: Counter[str] = Counter()
+    split = {"hypotheses": 0, "groups": 0}
     symmetries = []
     bar = _progress_bar(len(hypotheses), "verify", progress)
     with ThreadPoolExecutor(max_workers=max(1, n_jobs)) as pool:
@@ -230,17 +237,41 @@ def find_symmetries(
                 pool=pool,
             )
             bar.update(1)
-            if not outcome.accepted:
+            if outcome.accepted:
+                symmetries.append(
+                    Symmetry(
+                        regions=hypothesis.regions,
+                        pairwise=outcome.pairwise,
+                        alignments=outcome.alignments,
+                        clusters=hypothesis.clusters,
+                    )
+                )
+                continue
+            groups = []
+            if params["split_rejected"] and outcome.reason == "d_icp above delta_sim":
+                groups = split_regions(
+                    points,
+                    hypothesis.regions,
+                    delta_sim=float(params["delta_sim"]),
+                    seed=int(params["seed"]),
+                    pool=pool,
+                    known=outcome,
+                )
+            if not groups:
                 rejected[outcome.reason] += 1
                 continue
-            symmetries.append(
-                Symmetry(
-                    regions=hypothesis.regions,
-                    pairwise=outcome.pairwise,
-                    alignments=outcome.alignments,
-                    clusters=hypothesis.clusters,
+            split["hypotheses"] += 1
+            split["groups"] += len(groups)
+            for members, group in groups:
+                symmetries.append(
+                    Symmetry(
+                        regions=[hypothesis.regions[k] for k in members],
+                        pairwise=group.pairwise,
+                        alignments=group.alignments,
+                        clusters=hypothesis.clusters,
+                        split_from=len(hypothesis.regions),
+                    )
                 )
-            )
     bar.close()
     counts = {
         "clusters": int(len(np.unique(labels[labels >= 0]))),
@@ -248,6 +279,7 @@ def find_symmetries(
         "duplicates_merged": len(raw) - len(hypotheses),
         "accepted": len(symmetries),
         "rejected": {reason: int(rejected.get(reason, 0)) for reason in REASONS[1:]},
+        "split": split,
         "centre_spacing": neighbourhood.spacing,
     }
     return symmetries, counts
@@ -430,6 +462,7 @@ def symmetry_record(symmetry: Symmetry, index: int) -> dict[str, Any]:
     return {
         "id": index,
         "clusters": [int(c) for c in symmetry.clusters],
+        "split_from": symmetry.split_from,
         "regions": [region.astype(int).tolist() for region in symmetry.regions],
         "region_sizes": [int(len(region)) for region in symmetry.regions],
         "pairwise_d_icp": _matrix(symmetry.pairwise),
