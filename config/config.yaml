@@ -109,10 +109,11 @@ detect:
   refine_epsilon: 2.0
   delta_sim: 0.005
   max_regions: 30
-  # A hypothesis rejected for its distances is split into the groups of its regions
-  # whose pairs are all within delta_sim (docs/detect.md); false: the paper's rule,
-  # reject it whole.
-  split_rejected: true
+  # true: a hypothesis rejected for its distances is split into the groups of its
+  # regions whose pairs are all within delta_sim (ours, docs/detect.md: more shapes
+  # and true groups found, lower IoU, ~2.5x the verify+grow time); false: the
+  # paper's rule, reject it whole.
+  split_rejected: false
   grow: true
   grow_steps: 100
   grow_delta: 0.01

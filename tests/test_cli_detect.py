@@ -70,6 +70,20 @@ def test_detect_writes_all_files_reproducibly(inputs, capsys):
         assert np.max(symmetry["pairwise_d_icp"]) <= record["parameters"]["delta_sim"]
 
 
+def test_split_flag_reaches_the_detection(inputs, capsys):
+    model = str(inputs / "untrained.pt")
+    out = inputs / "split"
+    code = main(["-q", "detect", str(inputs / "pair.obj"), "-o", str(out), "--model", model,
+                 "--split", "--no-grow", *ARGS])  # fmt: skip
+    assert code == 0
+    record = json.loads((out / "symmetries.json").read_text())
+    assert record["parameters"]["split_rejected"] is True
+    assert set(record["counts"]["split"]) == {"hypotheses", "groups"}
+    from partsym.detect import detection_params
+
+    assert detection_params()["split_rejected"] is False  # the paper's rule by default
+
+
 @pytest.mark.parametrize(
     ("make", "needle"),
     [

@@ -296,9 +296,9 @@ def test_find_symmetries_splits_or_rejects_a_mixed_cluster(scene):
     # one cluster over the three copies and the near miss, at the smaller size
     labels = np.where((sizes == 128) & (centre_part >= 0), 0, -1)
     params = {"refine_epsilon": 3.0}
-    split, counts = find_symmetries(cloud.points, patches, labels, params, solver=solver)
-    whole, whole_counts = find_symmetries(cloud.points, patches, labels,
-                                          dict(params, split_rejected=False), solver=solver)  # fmt: skip
+    split, counts = find_symmetries(cloud.points, patches, labels,
+                                    dict(params, split_rejected=True), solver=solver)  # fmt: skip
+    whole, whole_counts = find_symmetries(cloud.points, patches, labels, params, solver=solver)
     assert whole == [] and whole_counts["rejected"]["d_icp above delta_sim"] == 1
     assert counts["split"] == {"hypotheses": 1, "groups": len(split)} and len(split) >= 1
     for symmetry in split:

@@ -140,7 +140,7 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         n_centres=args.centres,
         sizes=tuple(args.sizes),
         grow=False if args.no_grow else None,
-        params={"split_rejected": False} if args.no_split else None,
+        params={"split_rejected": True} if args.split else None,
         n_jobs=args.jobs,
         progress=not args.quiet,
     )
@@ -241,10 +241,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     detect_cmd.add_argument("--no-grow", action="store_true", help="skip region growing")
     detect_cmd.add_argument(
-        "--no-split",
+        "--split",
         action="store_true",
-        help="reject a hypothesis whose regions are not all within delta_sim (the paper's "
-        "rule) instead of splitting it into groups that are",
+        help="split a hypothesis whose regions are not all within delta_sim into groups "
+        "that are, instead of rejecting it (the paper's rule)",
     )
     detect_cmd.add_argument(
         "--jobs", type=int, default=2, help="worker processes/threads (default 2)"

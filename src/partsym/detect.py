@@ -77,7 +77,7 @@ DEFAULT_PARAMS: dict[str, Any] = {
     "refine_epsilon": 2.0,
     "delta_sim": 0.005,
     "max_regions": 30,
-    "split_rejected": True,
+    "split_rejected": False,
     "grow": True,
     "grow_steps": 100,
     "grow_delta": 0.01,

@@ -214,7 +214,7 @@ properties:
       refine_epsilon: {type: number, minimum: 0, default: 2.0}
       delta_sim: {type: number, exclusiveMinimum: 0, default: 0.005}
       max_regions: {type: integer, minimum: 2, default: 30}
-      split_rejected: {type: boolean, default: true}
+      split_rejected: {type: boolean, default: false}
       grow: {type: boolean, default: true}
       grow_steps: {type: integer, minimum: 1, default: 100}
       grow_delta: {type: number, exclusiveMinimum: 0, default: 0.01}
