@@ -62,7 +62,9 @@ def detect_stage_keys(
 
     verify = {
         k: detect[k]
-        for k in ("neighbourhood", "refine_epsilon", "delta_sim", "max_regions", "split_rejected", "seed")
+        for k in (
+            "neighbourhood", "refine_epsilon", "delta_sim", "max_regions", "split_rejected", "seed"
+        )
     }
     grow = {k: detect[k] for k in ("grow_steps", "grow_delta", "seed")}
     keys: dict[str, dict[str, str]] = {stage: {} for stage in DETECT_STAGES}
