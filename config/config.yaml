@@ -114,6 +114,9 @@ detect:
   # and true groups found, lower IoU, ~2.5x the verify+grow time); false: the
   # paper's rule, reject it whole.
   split_rejected: false
+  # With split_rejected: a split group is left out when a kept symmetry with at least
+  # as many regions matches each of its regions at this point-set IoU.
+  split_cover_iou: 0.5
   grow: true
   grow_steps: 100
   grow_delta: 0.01

@@ -78,7 +78,7 @@ def test_split_flag_reaches_the_detection(inputs, capsys):
     assert code == 0
     record = json.loads((out / "symmetries.json").read_text())
     assert record["parameters"]["split_rejected"] is True
-    assert set(record["counts"]["split"]) == {"hypotheses", "groups"}
+    assert set(record["counts"]["split"]) == {"hypotheses", "groups", "covered"}
     from partsym.detect import detection_params
 
     assert detection_params()["split_rejected"] is False  # the paper's rule by default

@@ -300,13 +300,36 @@ def test_find_symmetries_splits_or_rejects_a_mixed_cluster(scene):
                                     dict(params, split_rejected=True), solver=solver)  # fmt: skip
     whole, whole_counts = find_symmetries(cloud.points, patches, labels, params, solver=solver)
     assert whole == [] and whole_counts["rejected"]["d_icp above delta_sim"] == 1
-    assert counts["split"] == {"hypotheses": 1, "groups": len(split)} and len(split) >= 1
+    assert counts["split"] == {"hypotheses": 1, "groups": len(split), "covered": 0} and split
     for symmetry in split:
         assert symmetry.split_from == 4 and np.nanmax(symmetry.pairwise) <= 0.005
     # the accepted group is the three copies: each region lies in one copy
     parts = [set(np.unique(cloud.part[r])) for r in split[0].regions]
     assert len(split[0].regions) == 3 and all(len(p) == 1 for p in parts)
     assert set().union(*parts) == {0, 1, 2}
+
+
+def test_split_groups_that_repeat_a_symmetry_are_dropped():
+    from partsym.detect import Symmetry, drop_covered_groups
+
+    def symmetry(regions, split_from=None, d=0.001):
+        regions = [np.arange(a, b) for a, b in regions]
+        pairwise = np.full((len(regions), len(regions)), d)
+        np.fill_diagonal(pairwise, 0.0)
+        return Symmetry(regions, pairwise, [], [0], split_from=split_from)
+
+    whole = symmetry([(0, 100), (200, 300)])
+    repeat = symmetry([(10, 100), (200, 290)], split_from=4)  # IoU 0.9 with both regions
+    shifted = symmetry([(60, 160), (200, 300)], split_from=4)  # first region IoU 0.25
+    three = symmetry([(0, 100), (200, 300), (400, 500)], split_from=5)
+    pair_of_three = symmetry([(400, 500), (0, 100)], split_from=3, d=0.0001)
+    kept, dropped = drop_covered_groups([whole, repeat, shifted, three, pair_of_three], 0.5)
+    # the repeat goes (covered by the whole one); the pair goes (covered by the larger
+    # group, whatever its own d_ICP); the shifted group and the larger group stay
+    assert kept == [whole, shifted, three] and dropped == 2
+    # a group never removes a hypothesis accepted whole
+    kept, dropped = drop_covered_groups([symmetry([(0, 100), (200, 300)]), three], 0.5)
+    assert len(kept) == 2 and dropped == 0
 
 
 def test_verification_rejections(scene):

@@ -56,6 +56,7 @@ __all__ = [
     "Symmetry",
     "detect",
     "detection_params",
+    "drop_covered_groups",
     "detection_record",
     "find_symmetries",
     "grow_symmetries",
@@ -78,6 +79,7 @@ DEFAULT_PARAMS: dict[str, Any] = {
     "delta_sim": 0.005,
     "max_regions": 30,
     "split_rejected": False,
+    "split_cover_iou": 0.5,
     "grow": True,
     "grow_steps": 100,
     "grow_delta": 0.01,
@@ -223,7 +225,7 @@ def find_symmetries(
     raw = hypotheses_from_labels(labels, patches, neighbourhood, refiner)
     hypotheses: list[Hypothesis] = merge_duplicates(raw)
     rejected: Counter[str] = Counter()
-    split = {"hypotheses": 0, "groups": 0}
+    split = {"hypotheses": 0, "groups": 0, "covered": 0}
     symmetries = []
     bar = _progress_bar(len(hypotheses), "verify", progress)
     with ThreadPoolExecutor(max_workers=max(1, n_jobs)) as pool:
@@ -273,6 +275,10 @@ def find_symmetries(
                     )
                 )
     bar.close()
+    if split["groups"]:
+        symmetries, split["covered"] = drop_covered_groups(
+            symmetries, float(params["split_cover_iou"])
+        )
     counts = {
         "clusters": int(len(np.unique(labels[labels >= 0]))),
         "hypotheses": len(raw),
@@ -283,6 +289,62 @@ def find_symmetries(
         "centre_spacing": neighbourhood.spacing,
     }
     return symmetries, counts
+
+
+def _region_iou(a: np.ndarray, b: np.ndarray) -> float:
+    common = np.intersect1d(a, b, assume_unique=True).size
+    return common / (a.size + b.size - common)
+
+
+def _covers(big: Symmetry, small: Symmetry, min_iou: float) -> bool:
+    """Whether each region of ``small`` matches its own region of ``big`` at IoU >= min_iou."""
+    if len(small.regions) > len(big.regions):
+        return False
+    free = list(range(len(big.regions)))
+    for region in small.regions:
+        best = max(free, key=lambda k: _region_iou(region, big.regions[k]))
+        if _region_iou(region, big.regions[best]) < min_iou:
+            return False
+        free.remove(best)
+    return True
+
+
+def drop_covered_groups(
+    symmetries: list[Symmetry], min_iou: float = 0.5
+) -> tuple[list[Symmetry], int]:
+    """Leave out split groups that repeat another symmetry (``split_cover_iou``).
+
+    Groups split from different clusters often find the same copies again. A
+    split group is dropped when a kept symmetry with at least as many regions
+    matches each of its regions, one to one, at point-set IoU >= ``min_iou``.
+    Symmetries accepted whole are always kept (overlapping hypotheses are kept
+    as in the paper) and are considered first, then groups with more regions,
+    then lower max d_ICP.
+
+    Returns
+    -------
+    symmetries : list of Symmetry
+        The kept ones, in their original order.
+    dropped : int
+    """
+    order = sorted(
+        range(len(symmetries)),
+        key=lambda i: (
+            symmetries[i].split_from is not None,
+            -len(symmetries[i].regions),
+            float(np.nanmax(symmetries[i].pairwise)),
+            i,
+        ),
+    )
+    kept: list[int] = []
+    for i in order:
+        symmetry = symmetries[i]
+        if symmetry.split_from is not None and any(
+            _covers(symmetries[k], symmetry, min_iou) for k in kept
+        ):
+            continue
+        kept.append(i)
+    return [symmetries[i] for i in sorted(kept)], len(symmetries) - len(kept)
 
 
 def grow_symmetries(

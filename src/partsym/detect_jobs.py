@@ -63,7 +63,8 @@ def detect_stage_keys(
     verify = {
         k: detect[k]
         for k in (
-            "neighbourhood", "refine_epsilon", "delta_sim", "max_regions", "split_rejected", "seed"
+            "neighbourhood", "refine_epsilon", "delta_sim", "max_regions", "split_rejected",
+            "split_cover_iou", "seed",
         )
     }
     grow = {k: detect[k] for k in ("grow_steps", "grow_delta", "seed")}

@@ -215,6 +215,7 @@ properties:
       delta_sim: {type: number, exclusiveMinimum: 0, default: 0.005}
       max_regions: {type: integer, minimum: 2, default: 30}
       split_rejected: {type: boolean, default: false}
+      split_cover_iou: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.5}
       grow: {type: boolean, default: true}
       grow_steps: {type: integer, minimum: 1, default: 100}
       grow_delta: {type: number, exclusiveMinimum: 0, default: 0.01}
