@@ -111,7 +111,7 @@ detect:
   max_regions: 30
   # true: a hypothesis rejected for its distances is split into the groups of its
   # regions whose pairs are all within delta_sim (ours, docs/detect.md: more shapes
-  # and true groups found, lower IoU, ~2.5x the verify+grow time); false: the
+  # and true groups found, lower IoU, ~2.2x the verify+grow time); false: the
   # paper's rule, reject it whole.
   split_rejected: false
   # With split_rejected: a split group is left out when a kept symmetry with at least

@@ -164,9 +164,9 @@ def batch_category(wildcards):
     return category_slug(SHAPE_BY_SID[BATCHES[wildcards.batch][0]].category)
 
 
-def batch_threads(most):
+def batch_threads(most, sids=batch_sids):
     """Threads of a batch job whose shapes run side by side: no more than its shapes."""
-    return lambda wildcards: max(1, min(most, len(BATCHES[wildcards.batch])))
+    return lambda wildcards: max(1, min(most, len(sids(wildcards))))
 
 
 def sids_of(category_slug_name, splits=None):

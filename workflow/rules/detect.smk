@@ -70,7 +70,7 @@ rule cluster:
         model="|".join(m for m in DETECT_MODELS if m != "oracle"),
     conda:
         ENV
-    threads: lambda wc: max(1, min(2, len(detect_sids(wc))))
+    threads: batch_threads(2, detect_sids)
     resources:
         mem_mb=2000,
     params:
