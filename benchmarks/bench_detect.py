@@ -40,7 +40,7 @@ def chair_folder(root: Path) -> Path:
 
 
 def run(scale: str, model, shape_path: Path, n_jobs: int) -> dict:
-    from partsym.detect import detect
+    from partsym.detect.detector import detect
 
     started = time.perf_counter()
     detection = detect(shape_path, model=model, n_jobs=n_jobs, seed=0, **SCALES[scale])

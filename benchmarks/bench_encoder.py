@@ -29,7 +29,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from partsym.nn import EncoderConfig, PatchEncoder
+from partsym.nn.encoder import EncoderConfig, PatchEncoder
 from partsym.nn.literal import LiteralPatchEncoder
 
 CONFIGS = {"fast": EncoderConfig, "paper": EncoderConfig.paper}

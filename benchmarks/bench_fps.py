@@ -18,7 +18,7 @@ import fpsample
 import numpy as np
 import trimesh
 
-from partsym.sampling import (
+from partsym.geometry.sampling import (
     default_start,
     farthest_point_sampling,
     farthest_point_sampling_reference,

@@ -36,7 +36,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from partsym import icp
-from partsym.sampling import farthest_point_sampling
+from partsym.geometry.sampling import farthest_point_sampling
 
 PATCH_SIZE = 1024
 CLOUD_POINTS = 16384

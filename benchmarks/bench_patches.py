@@ -25,15 +25,10 @@ import numpy as np
 import potpourri3d as pp3d
 import trimesh
 
-from partsym.geodesic import GeodesicSolver, smallest_k
-from partsym.patches import (
-    PAPER_SIZES,
-    PAPER_VIEW_COUNTS,
-    compute_patches,
-    patch_fps,
-    training_views,
-)
-from partsym.sampling import farthest_point_sampling, normalize
+from partsym.geometry.geodesic import GeodesicSolver, smallest_k
+from partsym.geometry.patches import PAPER_SIZES, compute_patches, patch_fps
+from partsym.geometry.sampling import farthest_point_sampling, normalize
+from partsym.train.views import PAPER_VIEW_COUNTS, training_views
 
 
 def chair_mesh() -> trimesh.Trimesh:

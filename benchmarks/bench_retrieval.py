@@ -26,15 +26,17 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from partsym.cloud import sample_shape
 from partsym.datasets.synthetic import generate_shape, plan, write_shape
-from partsym.descriptors import describe
+from partsym.detect.descriptors import describe
 from partsym.errors import InputError
-from partsym.icp import DELTA_SIM, icp_distance_matrix
+from partsym.geometry.cloud import sample_shape
+from partsym.geometry.patches import compute_patches
+from partsym.icp.align import DELTA_SIM, icp_distance_matrix
 from partsym.io import load_any
-from partsym.nn.encoder import embed, load_encoder
-from partsym.patches import compute_patches
-from partsym.train import retrieval_metrics, untrained_encoder
+from partsym.nn.encoder import embed
+from partsym.nn.weights import load_encoder
+from partsym.train.loop import untrained_encoder
+from partsym.train.metrics import retrieval_metrics
 
 
 def build_shapes(args) -> list[tuple[str, np.ndarray, np.ndarray]]:

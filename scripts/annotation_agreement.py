@@ -15,15 +15,10 @@ import tempfile
 
 import numpy as np
 
-from partsym.annotate import (
-    calibrate_threshold,
-    constructed_groups,
-    pair_scores,
-    sample_part_clouds,
-    threshold_groups,
-)
+from partsym.annotate.groups import calibrate_threshold, pair_scores, threshold_groups
+from partsym.annotate.parts import constructed_groups, sample_part_clouds
 from partsym.datasets import synthetic
-from partsym.icp import icp_distance_matrix
+from partsym.icp.align import icp_distance_matrix
 from partsym.io import load_partnet_shape
 
 

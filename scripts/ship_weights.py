@@ -30,8 +30,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "src"))
 
 from partsym.io.store import atomic_path, write_json  # noqa: E402
-from partsym.nn.encoder import load_encoder  # noqa: E402
-from partsym.train import read_train_log  # noqa: E402
+from partsym.nn.weights import load_encoder  # noqa: E402
+from partsym.train.loop import read_train_log  # noqa: E402
 
 WEIGHTS = REPO / "src" / "partsym" / "weights"
 

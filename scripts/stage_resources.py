@@ -37,7 +37,7 @@ def shapes_in(manifest: Path) -> int | None:
 
 
 def stage_table(files: list[Path], logs: Path, cache: Path) -> pd.DataFrame:
-    from partsym.report import read_benchmark_tsv
+    from partsym.report.runtimes import read_benchmark_tsv
 
     rows = []
     for tsv in files:

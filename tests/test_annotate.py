@@ -5,14 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from partsym.annotate import (
-    PairScores,
-    calibrate_threshold,
-    constructed_groups,
-    pair_scores,
-    sample_part_clouds,
-    threshold_groups,
-)
+from partsym.annotate.groups import PairScores, calibrate_threshold, pair_scores, threshold_groups
+from partsym.annotate.parts import constructed_groups, sample_part_clouds
 
 # Parts 0-1-2 chained below 0.004 (0 and 2 only through 1), 3-4 at 0.003, 5 alone.
 D = np.full((6, 6), 0.1)
@@ -52,7 +46,7 @@ def test_calibration_prefers_the_separating_threshold():
 
 def test_synthetic_chair_parts_against_constructed_groups(tmp_path):
     from partsym.datasets import synthetic
-    from partsym.icp import icp_distance_matrix
+    from partsym.icp.align import icp_distance_matrix
     from partsym.io import load_partnet_shape
 
     spec = synthetic.plan(categories=("Chair",), per_category=1, seed=0)[0]
@@ -70,7 +64,7 @@ def test_synthetic_chair_parts_against_constructed_groups(tmp_path):
 
 @pytest.fixture(scope="module")
 def chair_parts(tmp_path_factory):
-    from partsym.annotate import annotate_parts
+    from partsym.annotate.parts import annotate_parts
     from partsym.datasets import synthetic
 
     root = tmp_path_factory.mktemp("annotate")
@@ -80,8 +74,8 @@ def chair_parts(tmp_path_factory):
 
 
 def test_part_store_round_trip_and_corruption(chair_parts, tmp_path):
-    from partsym.annotate import load_part_set, save_part_set, save_part_set_failure
     from partsym.errors import InputError
+    from partsym.io.artefacts import load_part_set, save_part_set, save_part_set_failure
     from partsym.io.store import ShapeFailed
 
     _, parts = chair_parts
@@ -104,7 +98,8 @@ def test_part_store_round_trip_and_corruption(chair_parts, tmp_path):
 
 
 def test_shapes_over_max_parts_are_skipped(chair_parts):
-    from partsym.annotate import annotate_parts, ground_truth
+    from partsym.annotate.groups import ground_truth
+    from partsym.annotate.parts import annotate_parts
 
     directory, parts = chair_parts
     limit = len(parts.part_ids) - 1
@@ -115,7 +110,7 @@ def test_shapes_over_max_parts_are_skipped(chair_parts):
 
 
 def test_delta_sym_choice_and_ground_truth(chair_parts):
-    from partsym.annotate import choose_delta_sym, ground_truth
+    from partsym.annotate.groups import choose_delta_sym, ground_truth
     from partsym.errors import InputError
 
     _, parts = chair_parts

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from partsym.batches import BatchTask, journal_path, plan_batches, read_manifest, run_batch
 from partsym.errors import InputError
+from partsym.workflow.batches import BatchTask, journal_path, plan_batches, read_manifest, run_batch
 
 
 def write_shape(output: str, sid: str, log: str | None = None, fail: bool = False) -> bool:

@@ -10,21 +10,14 @@ import pandas as pd
 import pytest
 
 from partsym import bench
-from partsym.bench import (
-    CalibrationShape,
-    candidate_thresholds,
-    cosine_distances,
-    evaluate_psb_shape,
-    evaluate_pspsb_shape,
-    iou_matrix,
-    iou_points,
-    pspsb_point_groups,
-    pspsb_predict,
+from partsym.bench.metrics import cosine_distances, iou_matrix, iou_points, shape_metrics
+from partsym.bench.psb import evaluate_psb_shape
+from partsym.bench.pspsb import evaluate_pspsb_shape, pspsb_point_groups, pspsb_predict
+from partsym.bench.sweep import CalibrationShape, candidate_thresholds, sweep_thresholds
+from partsym.bench.tables import (
     read_per_shape,
-    shape_metrics,
     shape_record,
     summarize,
-    sweep_thresholds,
     write_per_shape,
     write_summary,
 )

@@ -24,7 +24,7 @@ def test_sample_writes_cloud_and_ply(box_obj, tmp_path, capsys):
     assert main(["-q", "sample", str(box_obj), "-o", str(out), "--points", "1000", "--centres", "10", "--seed", "4"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["points"] == 1000 and report["centres"] == 10
-    from partsym.cloud import load_cloud
+    from partsym.io.artefacts import load_cloud
 
     cloud = load_cloud(out / "cloud.npz")
     assert cloud.meta["seed"] == 4 and len(cloud.centres) == 10
@@ -56,7 +56,7 @@ def test_synth_then_index_then_sample_a_partnet_shape(tmp_path, capsys):
     assert len(index) == 4 and (index["n_parts"] > 1).all()
     shape_dir = Path(index.loc[0, "source"])
     assert main(["-q", "sample", str(shape_dir), "-o", str(tmp_path / "c.npz"), "--points", "2048", "--centres", "16"]) == 0
-    from partsym.cloud import load_cloud
+    from partsym.io.artefacts import load_cloud
 
     cloud = load_cloud(tmp_path / "c.npz")
     assert cloud.part.min() >= 0 and len(np.unique(cloud.part)) > 1

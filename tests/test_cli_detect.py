@@ -9,7 +9,8 @@ import pytest
 import trimesh
 
 from partsym.cli import main
-from partsym.nn.encoder import EncoderConfig, PatchEncoder, save_encoder
+from partsym.nn.encoder import EncoderConfig, PatchEncoder
+from partsym.nn.weights import save_encoder
 
 ARGS = [
     "--points",
@@ -79,7 +80,7 @@ def test_split_flag_reaches_the_detection(inputs, capsys):
     record = json.loads((out / "symmetries.json").read_text())
     assert record["parameters"]["split_rejected"] is True
     assert set(record["counts"]["split"]) == {"hypotheses", "groups", "covered"}
-    from partsym.detect import detection_params
+    from partsym.detect.detector import detection_params
 
     assert detection_params()["split_rejected"] is False  # the paper's rule by default
 

@@ -14,29 +14,24 @@ import pytest
 import trimesh
 from scipy.spatial import cKDTree
 
-from partsym.cloud import sample_shape
-from partsym.cluster import cluster_embeddings, cosine_distance_matrix
-from partsym.detect import (
-    detect,
-    detection_params,
-    detection_record,
-    find_symmetries,
-    group_recall,
-    gt_part_groups,
-)
-from partsym.embedding import gather_patches, patch_rows
-from partsym.geodesic import GeodesicSolver
-from partsym.icp import chamfer_distance, icp_distance
-from partsym.io.mesh import shape_from_arrays
-from partsym.patches import compute_patches
-from partsym.regions import (
+from partsym.detect.cluster import cluster_embeddings, cosine_distance_matrix
+from partsym.detect.detector import detect, detection_params, find_symmetries
+from partsym.detect.embedding import gather_patches, patch_rows
+from partsym.detect.recall import group_recall, gt_part_groups
+from partsym.detect.records import detection_record
+from partsym.detect.regions import (
     Hypothesis,
     Refiner,
     centre_neighbourhood,
     hypotheses_from_labels,
     merge_duplicates,
 )
-from partsym.verify import split_regions, verify_regions
+from partsym.detect.verify import split_regions, verify_regions
+from partsym.geometry.cloud import sample_shape
+from partsym.geometry.geodesic import GeodesicSolver
+from partsym.geometry.patches import compute_patches
+from partsym.icp.align import chamfer_distance, icp_distance
+from partsym.io.mesh import shape_from_arrays
 
 ROTATE_Z = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 REFLECT_X = np.diag([-1.0, 1.0, 1.0])
@@ -310,7 +305,7 @@ def test_find_symmetries_splits_or_rejects_a_mixed_cluster(scene):
 
 
 def test_split_groups_that_repeat_a_symmetry_are_dropped():
-    from partsym.detect import Symmetry, drop_covered_groups
+    from partsym.detect.detector import Symmetry, drop_covered_groups
 
     def symmetry(regions, split_from=None, d=0.001):
         regions = [np.arange(a, b) for a, b in regions]

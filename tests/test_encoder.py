@@ -13,19 +13,12 @@ import numpy as np
 import pytest
 import torch
 
-import partsym.nn.encoder as encoder_module
+import partsym.nn.edgeconv as encoder_module
 from partsym.errors import InputError
-from partsym.nn import (
-    EncoderConfig,
-    PatchEncoder,
-    embed,
-    knn_indices,
-    load_encoder,
-    normalize_patches,
-    save_encoder,
-    shipped_weights_path,
-)
+from partsym.nn.edgeconv import knn_indices
+from partsym.nn.encoder import EncoderConfig, PatchEncoder, embed, normalize_patches
 from partsym.nn.literal import LiteralPatchEncoder
+from partsym.nn.weights import load_encoder, save_encoder, shipped_weights_path
 
 SMALL = EncoderConfig(edge_widths=(4, 6, 8), k=8, fuse_width=8, head_widths=(16,), out_dim=32)
 SMALL_VARIANTS = {

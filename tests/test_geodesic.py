@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from partsym.errors import InputError
-from partsym.geodesic import GeodesicSolver, knn_graph, smallest_k
+from partsym.geometry.geodesic import GeodesicSolver, knn_graph, smallest_k
 
 
 def sphere_cloud(n: int, seed: int = 0, centre=(0.0, 0.0, 0.0), radius: float = 1.0):

@@ -7,10 +7,10 @@ import pytest
 import trimesh
 from scipy.sparse.csgraph import dijkstra
 
-from partsym.cloud import sample_shape
-from partsym.geodesic import GeodesicSolver
-from partsym.grow import grow_regions, growth_field
-from partsym.icp import icp_distance
+from partsym.detect.grow import grow_regions, growth_field
+from partsym.geometry.cloud import sample_shape
+from partsym.geometry.geodesic import GeodesicSolver
+from partsym.icp.align import icp_distance
 from partsym.io.mesh import shape_from_arrays
 
 SHIFT = np.array([2.5, 0.0, 0.0])

@@ -7,9 +7,9 @@ import pytest
 import trimesh
 from scipy.spatial import cKDTree
 
-from partsym import _icp_kernels as kernels
 from partsym import icp
 from partsym.errors import InputError
+from partsym.icp import kernels as kernels
 
 
 def _surface(mesh: trimesh.Trimesh, n: int, seed: int) -> np.ndarray:

@@ -9,23 +9,25 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import partsym.patches as patches_module
+import partsym.io.artefacts as patches_module
 from partsym.errors import InputError
-from partsym.geodesic import GeodesicSolver
-from partsym.io.store import ShapeFailed
-from partsym.patches import (
+from partsym.geometry.geodesic import GeodesicSolver
+from partsym.geometry.patches import (
     PatchSet,
     compute_patches,
     euclidean_nearest,
     patch_fps,
+    write_store_failure,
+)
+from partsym.geometry.sampling import farthest_point_sampling, normalize
+from partsym.io.artefacts import (
     read_patch_store,
     read_view_store,
-    training_views,
     write_patch_store,
-    write_store_failure,
     write_view_store,
 )
-from partsym.sampling import farthest_point_sampling, normalize
+from partsym.io.store import ShapeFailed
+from partsym.train.views import training_views
 
 SIZES = (128, 256, 512)
 N_FPS = 64

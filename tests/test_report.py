@@ -9,15 +9,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from partsym.bench import CalibrationShape, shape_metrics, shape_record, summarize, sweep_thresholds
-from partsym.report import (
-    markdown_table,
-    plot_group_panels,
-    plot_growth_curves,
-    read_benchmark_tsv,
-    runtime_table,
-    write_report,
-)
+from partsym.bench.metrics import shape_metrics
+from partsym.bench.sweep import CalibrationShape, sweep_thresholds
+from partsym.bench.tables import shape_record, summarize
+from partsym.report.figures import plot_group_panels, plot_growth_curves
+from partsym.report.page import markdown_table, write_report
+from partsym.report.runtimes import read_benchmark_tsv, runtime_table
 
 HEADER = "s\th:m:s\tmax_rss\tmax_vms\tmax_uss\tmax_pss\tio_in\tio_out\tmean_load\tcpu_time\n"
 
@@ -131,7 +128,7 @@ def test_write_report(tmp_path):
 
 def test_report_runtimes_keep_to_this_runs_stage_keys(tmp_path):
     """results/logs holds every config's jobs; the report counts its own only."""
-    from partsym.pipeline import _run_benchmarks
+    from partsym.workflow.bench_jobs import _run_benchmarks
 
     header = "s\th:m:s\tmax_rss\tcpu_time\n"
     files = {

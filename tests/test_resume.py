@@ -14,7 +14,7 @@ import pytest
 import yaml
 import zarr
 
-from partsym.pipeline import icp_patch_clouds, read_icp_store
+from partsym.io.artefacts import icp_patch_clouds, read_icp_store
 
 REPO = Path(__file__).resolve().parents[1]
 SNAKEMAKE = REPO / ".venv" / "bin" / "snakemake"
@@ -96,7 +96,7 @@ def test_killed_icp_run_resumes_without_recomputing(tmp_path):
     matrix, _, params = read_icp_store(final_store)
     assert params["reused_rows"] == reused
     # The same matrices as an uninterrupted computation.
-    from partsym.icp import icp_distance_matrix
+    from partsym.icp.align import icp_distance_matrix
 
     for sid, result in (("chair_0001", first_matrix), ("chair_0002", matrix)):
         cloud = next((tmp_path / "results/cache/sample").glob(f"*/{sid}.npz"))

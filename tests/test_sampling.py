@@ -6,13 +6,14 @@ import numpy as np
 import pytest
 import trimesh
 
-from partsym.cloud import load_cloud, sample_shape, save_cloud
-from partsym.io import shape_from_arrays
-from partsym.sampling import (
+from partsym.geometry.cloud import sample_shape
+from partsym.geometry.sampling import (
     farthest_point_sampling,
     farthest_point_sampling_reference,
     normalize,
 )
+from partsym.io import shape_from_arrays
+from partsym.io.artefacts import load_cloud, save_cloud
 
 
 @pytest.mark.parametrize("n", [70, 1000, 20000])

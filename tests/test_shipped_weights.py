@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from partsym.nn.encoder import load_encoder, shipped_weights_path
+from partsym.nn.weights import load_encoder, shipped_weights_path
 
 NAMES = ("pretrained-symcl", "pretrained-symml")
 
@@ -48,8 +48,8 @@ def _detect(shape, out, *extra: str) -> dict:
 
 def test_detect_with_shipped_weights_on_a_generated_chair(tmp_path):
     from partsym.datasets import synthetic
-    from partsym.detect import group_recall
-    from partsym.icp import DELTA_SIM, icp_distance
+    from partsym.detect.recall import group_recall
+    from partsym.icp.align import DELTA_SIM, icp_distance
     from partsym.io import load_any
 
     spec = synthetic.plan(categories=("Chair",), per_category=1, seed=5)[0]
@@ -65,8 +65,8 @@ def test_detect_with_shipped_weights_on_a_generated_chair(tmp_path):
         # Its own ICP check, recomputed independently of the pipeline.
         assert icp_distance(points[regions[0]], points[regions[1]]) <= DELTA_SIM + 1e-6
     # The constructed copies (legs, ...) are found: recall of the generator's groups.
-    from partsym.annotate import constructed_groups
-    from partsym.cloud import sample_shape
+    from partsym.annotate.parts import constructed_groups
+    from partsym.geometry.cloud import sample_shape
 
     shape = load_any(directory)
     truth = constructed_groups(directory, list(shape.part_ids))

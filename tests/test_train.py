@@ -12,22 +12,19 @@ import pytest
 import torch
 from scipy.stats import spearmanr
 
-from partsym.nn.encoder import load_encoder
-from partsym.patches import ViewSet
-from partsym.train import (
-    LATENT_EPS,
-    TARGET_EPS,
-    IcpShape,
+from partsym.nn.weights import load_encoder
+from partsym.train.data import IcpShape
+from partsym.train.loop import (
     learning_rate,
-    log_ratio_loss,
-    nt_xent_loss,
     read_train_log,
-    retrieval_metrics,
     save_untrained_encoder,
     train_symcl,
     train_symml,
     untrained_encoder,
 )
+from partsym.train.losses import LATENT_EPS, TARGET_EPS, log_ratio_loss, nt_xent_loss
+from partsym.train.metrics import retrieval_metrics
+from partsym.train.views import ViewSet
 
 POINTS = 32  # points per tiny patch: keeps every training run well under a second per epoch
 
@@ -420,8 +417,8 @@ def test_workflow_trains_all_three_models(tmp_path):
 
 
 def test_failed_upstream_shapes_are_skipped(tmp_path, caplog):
+    from partsym.io.artefacts import load_icp_shapes
     from partsym.io.store import write_store_failure
-    from partsym.train import load_icp_shapes
 
     failed = write_store_failure(tmp_path / "views" / "bad.zarr", "bad.obj: no faces")
     failed_icp = write_store_failure(tmp_path / "icp" / "bad.zarr", "bad.obj: no faces")

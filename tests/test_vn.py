@@ -9,7 +9,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from partsym.nn.encoder import VNEdgeConv, knn_indices
+from partsym.nn.edgeconv import VNEdgeConv, knn_indices
 from partsym.nn.vn import (
     VNBatchNorm,
     VNInvariant,

@@ -99,7 +99,7 @@ def test_tiny_patch_stage(tmp_path):
     assert (table["status"] == "ok").all() and (table["patches"] == 32 * 2).all()
     train = table["split"] == "train"
     assert (table.loc[train, "view_pairs"] == 6).all() and (table.loc[~train, "view_pairs"] == 0).all()
-    from partsym.patches import read_patch_store
+    from partsym.io.artefacts import read_patch_store
 
     store = read_patch_store(next((tmp_path / "results/cache/patches").glob("*/*.zarr")))
     assert store.sizes == (128, 256) and store.index[256].shape == (32, 64)

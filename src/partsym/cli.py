@@ -45,8 +45,9 @@ def _cmd_synth(args: argparse.Namespace) -> int:
 
 
 def _cmd_sample(args: argparse.Namespace) -> int:
-    from partsym.cloud import sample_shape, save_cloud
+    from partsym.geometry.cloud import sample_shape
     from partsym.io import load_any, write_points_ply
+    from partsym.io.artefacts import save_cloud
 
     shape = load_any(args.shape)
     cloud = sample_shape(shape, args.points, args.centres, seed=args.seed)
@@ -75,7 +76,7 @@ def _cmd_sample(args: argparse.Namespace) -> int:
 
 def _shape_points(path: str, n_points: int, seed: int):
     """Points of a shape file in its own coordinates: the file's points, or a mesh sample."""
-    from partsym.cloud import sample_shape
+    from partsym.geometry.cloud import sample_shape
     from partsym.io import load_any
 
     shape = load_any(path)
@@ -85,7 +86,7 @@ def _shape_points(path: str, n_points: int, seed: int):
 
 
 def _cmd_icp(args: argparse.Namespace) -> int:
-    from partsym.icp import DELTA_SIM, icp_align
+    from partsym.icp.align import DELTA_SIM, icp_align
 
     a = _shape_points(args.a, args.points, args.seed)
     b = _shape_points(args.b, args.points, args.seed)
@@ -125,7 +126,8 @@ def _cmd_index(args: argparse.Namespace) -> int:
 
 
 def _cmd_detect(args: argparse.Namespace) -> int:
-    from partsym.detect import detect, write_detection
+    from partsym.detect.detector import detect
+    from partsym.detect.output import write_detection
 
     # The run's log goes beside its outputs as well as to stderr.
     args.output.mkdir(parents=True, exist_ok=True)

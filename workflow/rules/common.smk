@@ -12,10 +12,10 @@ os.environ.update(
 )
 sys.path.insert(0, SRC_DIR)
 
-from partsym.batches import BATCH_PATTERN, plan_batches  # noqa: E402
+from partsym.workflow.batches import BATCH_PATTERN, plan_batches  # noqa: E402
 from partsym.datasets.index import category_slug, plan_dataset  # noqa: E402
 from partsym.errors import InputError  # noqa: E402
-from partsym.provenance import derive_seed, stage_key  # noqa: E402
+from partsym.workflow.keys import derive_seed, stage_key  # noqa: E402
 
 ENV = "../../envs/partsym.yaml"
 RUN_DIR = "results" if config["run"] == "default" else f"results/{config['run']}"

@@ -3,7 +3,7 @@
 # (the hand-crafted baseline, no file). Artefacts: {CACHE}/<stage>/{model}/<key>/,
 # the key covering the stage's detect parameters and everything upstream: one file
 # per shape (detect_artefact) and one manifest per batch job (detect_manifests).
-from partsym.detect_jobs import DETECT_MODELS, checked_key, detect_stage_keys
+from partsym.workflow.detect_jobs import DETECT_MODELS, checked_key, detect_stage_keys
 
 DETECT = config["detect"]
 # The ICP oracle clusters the d_ICP matrix of the first bench.oracle_patches patches

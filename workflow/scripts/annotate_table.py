@@ -5,7 +5,8 @@ import logging
 
 from partsym.datasets.index import read_index
 from partsym.io.store import atomic_path
-from partsym.pipeline import annotate_status_table, log_to_file
+from partsym.workflow.logs import log_to_file
+from partsym.workflow.status import annotate_status_table
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])

@@ -1,6 +1,7 @@
 """Snakemake shim for the dataset stage: generate or index the dataset."""
 
-from partsym.pipeline import build_dataset, log_to_file
+from partsym.workflow.data_jobs import build_dataset
+from partsym.workflow.logs import log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])

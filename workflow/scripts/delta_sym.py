@@ -1,6 +1,7 @@
 """Snakemake shim: delta_sym of one category (configured, or calibrated on train+val)."""
 
-from partsym.pipeline import delta_sym_job, log_to_file
+from partsym.workflow.annotate_jobs import delta_sym_job
+from partsym.workflow.logs import log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])

@@ -7,9 +7,9 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from functools import partial  # noqa: E402
 
-from partsym.batches import BatchTask, run_batch  # noqa: E402
-from partsym.detect_jobs import embed_job  # noqa: E402
-from partsym.pipeline import log_to_file  # noqa: E402
+from partsym.workflow.batches import BatchTask, run_batch  # noqa: E402
+from partsym.workflow.detect_jobs import embed_job  # noqa: E402
+from partsym.workflow.logs import log_to_file  # noqa: E402
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])

@@ -2,8 +2,9 @@
 
 from functools import partial
 
-from partsym.batches import BatchTask, run_batch
-from partsym.pipeline import icp_matrix_job, log_to_file
+from partsym.workflow.batches import BatchTask, run_batch
+from partsym.workflow.icp_jobs import icp_matrix_job
+from partsym.workflow.logs import log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])

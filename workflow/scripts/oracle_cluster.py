@@ -2,9 +2,9 @@
 
 from functools import partial
 
-from partsym.batches import BatchTask, run_batch
-from partsym.detect_jobs import oracle_cluster_job
-from partsym.pipeline import log_to_file
+from partsym.workflow.batches import BatchTask, run_batch
+from partsym.workflow.detect_jobs import oracle_cluster_job
+from partsym.workflow.logs import log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])

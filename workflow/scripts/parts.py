@@ -2,8 +2,9 @@
 
 from functools import partial
 
-from partsym.batches import BatchTask, run_batch
-from partsym.pipeline import log_to_file, parts_job
+from partsym.workflow.annotate_jobs import parts_job
+from partsym.workflow.batches import BatchTask, run_batch
+from partsym.workflow.logs import log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])

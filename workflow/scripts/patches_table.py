@@ -2,7 +2,8 @@
 
 from partsym.datasets.index import read_index
 from partsym.io.store import atomic_path
-from partsym.pipeline import log_to_file, patch_status_table
+from partsym.workflow.logs import log_to_file
+from partsym.workflow.status import patch_status_table
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])

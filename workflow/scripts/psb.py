@@ -1,6 +1,7 @@
 """Snakemake shim: the PSB table of one category (whole-shape detection, every model)."""
 
-from partsym.pipeline import log_to_file, psb_job
+from partsym.workflow.bench_jobs import psb_job
+from partsym.workflow.logs import log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])

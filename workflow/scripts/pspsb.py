@@ -1,6 +1,7 @@
 """Snakemake shim: the PSPSB table of one category (thresholds swept on train+val)."""
 
-from partsym.pipeline import log_to_file, pspsb_job
+from partsym.workflow.bench_jobs import pspsb_job
+from partsym.workflow.logs import log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])

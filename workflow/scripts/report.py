@@ -1,6 +1,7 @@
 """Snakemake shim: the run's report (tables, threshold sweeps, renders, runtimes)."""
 
-from partsym.pipeline import log_to_file, report_job
+from partsym.workflow.bench_jobs import report_job
+from partsym.workflow.logs import log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])

@@ -5,15 +5,19 @@ import os
 # Before torch starts OpenMP: spinning waits stall a 2-thread job on a shared CPU.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from partsym.pipeline import log_to_file  # noqa: E402
-from partsym.train import load_icp_shapes, train_symcl  # noqa: E402
+from partsym.io.artefacts import (
+    load_icp_shapes,  # noqa: E402
+    read_view_stores,  # noqa: E402
+)
+from partsym.train.loop import train_symcl  # noqa: E402
+from partsym.workflow.logs import log_to_file  # noqa: E402
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
 params = snakemake.params
 validation = load_icp_shapes([tuple(shape) for shape in params.validation])
 train_symcl(
-    list(params.views),
+    read_view_stores(params.views),
     os.path.dirname(snakemake.output.encoder),
     params=params.train,
     validation=validation,

@@ -1,7 +1,7 @@
 """Snakemake shim for the train stage: the seeded, untrained encoder (a baseline)."""
 
-from partsym.pipeline import log_to_file
-from partsym.train import save_untrained_encoder
+from partsym.train.loop import save_untrained_encoder
+from partsym.workflow.logs import log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])

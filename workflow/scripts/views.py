@@ -2,8 +2,9 @@
 
 from functools import partial
 
-from partsym.batches import BatchTask, run_batch
-from partsym.pipeline import log_to_file, view_job
+from partsym.workflow.batches import BatchTask, run_batch
+from partsym.workflow.logs import log_to_file
+from partsym.workflow.patch_jobs import view_job
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])

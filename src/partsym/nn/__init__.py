@@ -6,16 +6,9 @@
 See docs/encoder.md.
 """
 
-from partsym.nn.encoder import (
-    EncoderConfig,
-    PatchEncoder,
-    embed,
-    knn_indices,
-    load_encoder,
-    normalize_patches,
-    save_encoder,
-    shipped_weights_path,
-)
+from partsym.nn.edgeconv import knn_indices
+from partsym.nn.encoder import EncoderConfig, PatchEncoder, embed, normalize_patches
+from partsym.nn.weights import load_encoder, save_encoder, shipped_weights_path
 
 __all__ = [
     "EncoderConfig",

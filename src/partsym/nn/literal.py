@@ -23,7 +23,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from partsym.nn.encoder import EncoderConfig, PatchEncoder, knn_indices
+from partsym.nn.edgeconv import knn_indices
+from partsym.nn.encoder import EncoderConfig, PatchEncoder
 from partsym.nn.vn import EPS, VNInvariant, VNLinearLeakyReLU, VNMaxPool
 
 

@@ -1,0 +1,220 @@
+"""TODO module docstring.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
+
+from partsym.annotate.parts import PartSet
+from partsym.errors import InputError
+
+
+def threshold_groups(distances: np.ndarray, threshold: float) -> list[list[int]]:
+    """Connected components (≥ 2 members) of the relation ``distances <= threshold``.
+
+    Parameters
+    ----------
+    distances : (n, n) float
+        Symmetric pairwise distances (the diagonal is ignored).
+    threshold : float
+
+    Returns
+    -------
+    list of list of int
+        Sorted members of each group, groups sorted by their first member.
+    """
+    distances = np.asarray(distances, dtype=np.float64)
+    if distances.ndim != 2 or distances.shape[0] != distances.shape[1]:
+        raise ValueError(f"distances must be square, got {distances.shape}")
+    n = len(distances)
+    related = (distances <= threshold) | (distances.T <= threshold)
+    np.fill_diagonal(related, False)
+    _, labels = connected_components(csr_matrix(related), directed=False)
+    groups = [sorted(np.flatnonzero(labels == label).tolist()) for label in np.unique(labels)]
+    return sorted((g for g in groups if len(g) >= 2), key=lambda g: g[0]) if n else []
+
+
+def _pairs(groups: list[list[int]]) -> set[tuple[int, int]]:
+    return {
+        (a, b)
+        for group in groups
+        for i, a in enumerate(sorted(group))
+        for b in sorted(group)[i + 1 :]
+    }
+
+
+@dataclass(frozen=True)
+class PairScores:
+    """Pairwise agreement of two groupings of the same parts.
+
+    A pair of parts counts as positive when both parts are in one group.
+    Precision is 1 when nothing is predicted, recall is 1 when nothing is true.
+    """
+
+    true_positive: int
+    false_positive: int
+    false_negative: int
+
+    @property
+    def precision(self) -> float:
+        predicted = self.true_positive + self.false_positive
+        return self.true_positive / predicted if predicted else 1.0
+
+    @property
+    def recall(self) -> float:
+        actual = self.true_positive + self.false_negative
+        return self.true_positive / actual if actual else 1.0
+
+    @property
+    def f1(self) -> float:
+        p, r = self.precision, self.recall
+        return 2 * p * r / (p + r) if p + r else 0.0
+
+    def __add__(self, other: PairScores) -> PairScores:
+        return PairScores(
+            self.true_positive + other.true_positive,
+            self.false_positive + other.false_positive,
+            self.false_negative + other.false_negative,
+        )
+
+
+def pair_scores(predicted: list[list[int]], truth: list[list[int]]) -> PairScores:
+    """Pairwise true/false positives and false negatives of ``predicted`` against ``truth``."""
+    predicted_pairs, true_pairs = _pairs(predicted), _pairs(truth)
+    return PairScores(
+        len(predicted_pairs & true_pairs),
+        len(predicted_pairs - true_pairs),
+        len(true_pairs - predicted_pairs),
+    )
+
+
+def calibrate_threshold(
+    matrices: list[np.ndarray], truths: list[list[list[int]]], candidates: np.ndarray
+) -> tuple[float, list[dict]]:
+    """Choose δ_sym maximising the pooled pairwise F1 over calibration shapes.
+
+    Parameters
+    ----------
+    matrices : list of (p, p) float
+        Part d_ICP matrices of the calibration shapes.
+    truths : list of groups
+        Constructed groups (part indices) of the same shapes.
+    candidates : (t,) float
+        Thresholds to try.
+
+    Returns
+    -------
+    threshold : float
+        The best candidate; ties go to the smallest (the stricter relation).
+    sweep : list of dict
+        ``threshold, precision, recall, f1`` per candidate.
+    """
+    if len(matrices) != len(truths) or not matrices:
+        raise ValueError("need one truth per matrix and at least one shape")
+    sweep = []
+    for threshold in np.sort(np.asarray(candidates, dtype=np.float64)):
+        total = PairScores(0, 0, 0)
+        for matrix, truth in zip(matrices, truths, strict=True):
+            total = total + pair_scores(threshold_groups(matrix, threshold), truth)
+        sweep.append(
+            {
+                "threshold": float(threshold),
+                "precision": total.precision,
+                "recall": total.recall,
+                "f1": total.f1,
+            }
+        )
+    best = max(sweep, key=lambda row: (row["f1"], -row["threshold"]))
+    return best["threshold"], sweep
+
+
+def choose_delta_sym(
+    category: str,
+    part_sets: list[PartSet],
+    *,
+    given: float | None = None,
+    grid: dict | None = None,
+) -> dict:
+    """δ_sym of one category: the configured value, or calibrated on ``part_sets``.
+
+    Calibration (:func:`calibrate_threshold`) needs the generator's constructed
+    groups, so it works on the synthetic dataset only; callers pass the
+    calibration split (train + val) and never the test split.
+
+    Returns
+    -------
+    dict
+        ``category, delta_sym, source ("config" | "calibrated"), shapes, sweep``.
+    """
+    if given is not None:
+        return {
+            "category": category,
+            "delta_sym": float(given),
+            "source": "config",
+            "shapes": 0,
+            "sweep": [],
+        }
+    usable = [p for p in part_sets if p.matrix is not None and p.skipped is None]
+    if not usable:
+        raise InputError(None, f"{category}: no calibration shapes with a part d_ICP matrix")
+    if any(p.constructed is None for p in usable):
+        raise InputError(
+            None,
+            f"{category}: delta_sym cannot be calibrated without constructed groups "
+            "(real data): set annotate.delta_sym for this category in the config",
+        )
+    grid = {"start": 5e-4, "stop": 5e-2, "num": 25} | dict(grid or {})
+    candidates = np.geomspace(grid["start"], grid["stop"], int(grid["num"]))
+    threshold, sweep = calibrate_threshold(
+        [p.matrix for p in usable], [p.constructed for p in usable], candidates
+    )
+    return {
+        "category": category,
+        "delta_sym": threshold,
+        "source": "calibrated",
+        "shapes": len(usable),
+        "sweep": sweep,
+    }
+
+
+def ground_truth(parts: PartSet, delta_sym: float, *, sid: str = "", category: str = "") -> dict:
+    """The ground-truth record of one shape (``gt/{sid}.json``).
+
+    Returns
+    -------
+    dict
+        ``sid, category, delta_sym, part_ids, part_names, groups`` (indices into
+        ``part_ids``), ``group_icp`` (max pairwise d_ICP per group), ``skipped``,
+        and for synthetic shapes ``constructed`` with the pairwise ``precision`` and
+        ``recall`` of ``groups`` against it.
+    """
+    record = {
+        "sid": sid,
+        "category": category,
+        "delta_sym": float(delta_sym),
+        "part_ids": [int(i) for i in parts.part_ids],
+        "part_names": parts.part_names,
+        "skipped": parts.skipped,
+        "groups": [],
+        "group_icp": [],
+        "constructed": parts.constructed,
+    }
+    if parts.skipped is not None or parts.matrix is None:
+        return record
+    groups = threshold_groups(parts.matrix, delta_sym)
+    record["groups"] = groups
+    record["group_icp"] = [float(parts.matrix[np.ix_(g, g)].max()) for g in groups]
+    if parts.constructed is not None:
+        scores = pair_scores(groups, parts.constructed)
+        record |= {
+            "precision": scores.precision,
+            "recall": scores.recall,
+            "true_positive": scores.true_positive,
+            "false_positive": scores.false_positive,
+            "false_negative": scores.false_negative,
+        }
+    return record

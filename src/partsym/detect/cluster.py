@@ -1,0 +1,121 @@
+"""Symmetry hypotheses by clustering patch embeddings (the ``cluster`` stage).
+
+Cosine distance between embeddings, then HDBSCAN (scikit-learn's, with
+``metric="precomputed"``): every cluster is a hypothesis, label ``-1`` marks
+patches that belong to none (HDBSCAN's noise: distinctive, non-repeated
+geometry).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from partsym.errors import InputError
+
+
+def cosine_distance_matrix(features: np.ndarray) -> np.ndarray:
+    """Pairwise cosine distance ``1 - cos(z_i, z_j)``.
+
+    Parameters
+    ----------
+    features : (n, d) float
+        Need not be normalised; an all-zero row is at distance 1 from everything
+        (its direction is undefined) and 0 from itself.
+
+    Returns
+    -------
+    (n, n) float64
+        Symmetric, in [0, 2], exactly 0 on the diagonal.
+    """
+    features = np.asarray(features, dtype=np.float64)
+    if features.ndim != 2:
+        raise InputError(None, f"features must have shape (n, d), got {features.shape}")
+    if not np.isfinite(features).all():
+        raise InputError(None, "features contain non-finite values")
+    norms = np.linalg.norm(features, axis=1, keepdims=True)
+    unit = np.divide(features, norms, out=np.zeros_like(features), where=norms > 0)
+    distance = 1.0 - unit @ unit.T
+    # round-off makes the product slightly asymmetric and can leave -1e-16
+    distance = np.clip(0.5 * (distance + distance.T), 0.0, 2.0)
+    np.fill_diagonal(distance, 0.0)
+    return distance
+
+
+def cluster_embeddings(
+    features: np.ndarray,
+    *,
+    min_cluster_size: int = 4,
+    min_samples: int = 2,
+    cluster_selection_epsilon: float = 0.0,
+) -> np.ndarray:
+    """HDBSCAN labels of patch embeddings under the cosine distance.
+
+    Parameters
+    ----------
+    features : (n, d) float
+    min_cluster_size, min_samples, cluster_selection_epsilon
+        HDBSCAN's parameters (the config's ``detect.hdbscan``).
+
+    Returns
+    -------
+    labels : (n,) int64
+        Cluster of each row, ``-1`` for noise; clusters are numbered 0.. in order
+        of their first row, so the labelling depends on the data only.
+    """
+    return cluster_distances(
+        cosine_distance_matrix(features),
+        min_cluster_size=min_cluster_size,
+        min_samples=min_samples,
+        cluster_selection_epsilon=cluster_selection_epsilon,
+    )
+
+
+def cluster_distances(
+    distance: np.ndarray,
+    *,
+    min_cluster_size: int = 4,
+    min_samples: int = 2,
+    cluster_selection_epsilon: float = 0.0,
+) -> np.ndarray:
+    """HDBSCAN labels from any precomputed distance matrix (e.g. d_ICP for the oracle).
+
+    Parameters
+    ----------
+    distance : (n, n) float
+        Symmetric, non-negative, zero diagonal.
+    min_cluster_size, min_samples, cluster_selection_epsilon
+        As for :func:`cluster_embeddings`.
+
+    Returns
+    -------
+    labels : (n,) int64
+        As for :func:`cluster_embeddings`.
+    """
+    from sklearn.cluster import HDBSCAN
+
+    distance = np.array(distance, dtype=np.float64)
+    n = len(distance)
+    if distance.shape != (n, n) or not np.isfinite(distance).all() or (distance < 0).any():
+        raise InputError(
+            None, f"distance must be a finite non-negative (n, n) matrix, got {distance.shape}"
+        )
+    if n < max(2, min_cluster_size):
+        return np.full(n, -1, dtype=np.int64)
+    model = HDBSCAN(
+        min_cluster_size=int(min_cluster_size),
+        min_samples=int(min(min_samples, n - 1)),
+        cluster_selection_epsilon=float(cluster_selection_epsilon),
+        metric="precomputed",
+        copy=False,
+    )
+    raw = model.fit_predict(distance).astype(np.int64)
+    return _canonical_labels(raw)
+
+
+def _canonical_labels(labels: np.ndarray) -> np.ndarray:
+    """Renumber clusters 0.. by first occurrence; noise stays -1."""
+    out = np.full_like(labels, -1)
+    found = [label for label in dict.fromkeys(labels.tolist()) if label >= 0]
+    for new, old in enumerate(found):
+        out[labels == old] = new
+    return out

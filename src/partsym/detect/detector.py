@@ -1,0 +1,469 @@
+"""Partial symmetry detection end to end, and its output files.
+
+The chain (DESIGN §3, paper §3.4-3.5)::
+
+    shape -> sample (cloud + FPS centres) -> geodesic patches (S sizes)
+          -> embed all C*S patches          (partsym.embedding)
+          -> cosine distance + HDBSCAN      (partsym.cluster)
+          -> regions per cluster, refined   (partsym.regions)
+          -> duplicates merged, ICP check   (partsym.verify)
+          -> region growing                 (partsym.grow)
+
+One :class:`~partsym.geodesic.GeodesicSolver` serves the patches, the centre
+neighbourhood and growing. :func:`detect` runs everything for one shape; the
+workflow calls the stage functions (:func:`find_symmetries`,
+:func:`grow_symmetries`) with artefacts read from disk. ``docs/detect.md``
+documents the parameters and the ``symmetries.json`` schema.
+"""
+
+from __future__ import annotations
+
+import copy
+import logging
+import sys
+import time
+from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from partsym.detect.grow import Growth, grow_regions
+from partsym.detect.regions import (
+    Hypothesis,
+    Refiner,
+    centre_neighbourhood,
+    hypotheses_from_labels,
+    merge_duplicates,
+)
+from partsym.detect.verify import REASONS, split_regions, verify_regions
+from partsym.errors import InputError
+from partsym.geometry.cloud import Cloud, sample_shape
+from partsym.geometry.geodesic import GeodesicSolver
+from partsym.geometry.patches import PatchSet, compute_patches
+from partsym.icp.align import Alignment
+
+log = logging.getLogger("partsym.detect")
+
+
+#: The ``detect:`` section of ``config/config.yaml``, as defaults.
+DEFAULT_PARAMS: dict[str, Any] = {
+    "batch_size": 256,
+    "hdbscan": {"min_cluster_size": 4, "min_samples": 2, "cluster_selection_epsilon": 0.0},
+    "neighbourhood": 1.5,
+    "refine_epsilon": 2.0,
+    "delta_sim": 0.005,
+    "max_regions": 30,
+    "split_rejected": False,
+    "split_cover_iou": 0.5,
+    "grow": True,
+    "grow_steps": 100,
+    "grow_delta": 0.01,
+    "seed": 0,
+}
+
+
+def detection_params(params: dict | None = None) -> dict[str, Any]:
+    """The defaults updated by ``params`` (nested for ``hdbscan``); unknown keys raise.
+
+    Raises
+    ------
+    InputError
+        An unknown key.
+    """
+    merged = copy.deepcopy(DEFAULT_PARAMS)
+    for key, value in (params or {}).items():
+        if key not in merged:
+            raise InputError(None, f"unknown detect parameter {key!r}; known: {sorted(merged)}")
+        if key == "hdbscan":
+            unknown = set(value) - set(merged["hdbscan"])
+            if unknown:
+                raise InputError(None, f"unknown hdbscan parameters {sorted(unknown)}")
+            merged["hdbscan"].update(value)
+        else:
+            merged[key] = value
+    return merged
+
+
+@dataclass
+class Symmetry:
+    """One accepted symmetry.
+
+    Attributes
+    ----------
+    regions : list of (m_i,) int64
+        Sorted cloud indices per region; region 0 is the reference.
+    pairwise : (R, R) float64
+        d_ICP between regions.
+    alignments : list of Alignment
+        Region 0 onto region ``j`` for ``j = 1 .. R-1`` (cloud coordinates).
+    clusters : list of int
+        The HDBSCAN clusters that gave these regions.
+    growth : Growth or None
+        Grown regions and their d_ICP curve (None before or without growing).
+    split_from : int or None
+        The region count of the rejected hypothesis this group was split from
+        (``split_rejected``); None for a hypothesis accepted whole.
+    """
+
+    regions: list[np.ndarray]
+    pairwise: np.ndarray
+    alignments: list[Alignment]
+    clusters: list[int]
+    growth: Growth | None = None
+    split_from: int | None = None
+
+
+@dataclass
+class Detection:
+    """Everything :func:`detect` found for one shape.
+
+    Attributes
+    ----------
+    cloud : Cloud
+    patches : PatchSet
+    features : (C * S, d) float32
+        Patch embeddings, size-major (:func:`partsym.embedding.patch_rows`).
+    labels : (C * S,) int64
+        HDBSCAN cluster per patch, ``-1`` for noise.
+    symmetries : list of Symmetry
+    counts : dict
+        Clusters, hypotheses, merged duplicates, rejections by reason.
+    params : dict
+        The detection parameters used.
+    model : dict
+        Name and provenance of the embedder.
+    timings : dict
+        Wall-clock seconds per stage (not written to ``symmetries.json``, which
+        must be reproducible byte for byte).
+    """
+
+    cloud: Cloud
+    patches: PatchSet
+    features: np.ndarray
+    labels: np.ndarray
+    symmetries: list[Symmetry]
+    counts: dict[str, Any]
+    params: dict[str, Any]
+    model: dict[str, Any]
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def _progress_bar(total: int, desc: str, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="", disable=not enabled, file=sys.stderr, leave=False)
+
+
+def find_symmetries(
+    points: np.ndarray,
+    patches: PatchSet,
+    labels: np.ndarray,
+    params: dict | None = None,
+    *,
+    solver: GeodesicSolver | None = None,
+    n_jobs: int = 2,
+    progress: bool = False,
+) -> tuple[list[Symmetry], dict[str, Any]]:
+    """Regions per cluster, duplicates merged, ICP-verified (the ``verify`` stage).
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        The cloud.
+    patches : PatchSet
+    labels : (C * S,) int
+        Cluster per patch row (size-major), ``-1`` noise.
+    params : dict, optional
+        Detection parameters (:func:`detection_params`).
+    solver : GeodesicSolver, optional
+        Reuse one built on ``points``.
+    n_jobs : int
+        ICP threads.
+    progress : bool
+        A tqdm bar over hypotheses on stderr.
+
+    Returns
+    -------
+    symmetries : list of Symmetry
+        Without growth.
+    counts : dict
+        ``clusters``, ``hypotheses``, ``duplicates_merged``, ``accepted``,
+        ``rejected`` (reason -> count) and ``split`` (rejected hypotheses that
+        ``split_rejected`` split into accepted groups, and those groups).
+    """
+    params = detection_params(params)
+    points = np.asarray(points, dtype=np.float32)
+    labels = np.asarray(labels, dtype=np.int64)
+    solver = solver or GeodesicSolver(points)
+    neighbourhood = centre_neighbourhood(solver, patches.centres, float(params["neighbourhood"]))
+    refiner = Refiner(solver, float(params["refine_epsilon"]), patches.n_fps)
+    raw = hypotheses_from_labels(labels, patches, neighbourhood, refiner)
+    hypotheses: list[Hypothesis] = merge_duplicates(raw)
+    rejected: Counter[str] = Counter()
+    split = {"hypotheses": 0, "groups": 0, "covered": 0}
+    symmetries = []
+    bar = _progress_bar(len(hypotheses), "verify", progress)
+    with ThreadPoolExecutor(max_workers=max(1, n_jobs)) as pool:
+        for hypothesis in hypotheses:
+            outcome = verify_regions(
+                points,
+                hypothesis.regions,
+                delta_sim=float(params["delta_sim"]),
+                max_regions=int(params["max_regions"]),
+                seed=int(params["seed"]),
+                pool=pool,
+            )
+            bar.update(1)
+            if outcome.accepted:
+                symmetries.append(
+                    Symmetry(
+                        regions=hypothesis.regions,
+                        pairwise=outcome.pairwise,
+                        alignments=outcome.alignments,
+                        clusters=hypothesis.clusters,
+                    )
+                )
+                continue
+            groups = []
+            if params["split_rejected"] and outcome.reason == "d_icp above delta_sim":
+                groups = split_regions(
+                    points,
+                    hypothesis.regions,
+                    delta_sim=float(params["delta_sim"]),
+                    seed=int(params["seed"]),
+                    pool=pool,
+                    known=outcome,
+                )
+            if not groups:
+                rejected[outcome.reason] += 1
+                continue
+            split["hypotheses"] += 1
+            split["groups"] += len(groups)
+            for members, group in groups:
+                symmetries.append(
+                    Symmetry(
+                        regions=[hypothesis.regions[k] for k in members],
+                        pairwise=group.pairwise,
+                        alignments=group.alignments,
+                        clusters=hypothesis.clusters,
+                        split_from=len(hypothesis.regions),
+                    )
+                )
+    bar.close()
+    if split["groups"]:
+        symmetries, split["covered"] = drop_covered_groups(
+            symmetries, float(params["split_cover_iou"])
+        )
+    counts = {
+        "clusters": int(len(np.unique(labels[labels >= 0]))),
+        "hypotheses": len(raw),
+        "duplicates_merged": len(raw) - len(hypotheses),
+        "accepted": len(symmetries),
+        "rejected": {reason: int(rejected.get(reason, 0)) for reason in REASONS[1:]},
+        "split": split,
+        "centre_spacing": neighbourhood.spacing,
+    }
+    return symmetries, counts
+
+
+def _region_iou(a: np.ndarray, b: np.ndarray) -> float:
+    common = np.intersect1d(a, b, assume_unique=True).size
+    return common / (a.size + b.size - common)
+
+
+def _covers(big: Symmetry, small: Symmetry, min_iou: float) -> bool:
+    """Whether each region of ``small`` matches its own region of ``big`` at IoU >= min_iou."""
+    if len(small.regions) > len(big.regions):
+        return False
+    free = list(range(len(big.regions)))
+    for region in small.regions:
+        best = max(free, key=lambda k: _region_iou(region, big.regions[k]))
+        if _region_iou(region, big.regions[best]) < min_iou:
+            return False
+        free.remove(best)
+    return True
+
+
+def drop_covered_groups(
+    symmetries: list[Symmetry], min_iou: float = 0.5
+) -> tuple[list[Symmetry], int]:
+    """Leave out split groups that repeat another symmetry (``split_cover_iou``).
+
+    Groups split from different clusters often find the same copies again. A
+    split group is dropped when a kept symmetry with at least as many regions
+    matches each of its regions, one to one, at point-set IoU >= ``min_iou``.
+    Symmetries accepted whole are always kept (overlapping hypotheses are kept
+    as in the paper) and are considered first, then groups with more regions,
+    then lower max d_ICP.
+
+    Returns
+    -------
+    symmetries : list of Symmetry
+        The kept ones, in their original order.
+    dropped : int
+    """
+    order = sorted(
+        range(len(symmetries)),
+        key=lambda i: (
+            symmetries[i].split_from is not None,
+            -len(symmetries[i].regions),
+            float(np.nanmax(symmetries[i].pairwise)),
+            i,
+        ),
+    )
+    kept: list[int] = []
+    for i in order:
+        symmetry = symmetries[i]
+        if symmetry.split_from is not None and any(
+            _covers(symmetries[k], symmetry, min_iou) for k in kept
+        ):
+            continue
+        kept.append(i)
+    return [symmetries[i] for i in sorted(kept)], len(symmetries) - len(kept)
+
+
+def grow_symmetries(
+    solver: GeodesicSolver,
+    symmetries: list[Symmetry],
+    params: dict | None = None,
+    *,
+    n_jobs: int = 2,
+    progress: bool = False,
+    search: str = "coarse",
+) -> list[Symmetry]:
+    """Grow every symmetry's regions (the ``grow`` stage); sets ``growth`` in place.
+
+    Returns
+    -------
+    list of Symmetry
+        The same objects.
+    """
+    params = detection_params(params)
+    bar = _progress_bar(len(symmetries), "grow", progress)
+    with ThreadPoolExecutor(max_workers=max(1, n_jobs)) as pool:
+        for symmetry in symmetries:
+            symmetry.growth = grow_regions(
+                solver,
+                symmetry.regions,
+                steps=int(params["grow_steps"]),
+                grow_delta=float(params["grow_delta"]),
+                search=search,
+                initial_pairwise=symmetry.pairwise,
+                seed=int(params["seed"]),
+                pool=pool,
+            )
+            bar.update(1)
+    bar.close()
+    return symmetries
+
+
+def detect(
+    shape_or_cloud: Any,
+    *,
+    model: Any = "pretrained-symcl",
+    params: dict | None = None,
+    seed: int = 0,
+    n_points: int = 16384,
+    n_centres: int = 256,
+    sizes: tuple[int, ...] = (512, 1024, 2048),
+    grow: bool | None = None,
+    n_jobs: int = 2,
+    progress: bool = False,
+) -> Detection:
+    """Detect partial extrinsic symmetries of one shape.
+
+    Parameters
+    ----------
+    shape_or_cloud : path, Shape or Cloud
+        A mesh or point file (or PartNet shape folder), a loaded
+        :class:`~partsym.io.mesh.Shape`, or an already sampled :class:`Cloud`
+        (then ``n_points``/``n_centres``/``seed`` of sampling are not used).
+    model : str, path, PatchEncoder or callable
+        See :func:`partsym.embedding.resolve_embedder` (``"pretrained-symcl"``,
+        ``"pretrained-symml"``, an encoder file, ``"descriptor"``, a callable).
+    params : dict, optional
+        Detection parameters (the config's ``detect:`` section; defaults
+        :data:`DEFAULT_PARAMS`).
+    seed : int
+        Sampling seed.
+    n_points, n_centres : int
+        Cloud size and patch centres (paper: 65536, 2048).
+    sizes : tuple of int
+        Patch sizes (paper: 512 .. 8192).
+    grow : bool, optional
+        Override ``params["grow"]``.
+    n_jobs : int
+        Worker processes for patches, threads for ICP.
+    progress : bool
+        tqdm bars on stderr.
+
+    Returns
+    -------
+    Detection
+
+    Raises
+    ------
+    InputError
+        Unreadable or degenerate input, a missing model, bad parameters.
+    """
+    from partsym.detect.embedding import embed_patches, resolve_embedder
+
+    params = detection_params(params)
+    if grow is not None:
+        params["grow"] = bool(grow)
+    timings: dict[str, float] = {}
+    started = time.perf_counter()
+
+    def lap(name: str, detail: str = "") -> None:
+        nonlocal started
+        now = time.perf_counter()
+        timings[name] = now - started
+        started = now
+        log.info("%s: %.1f s%s", name, timings[name], f" ({detail})" if detail else "")
+
+    embedder = resolve_embedder(model, batch_size=int(params["batch_size"]))
+    if isinstance(shape_or_cloud, Cloud):
+        cloud = shape_or_cloud
+    else:
+        from partsym.io import load_any
+        from partsym.io.mesh import Shape
+
+        shape = shape_or_cloud if isinstance(shape_or_cloud, Shape) else load_any(shape_or_cloud)
+        cloud = sample_shape(shape, n_points, n_centres, seed=seed)
+    sizes = tuple(sorted({int(s) for s in sizes}))
+    if max(sizes) > len(cloud):
+        raise InputError(
+            cloud.meta.get("source"),
+            f"largest patch size {max(sizes)} exceeds the cloud's {len(cloud)} points",
+        )
+    lap(
+        "sample",
+        f"{len(cloud)} points, {len(cloud.centres)} centres from {cloud.meta.get('source')}",
+    )
+    solver = GeodesicSolver(cloud.points)
+    patches = compute_patches(cloud.points, cloud.centres, sizes, solver=solver, n_jobs=n_jobs)
+    lap("patches", f"sizes {list(sizes)}")
+    n_rows = len(cloud.centres) * len(sizes)
+    bar = _progress_bar(n_rows, "embed", progress)
+    features = embed_patches(
+        cloud.points, patches, embedder, batch_size=int(params["batch_size"]), progress=bar.update
+    )
+    bar.close()
+    lap("embed", f"{n_rows} patches with {embedder.name}")
+    from partsym.detect.cluster import cluster_embeddings
+
+    labels = cluster_embeddings(features, **params["hdbscan"])
+    lap("cluster", f"{int(labels.max()) + 1} hypotheses")
+    symmetries, counts = find_symmetries(
+        cloud.points, patches, labels, params, solver=solver, n_jobs=n_jobs, progress=progress
+    )
+    lap("verify", f"{len(symmetries)} accepted")
+    if params["grow"]:
+        grow_symmetries(solver, symmetries, params, n_jobs=n_jobs, progress=progress)
+    lap("grow")
+    model_info = {"name": embedder.name, **embedder.info}
+    return Detection(
+        cloud, patches, features, labels, symmetries, counts, params, model_info, timings
+    )

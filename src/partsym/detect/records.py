@@ -1,0 +1,100 @@
+"""TODO module docstring.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+import numpy as np
+
+from partsym import __version__
+from partsym.detect.detector import Detection, Symmetry
+from partsym.detect.grow import Growth
+
+log = logging.getLogger("partsym.detect")
+
+
+SYMMETRIES_FORMAT = "partsym.symmetries"
+
+
+SYMMETRIES_VERSION = 1
+
+
+# ------------------------------------------------------------------ records
+def _number(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
+
+
+def _matrix(values: np.ndarray) -> list[list[float | None]]:
+    return [[_number(v) for v in row] for row in np.asarray(values, dtype=np.float64)]
+
+
+def growth_record(growth: Growth) -> dict[str, Any]:
+    """JSON record of one symmetry's growth (see docs/detect.md)."""
+    scale = growth.d_geo_max / max(growth.steps - 1, 1)
+    return {
+        "regions": [region.astype(int).tolist() for region in growth.regions],
+        "region_sizes": [int(len(region)) for region in growth.regions],
+        "step": growth.step,
+        "steps": growth.steps,
+        "delta_d": growth.delta_d,
+        "d_geo_max": growth.d_geo_max,
+        "pairwise_d_icp": _matrix(growth.pairwise),
+        "curve": [
+            {"step": int(s), "delta_d": float(s * scale), "d_icp": float(v), "complete": bool(c)}
+            for s, v, c in zip(growth.evaluated, growth.curve, growth.complete, strict=True)
+        ],
+    }
+
+
+def symmetry_record(symmetry: Symmetry, index: int) -> dict[str, Any]:
+    """JSON record of one symmetry (see docs/detect.md)."""
+    return {
+        "id": index,
+        "clusters": [int(c) for c in symmetry.clusters],
+        "split_from": symmetry.split_from,
+        "regions": [region.astype(int).tolist() for region in symmetry.regions],
+        "region_sizes": [int(len(region)) for region in symmetry.regions],
+        "pairwise_d_icp": _matrix(symmetry.pairwise),
+        "max_d_icp": float(np.nanmax(symmetry.pairwise)),
+        "transforms": [
+            {
+                "from": 0,
+                "to": j + 1,
+                "matrix": alignment.matrix.tolist(),
+                "reflection": bool(alignment.reflection),
+                "translation": alignment.translation.tolist(),
+                "scale": float(alignment.scale),
+                "d_icp": float(alignment.distance),
+            }
+            for j, alignment in enumerate(symmetry.alignments)
+        ],
+        "grown": None if symmetry.growth is None else growth_record(symmetry.growth),
+    }
+
+
+def detection_record(detection: Detection) -> dict[str, Any]:
+    """The ``symmetries.json`` content of a detection (deterministic, no timings)."""
+    cloud, patches = detection.cloud, detection.patches
+    meta = cloud.meta
+    return {
+        "format": SYMMETRIES_FORMAT,
+        "version": SYMMETRIES_VERSION,
+        "partsym_version": __version__,
+        "input": {
+            "source": meta.get("source"),
+            "kind": meta.get("kind"),
+            "n_points": int(len(cloud)),
+            "n_centres": int(len(cloud.centres)),
+            "sample_seed": meta.get("seed"),
+            "sizes": [int(s) for s in patches.sizes],
+            "patch_method": patches.method,
+            "normalisation": {"centre": cloud.centre.tolist(), "scale": float(cloud.scale)},
+            "cloud": "cloud.ply",
+        },
+        "model": detection.model,
+        "parameters": detection.params,
+        "counts": {k: v for k, v in detection.counts.items() if k != "centre_spacing"},
+        "symmetries": [symmetry_record(s, i) for i, s in enumerate(detection.symmetries)],
+    }

@@ -1,0 +1,321 @@
+"""One function per workflow job: what a Snakemake script calls, usable without Snakemake.
+
+Each job writes its declared output atomically. A shape that cannot be processed
+does not raise: its output becomes a failure record (see :mod:`partsym.io.store`)
+and the problem goes to the log, so the rest of the dataset goes on.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from partsym.errors import InputError
+from partsym.io.store import ShapeFailed
+
+log = logging.getLogger("partsym.pipeline")
+
+
+# ------------------------------------------------------------------ benchmark
+def _read_benchmark_shape(part_store, gt_path) -> tuple | None:
+    """``(PartSet, gt record)`` of a shape usable by a benchmark, or ``None`` (logged)."""
+    import json
+
+    from partsym.io.artefacts import load_part_set
+
+    record = json.loads(Path(gt_path).read_text())
+    if "failed" in record:
+        log.warning("benchmark leaves out %s: %s", gt_path, record["failed"])
+        return None
+    if record["skipped"]:
+        log.info("benchmark leaves out %s: %s", gt_path, record["skipped"])
+        return None
+    try:
+        return load_part_set(part_store), record
+    except (ShapeFailed, InputError) as error:
+        log.warning("benchmark leaves out %s: %s", part_store, error)
+        return None
+
+
+def part_distances(parts, model: str, model_ref, *, part_points: int) -> np.ndarray:
+    """A model's part x part distances: cosine distance of part embeddings, d_ICP for the oracle.
+
+    Parameters
+    ----------
+    parts : PartSet
+    model : str
+        ``oracle`` uses the part d_ICP matrix; anything else embeds the parts.
+    model_ref
+        What :func:`partsym.embedding.resolve_embedder` takes (encoder path,
+        ``"descriptor"``), or an already resolved embedder.
+    part_points : int
+        Each part is FPS-reduced to this many points before embedding.
+    """
+    from partsym.bench.metrics import cosine_distances
+    from partsym.detect.embedding import resolve_embedder
+    from partsym.geometry.sampling import farthest_point_sampling
+
+    if model == "oracle":
+        return np.asarray(parts.matrix, dtype=np.float64)
+    embedder = resolve_embedder(model_ref)
+    clouds = np.stack(
+        [c[farthest_point_sampling(c, min(part_points, len(c)))] for c in parts.clouds]
+    ).astype(np.float32)
+    return cosine_distances(np.asarray(embedder.features(clouds), dtype=np.float64))
+
+
+def pspsb_job(
+    category: str,
+    models: dict,
+    calibration: list[tuple[str, str, str, str]],
+    test: list[tuple[str, str, str, str]],
+    *,
+    params: dict,
+    table: str | os.PathLike,
+    per_shape: str | os.PathLike,
+    sweeps: str | os.PathLike,
+) -> pd.DataFrame:
+    """The PSPSB benchmark of one category: every model's δ_sym swept on the calibration
+    shapes, then evaluated on the test shapes (``pspsb_{cat}.csv``).
+
+    Parameters
+    ----------
+    models : dict
+        Model name -> what :func:`part_distances` takes (``None`` for the oracle).
+    calibration, test : list of (sid, split, part store, gt record)
+        Train+val shapes for the sweep; test shapes for the table. Kept apart:
+        nothing of a test shape reaches the threshold choice.
+    params : dict
+        The ``bench`` config section.
+    """
+    from partsym.bench.metrics import iou_points
+    from partsym.bench.pspsb import evaluate_pspsb_shape
+    from partsym.bench.sweep import CalibrationShape, sweep_thresholds
+    from partsym.bench.tables import shape_record, summarize, write_per_shape, write_summary
+    from partsym.detect.embedding import resolve_embedder
+    from partsym.io.store import atomic_path
+
+    def load(entries):
+        shapes = []
+        for sid, split, part_store, gt_path in entries:
+            found = _read_benchmark_shape(part_store, gt_path)
+            if found is not None:
+                parts, record = found
+                _, point_part = iou_points(list(parts.clouds), params["iou_points"])
+                shapes.append((sid, split, parts, record, point_part))
+        return shapes
+
+    calibration_shapes, test_shapes = load(calibration), load(test)
+    rows, sweep_frames = [], []
+    for model, ref in models.items():
+        embedder = None if model == "oracle" else resolve_embedder(ref)
+        distance = {
+            sid: part_distances(parts, model, embedder, part_points=params["part_points"])
+            for sid, _, parts, _, _ in calibration_shapes + test_shapes
+        }
+        fixed = params.get("thresholds", {}).get(model)
+        if fixed is not None:
+            threshold = float(fixed)
+        elif not calibration_shapes:
+            raise InputError(None, f"{category}: no calibration shapes for the {model} threshold")
+        else:
+            threshold, sweep = sweep_thresholds(
+                [
+                    CalibrationShape(distance[sid], record["groups"], point_part,
+                                     parts.matrix, sid=sid, split=split)
+                    for sid, split, parts, record, point_part in calibration_shapes
+                ],
+                sweep_points=params["sweep_points"],
+                criterion=params["sweep_criterion"],
+                min_models_fraction=params["min_models_fraction"],
+            )  # fmt: skip
+            sweep_frames.append(sweep.assign(model=model, chosen=sweep["threshold"] == threshold))
+        log.info("%s %s: PSPSB delta_sym %.5g", category, model, threshold)
+        for sid, _split, parts, record, point_part in test_shapes:
+            metrics, predicted = evaluate_pspsb_shape(
+                distance[sid], threshold, record["groups"], point_part, parts.matrix
+            )
+            rows.append(
+                shape_record(sid, model, metrics, category=category, threshold=threshold,
+                             predicted=json.dumps(predicted))
+            )  # fmt: skip
+    frame = pd.DataFrame(rows)
+    summary = summarize(frame)
+    write_summary(summary, table)
+    write_per_shape(frame, per_shape, {"category": category, "bench": params})
+    with atomic_path(sweeps) as tmp:
+        (pd.concat(sweep_frames) if sweep_frames else pd.DataFrame()).to_csv(tmp, index=False)
+    return summary
+
+
+def psb_job(
+    category: str,
+    detections: dict[str, list[tuple[str, str, str, str, str]]],
+    *,
+    grown: bool,
+    table: str | os.PathLike,
+    per_shape: str | os.PathLike,
+) -> pd.DataFrame:
+    """The PSB benchmark of one category: every model's detections on the test shapes.
+
+    Parameters
+    ----------
+    detections : dict
+        Model name -> list of (sid, cloud, part store, gt record, detection record)
+        where the record is ``grown/{sid}.json`` (``grown``) or ``symmetries/{sid}.json``.
+    grown : bool
+        Evaluate the grown regions (region growing on) or the verified ones.
+    """
+    from partsym.bench.psb import evaluate_psb_shape
+    from partsym.bench.tables import shape_record, summarize, write_per_shape, write_summary
+    from partsym.io.artefacts import load_cloud, read_symmetries
+
+    rows = []
+    for model, entries in detections.items():
+        for sid, cloud_path, part_store, gt_path, detection_path in entries:
+            found = _read_benchmark_shape(part_store, gt_path)
+            if found is None:
+                continue
+            parts, record = found
+            try:
+                cloud = load_cloud(cloud_path)
+                detection = read_symmetries(detection_path)
+            except (ShapeFailed, InputError) as error:
+                # A failed detection is a shape without predictions, not a missing row.
+                log.warning("%s %s: no detection (%s)", model, sid, error)
+                detection = {"symmetries": [], "grown": []}
+            symmetries = detection["grown"] if grown else detection["symmetries"]
+            regions = [s["regions"] for s in symmetries]
+            # JSON holds null where a pair was not evaluated
+            icp = [
+                np.array([[np.nan if v is None else v for v in row] for row in s["pairwise_d_icp"]])
+                for s in symmetries
+            ]
+            metrics = evaluate_psb_shape(regions, icp, record["groups"], cloud.part, parts.matrix)
+            rows.append(
+                shape_record(sid, model, metrics, category=category, n_symmetries=len(regions))
+            )
+    frame = pd.DataFrame(rows)
+    summary = summarize(frame)
+    write_summary(summary, table)
+    write_per_shape(frame, per_shape, {"category": category, "grown": grown})
+    return summary
+
+
+def _run_benchmarks(logs: Path, benchmarks: list[str] | None) -> pd.DataFrame | None:
+    """Per-rule runtimes of the selected benchmark files; the rule is the first folder."""
+    from partsym.report.runtimes import runtime_table
+
+    places = [logs] if benchmarks is None else [logs / b for b in benchmarks]
+    files = set()
+    for place in places:
+        if place.is_dir():
+            files.update(place.rglob("*.benchmark.tsv"))
+        elif place.is_file():
+            files.add(place)
+    if not files:
+        return None
+    return runtime_table(sorted(files), rule_of=lambda p: p.relative_to(logs).parts[0])
+
+
+def report_job(
+    out_dir: str | os.PathLike,
+    categories: dict[str, dict],
+    *,
+    logs: str | os.PathLike,
+    params: dict,
+    benchmarks: list[str] | None = None,
+    render_models: tuple[str, ...] = ("symcl", "symml"),
+) -> dict:
+    """``report.md`` and ``report.html``: the benchmark tables, the PSPSB threshold sweeps,
+    GT vs SymCL vs SymML renders, region-growing d_ICP curves and per-rule runtimes.
+
+    Parameters
+    ----------
+    out_dir : path
+        The run folder (``results/`` or ``results/<run>/``).
+    categories : dict
+        Category name -> ``pspsb`` (table path), ``psb`` (table path), ``sweeps``
+        (sweep CSV path), ``renders``: list of (sid, cloud, gt record, {model:
+        detection record}) for the shapes to draw.
+    logs : path
+        Folder of the Snakemake ``benchmark:`` files (``<rule>/.../*.tsv``).
+    params : dict
+        Listed at the end of the report.
+    benchmarks : list of str, optional
+        Only these folders (searched recursively) or files, relative to ``logs``:
+        this run's stage keys, so that other configs' jobs in the same ``logs``
+        stay out of its runtime table. Default: all of ``logs``.
+    """
+    import tempfile
+
+    from partsym.io.artefacts import load_cloud, read_symmetries
+    from partsym.report.figures import plot_group_panels, plot_growth_curves
+    from partsym.report.page import write_report
+
+    logs = Path(logs)
+    pspsb, psb, sweeps, figures = {}, {}, {}, []
+    with tempfile.TemporaryDirectory() as scratch:
+        for category, entry in categories.items():
+            pspsb[category] = pd.read_csv(entry["pspsb"])
+            psb[category] = pd.read_csv(entry["psb"])
+            sweep_table = (
+                pd.read_csv(entry["sweeps"])
+                if Path(entry["sweeps"]).stat().st_size > 1
+                else pd.DataFrame()
+            )
+            for model, rows in sweep_table.groupby("model") if len(sweep_table) else []:
+                sweeps[f"{model} / {category}"] = rows.drop(columns=["model"])
+            for sid, cloud_path, gt_path, detection_paths in entry["renders"]:
+                cloud = load_cloud(cloud_path)
+                record = json.loads(Path(gt_path).read_text())
+                panels = {
+                    "ground truth": [
+                        np.flatnonzero(np.isin(cloud.part, g)) for g in record.get("groups", [])
+                    ]
+                }
+                curves, steps, chosen = {}, {}, {}
+                for model in render_models:
+                    if model not in detection_paths:
+                        continue
+                    try:
+                        detection = read_symmetries(detection_paths[model])
+                    except (ShapeFailed, InputError):
+                        continue
+                    grown = detection.get("grown", detection.get("symmetries", []))
+                    panels[model] = [
+                        np.unique(np.concatenate(s["regions"])) for s in grown if s["regions"]
+                    ]
+                    for k, s in enumerate(detection.get("grown", [])):
+                        curve = s.get("curve") or []
+                        if curve:
+                            name = f"{model} #{k}"
+                            curves[name] = [c["d_icp"] for c in curve]
+                            steps[name] = [c["step"] for c in curve]
+                            chosen[name] = s["step"]
+                png = Path(scratch) / f"groups_{sid}.png"
+                plot_group_panels(cloud.points, panels, png, title=f"{category} {sid}")
+                figures.append(
+                    (f"{category} {sid}: ground truth and detected groups (grown regions)", png)
+                )
+                if curves:
+                    curve_png = Path(scratch) / f"growth_{sid}.png"
+                    plot_growth_curves(curves, curve_png, steps=steps, chosen=chosen,
+                                       bound=params.get("grow_delta", 0.01),
+                                       title=f"Region growing, {category} {sid}")  # fmt: skip
+                    figures.append((f"{category} {sid}: max pairwise d_ICP over growth", curve_png))
+        runtimes = _run_benchmarks(logs, benchmarks)
+        return write_report(
+            out_dir,
+            pspsb_tables=pspsb,
+            psb_tables=psb,
+            sweeps=sweeps,
+            runtimes=runtimes,
+            figures=figures,
+            params=params,
+        )

@@ -1,0 +1,289 @@
+"""Workflow jobs of the detection stages: ``embed``, ``cluster``, ``verify``, ``grow``.
+
+Each job reads its inputs from disk, writes its declared output atomically and
+returns ``True``; a shape that cannot be processed gets a failure record in the
+output's own format instead (``.npy``: a 0-d string array starting with
+:data:`FAILED_PREFIX`; Parquet: an empty table with the message in its metadata;
+JSON: ``{"__failed__": message}``), and downstream jobs pass the message on
+(:class:`~partsym.io.store.ShapeFailed`), as :mod:`partsym.pipeline` does.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+
+from partsym.errors import InputError
+from partsym.io.artefacts import (
+    read_clusters,
+    read_embedding,
+    read_symmetries,
+    write_json_failure,
+    write_npy_failure,
+    write_parquet,
+    write_parquet_failure,
+)
+from partsym.io.store import write_json
+
+#: Models the workflow detects with: encoder files, the descriptor baseline, and the
+#: ICP oracle (d_ICP between a subset of patches in place of the latent distance).
+DETECT_MODELS = ("symcl", "symml", "untrained", "descriptor", "oracle")
+
+
+#: Artefact folder and file suffix of each detection stage, in order.
+DETECT_STAGES = {"embed": "npy", "clusters": "parquet", "symmetries": "json", "grown": "json"}
+
+
+def detect_stage_keys(
+    detect: dict[str, Any],
+    patch_key: str,
+    model_keys: dict[str, str],
+    oracle: dict[str, Any] | None = None,
+) -> dict[str, dict[str, str]]:
+    """Cache keys ``stage -> model -> key`` of the detection stages (for the workflow).
+
+    Each key covers the stage's own ``detect`` parameters and its upstream key
+    (the patches and the model's key for ``embed``); ``batch_size`` only bounds
+    memory and is left out. The oracle has no embedding: its clusters come from
+    the d_ICP matrix of ``oracle`` (``patches``, ``size``, ``icp``) patches.
+    """
+    from partsym.workflow.keys import stage_key
+
+    verify = {
+        k: detect[k]
+        for k in (
+            "neighbourhood", "refine_epsilon", "delta_sim", "max_regions", "split_rejected",
+            "split_cover_iou", "seed",
+        )
+    }
+    grow = {k: detect[k] for k in ("grow_steps", "grow_delta", "seed")}
+    keys: dict[str, dict[str, str]] = {stage: {} for stage in DETECT_STAGES}
+    for model in DETECT_MODELS:
+        if model == "oracle":
+            oracle_params = {"hdbscan": detect["hdbscan"], **(oracle or {})}
+            keys["clusters"][model] = stage_key("oracle_cluster", oracle_params, patch_key)
+        else:
+            upstream = "descriptor" if model == "descriptor" else model_keys[model]
+            keys["embed"][model] = stage_key("embed", {"model": model}, patch_key + upstream)
+            keys["clusters"][model] = stage_key("cluster", detect["hdbscan"], keys["embed"][model])
+        keys["symmetries"][model] = stage_key("verify", verify, keys["clusters"][model])
+        keys["grown"][model] = stage_key("grow", grow, keys["symmetries"][model])
+    return keys
+
+
+def checked_key(keys: dict[str, dict[str, str]], stage: str, wildcards) -> str:
+    """The configured key of ``stage`` for ``wildcards.model``; refuses another ``wildcards.key``."""
+    expected = keys[stage][wildcards.model]
+    if wildcards.key != expected:
+        raise ValueError(
+            f"{stage} key {wildcards.key} is not this config's ({expected}) for model {wildcards.model}"
+        )
+    return expected
+
+
+def _run(output, what, work, record) -> bool:
+    from partsym.workflow.runner import _run_job
+
+    return _run_job(output, what, work, record_failure=record)
+
+
+def embed_job(
+    cloud_path: str | os.PathLike,
+    patches_path: str | os.PathLike,
+    output: str | os.PathLike,
+    *,
+    model: str | os.PathLike,
+    batch_size: int = 256,
+) -> bool:
+    """Embed every patch of one shape: ``(C * S, d)`` float32 ``.npy`` (size-major).
+
+    ``model``: an encoder file, or ``"descriptor"``.
+    """
+    from partsym.detect.embedding import embed_patches
+    from partsym.io.artefacts import load_cloud, read_patch_store, save_embedding
+
+    def work() -> None:
+        cloud = load_cloud(cloud_path)
+        patches = read_patch_store(patches_path)
+        save_embedding(output, embed_patches(cloud.points, patches, model, batch_size=batch_size))
+
+    return _run(output, str(cloud_path), work, write_npy_failure)
+
+
+def cluster_job(
+    embed_path: str | os.PathLike,
+    patches_path: str | os.PathLike,
+    output: str | os.PathLike,
+    *,
+    hdbscan: dict[str, Any],
+) -> bool:
+    """HDBSCAN label per patch row, with its size and centre (cloud index)."""
+    import pandas as pd
+
+    from partsym.detect.cluster import cluster_embeddings
+    from partsym.detect.embedding import patch_rows
+    from partsym.io.artefacts import read_patch_store
+
+    def work() -> None:
+        features = read_embedding(embed_path)
+        patches = read_patch_store(patches_path)
+        size, position = patch_rows(patches)
+        if len(size) != len(features):
+            raise InputError(embed_path, f"{len(features)} embeddings for {len(size)} patches")
+        labels = cluster_embeddings(features, **hdbscan)
+        table = pd.DataFrame(
+            {
+                "row": np.arange(len(labels), dtype=np.int64),
+                "size": size,
+                "centre": patches.centres[position],
+                "label": labels,
+            }
+        )
+        write_parquet(output, table, {"hdbscan": hdbscan, "n_clusters": int(labels.max() + 1)})
+
+    return _run(output, str(embed_path), work, write_parquet_failure)
+
+
+def oracle_cluster_job(
+    cloud_path: str | os.PathLike,
+    patches_path: str | os.PathLike,
+    output: str | os.PathLike,
+    *,
+    hdbscan: dict[str, Any],
+    n_patches: int,
+    size: int,
+    icp: dict[str, Any],
+    n_jobs: int = 1,
+) -> bool:
+    """The ICP oracle's hypotheses: HDBSCAN on the d_ICP matrix of the first ``n_patches``
+    patches of one ``size`` (an FPS of the centres); every other patch row is noise.
+
+    d_ICP needs O(n²) ICP runs, so the oracle sees a subset of the patches that
+    the encoders see (documented in docs/benchmark.md); the table has the same
+    ``row, size, centre, label`` columns as :func:`cluster_job`'s.
+    """
+    import pandas as pd
+
+    from partsym.detect.cluster import cluster_distances
+    from partsym.detect.embedding import patch_rows
+    from partsym.icp.align import icp_distance_matrix
+    from partsym.io.artefacts import icp_patch_clouds, read_patch_store
+
+    def work() -> None:
+        patches = read_patch_store(patches_path)
+        size_of_row, position = patch_rows(patches)
+        clouds, _ = icp_patch_clouds(cloud_path, patches_path, n_patches, size)
+        distance = icp_distance_matrix(
+            clouds,
+            restarts=icp["restarts"],
+            max_iter=icp["max_iter"],
+            seed=icp["seed"],
+            method=icp["method"],
+            n_jobs=n_jobs,
+        )
+        subset_labels = cluster_distances(distance, **hdbscan)
+        labels = np.full(len(size_of_row), -1, dtype=np.int64)
+        rows = np.flatnonzero((size_of_row == size) & (position < n_patches))
+        labels[rows[np.argsort(position[rows])]] = subset_labels
+        table = pd.DataFrame(
+            {
+                "row": np.arange(len(labels), dtype=np.int64),
+                "size": size_of_row,
+                "centre": patches.centres[position],
+                "label": labels,
+            }
+        )
+        metadata = {
+            "hdbscan": hdbscan,
+            "oracle": {"patches": n_patches, "size": size, "icp": icp},
+            "n_clusters": int(labels.max() + 1),
+        }
+        write_parquet(output, table, metadata)
+
+    return _run(output, str(cloud_path), work, write_parquet_failure)
+
+
+def verify_job(
+    cloud_path: str | os.PathLike,
+    patches_path: str | os.PathLike,
+    clusters_path: str | os.PathLike,
+    output: str | os.PathLike,
+    *,
+    params: dict[str, Any],
+    model: str,
+    n_jobs: int = 1,
+) -> bool:
+    """Regions, duplicates merged, ICP verification: ``symmetries/{sid}.json``."""
+    from partsym.detect.detector import detection_params, find_symmetries
+    from partsym.detect.records import symmetry_record
+    from partsym.io.artefacts import load_cloud, read_patch_store
+
+    def work() -> None:
+        cloud = load_cloud(cloud_path)
+        patches = read_patch_store(patches_path)
+        table, _ = read_clusters(clusters_path)
+        labels = table.sort_values("row")["label"].to_numpy()
+        full = detection_params(params)
+        symmetries, counts = find_symmetries(cloud.points, patches, labels, full, n_jobs=n_jobs)
+        counts.pop("centre_spacing", None)
+        write_json(
+            output,
+            {
+                "cloud": str(cloud_path),
+                "model": model,
+                "parameters": full,
+                "counts": counts,
+                "symmetries": [symmetry_record(s, i) for i, s in enumerate(symmetries)],
+            },
+        )
+
+    return _run(output, str(cloud_path), work, write_json_failure)
+
+
+def grow_job(
+    cloud_path: str | os.PathLike,
+    symmetries_path: str | os.PathLike,
+    output: str | os.PathLike,
+    *,
+    params: dict[str, Any],
+    n_jobs: int = 1,
+) -> bool:
+    """Region growing of every verified symmetry: ``grown/{sid}.json``."""
+    from partsym.detect.detector import detection_params
+    from partsym.detect.grow import grow_regions
+    from partsym.detect.records import growth_record
+    from partsym.geometry.geodesic import GeodesicSolver
+    from partsym.io.artefacts import load_cloud
+
+    def work() -> None:
+        cloud = load_cloud(cloud_path)
+        record = read_symmetries(symmetries_path)
+        full = detection_params(params)
+        solver = GeodesicSolver(cloud.points)
+        grown = []
+        for symmetry in record["symmetries"]:
+            regions = [np.asarray(r, dtype=np.int64) for r in symmetry["regions"]]
+            pairwise = np.array(symmetry["pairwise_d_icp"], dtype=np.float64)
+            growth = grow_regions(
+                solver,
+                regions,
+                steps=int(full["grow_steps"]),
+                grow_delta=float(full["grow_delta"]),
+                initial_pairwise=pairwise,
+                seed=int(full["seed"]),
+                n_jobs=n_jobs,
+            )
+            grown.append({"id": symmetry["id"], **growth_record(growth)})
+        write_json(
+            output,
+            {
+                "cloud": str(cloud_path),
+                "symmetries": str(symmetries_path),
+                "parameters": full,
+                "grown": grown,
+            },
+        )
+
+    return _run(output, str(cloud_path), work, write_json_failure)

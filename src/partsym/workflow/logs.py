@@ -1,0 +1,24 @@
+"""TODO module docstring.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from pathlib import Path
+
+log = logging.getLogger("partsym.pipeline")
+
+
+def log_to_file(path: str | os.PathLike | None, level: int = logging.INFO) -> None:
+    """Send partsym's log records to ``path`` (a job's Snakemake log) as well as stderr."""
+    root = logging.getLogger("partsym")
+    root.setLevel(level)
+    formatter = logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s")
+    handlers: list[logging.Handler] = [logging.StreamHandler()]
+    if path:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        handlers.append(logging.FileHandler(path, mode="w"))
+    for handler in handlers:
+        handler.setFormatter(formatter)
+        root.addHandler(handler)
