@@ -17,7 +17,6 @@ from partsym.geometry.patches import (
     compute_patches,
     euclidean_nearest,
     patch_fps,
-    write_store_failure,
 )
 from partsym.geometry.sampling import farthest_point_sampling, normalize
 from partsym.io.artefacts import (
@@ -26,7 +25,7 @@ from partsym.io.artefacts import (
     write_patch_store,
     write_view_store,
 )
-from partsym.io.store import ShapeFailed
+from partsym.io.store import ShapeFailed, write_store_failure
 from partsym.train.views import training_views
 
 SIZES = (128, 256, 512)
