@@ -1,7 +1,7 @@
 # SLURM profile with a GPU for training and embedding: profiles/slurm plus one GPU
 # (gres gpu:1) for train_symcl, train_symml and embed, which use CUDA when present
 # (train.device: auto). Keep the rest identical to profiles/slurm/config.yaml
-# (tests/test_slurm.py checks it). See docs/cluster.md.
+# (tests/workflow/test_slurm.py checks it). See docs/cluster.md.
 #   snakemake --workflow-profile profiles/slurm-gpu --configfile config/paper.yaml -- TARGET
 # Sites that name GPU types: gres: "gpu:a100:1"; sites that want --gpus instead of
 # --gres: replace gres by gpu: 1 (and gpu_model: a100).

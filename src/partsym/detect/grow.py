@@ -9,7 +9,7 @@ whose maximal pairwise d_ICP is at most ``grow_delta`` (the paper's "largest
 symmetric regions"). Not the first step above the bound: d_ICP of small regions
 is dominated by sampling noise (a few hundred points), so the curve often starts
 near the bound, *falls* as the regions grow into the shared shape, and rises once
-the symmetry breaks (see ``tests/test_grow.py``); stopping at the first
+the symmetry breaks (see ``tests/detect/test_grow.py``); stopping at the first
 excursion would keep the seed regions.
 
 Geodesic distance is the multi-source shortest path along the solver's

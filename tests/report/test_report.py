@@ -167,7 +167,7 @@ def test_stage_resources_counts_the_shapes_of_batch_jobs(tmp_path):
     train = logs / "train/symcl/k2.benchmark.tsv"
     train.parent.mkdir(parents=True)
     train.write_text(header + "30.0\t0:00:30\t500\t60.0\n")
-    script = Path(__file__).resolve().parents[1] / "scripts" / "stage_resources.py"
+    script = Path(__file__).resolve().parents[2] / "scripts" / "stage_resources.py"
     out = subprocess.run([sys.executable, str(script), "--results", str(tmp_path / "results")],
                          capture_output=True, text=True, check=True).stdout  # fmt: skip
     rows = {line.split()[0]: line.split()[1:] for line in out.splitlines()[2:]}

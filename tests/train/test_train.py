@@ -392,7 +392,7 @@ def test_workflow_trains_all_three_models(tmp_path):
 
     import yaml
 
-    repo = Path(__file__).resolve().parents[1]
+    repo = Path(__file__).resolve().parents[2]
     snakemake = Path(sys.executable).parent / "snakemake"
     if not snakemake.exists():
         pytest.skip("snakemake not installed beside python")

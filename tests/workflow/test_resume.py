@@ -16,7 +16,7 @@ import zarr
 
 from partsym.io.artefacts import icp_patch_clouds, read_icp_store
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SNAKEMAKE = REPO / ".venv" / "bin" / "snakemake"
 if not SNAKEMAKE.exists():
     import shutil

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / "tests" / "slurm" / "run_slurm_test.sh"
 SLURM = REPO / "profiles" / "slurm" / "config.yaml"
 SLURM_GPU = REPO / "profiles" / "slurm-gpu" / "config.yaml"

@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 import yaml
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SNAKEMAKE = Path(sys.executable).parent / "snakemake"
 SNAKEFMT = Path(sys.executable).parent / "snakefmt"
 
@@ -136,7 +136,7 @@ def test_partnet_needs_given_delta_sym(tmp_path):
 
 
 def test_bad_shape_is_recorded_and_skipped(tmp_path):
-    sys.path.insert(0, str(REPO / "tests"))
+    sys.path.insert(0, str(REPO / "tests" / "io"))
     from test_partnet import write_minimal_partnet
 
     root = tmp_path / "partnet"
