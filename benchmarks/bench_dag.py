@@ -84,8 +84,11 @@ def main() -> int:
     parser.add_argument("--top", type=int, default=25)
     args = parser.parse_args()
 
-    config = yaml.safe_load((REPO / "config" / "config.yaml").read_text())
-    categories = config["dataset"]["categories"]
+    from partsym.config import load_config
+
+    # The default run: config/config.yaml over the schema's defaults.
+    config = load_config(REPO / "config" / "config.yaml")
+    categories = list(config.dataset.categories)
     tables = available_tables(args.tables.split(","))
     chosen = args.categories.split(",") if args.categories else categories
     goals = targets(chosen, tables)
@@ -116,7 +119,7 @@ def main() -> int:
             stats = job_stats(result.stdout + result.stderr)
 
         best = min(times)
-        per_job = args.shapes_per_job or config["batching"]["shapes_per_job"]
+        per_job = args.shapes_per_job or config.batching.shapes_per_job
         print(f"bench_dag: {n_shapes} shapes ({len(categories)} categories x {args.per_category}), "
               f"{per_job} shapes per job, "
               f"targets: {', '.join(t + '_*' for t in tables)} tables of {', '.join(chosen)}")

@@ -29,6 +29,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from partsym.constants import PATCH_POINTS
 from partsym.nn.encoder import EncoderConfig, PatchEncoder
 from partsym.nn.literal import LiteralPatchEncoder
 
@@ -121,8 +122,8 @@ def bench_config(name: str, args: argparse.Namespace, rng: np.random.Generator) 
     literal.load_state_dict(fast.state_dict())
     models: dict[str, torch.nn.Module] = {"literal": literal, "fast": fast}
     compile_seconds = {}
-    patches = torch.as_tensor(surface_patches(args.patches, 512, rng))
-    views = torch.as_tensor(surface_patches(2 * args.pairs, 512, rng))
+    patches = torch.as_tensor(surface_patches(args.patches, PATCH_POINTS, rng))
+    views = torch.as_tensor(surface_patches(2 * args.pairs, PATCH_POINTS, rng))
     if args.compile:
         for mode, example in (("eval", patches), ("train", views)):
             compiled_model = copy.deepcopy(fast)
@@ -152,7 +153,7 @@ def bench_config(name: str, args: argparse.Namespace, rng: np.random.Generator) 
         run()  # warm-up
         inference[label.replace("-eval", "")] = run
     timings = best_of(inference, args.repeats)
-    print(f"inference, {args.patches} patches of 512 points per call (best of {args.repeats})")
+    print(f"inference, {args.patches} patches of {PATCH_POINTS} points per call (best of {args.repeats})")
     base_wall = timings["literal"][0]
     for label, (wall, cpu) in timings.items():
         print(
@@ -185,7 +186,7 @@ def bench_config(name: str, args: argparse.Namespace, rng: np.random.Generator) 
     for mode, seconds in compile_seconds.items():
         print(f"  (torch.compile of the {mode} graph took {seconds:.0f} s, excluded above)")
 
-    sample = surface_patches(8, 512, rng)
+    sample = surface_patches(8, PATCH_POINTS, rng)
     for dtype in (torch.float32, torch.float64):
         diff = max_difference(config, sample, dtype)
         print(

@@ -8,7 +8,7 @@ other half under a symmetry of the shape (a mirror plane or a 120° turn), so
 many pairs are true copies up to resampling.
 
 (a) partsym: :func:`partsym.icp.icp_distance_matrix` on all 2016 pairs, 2 threads.
-(b) Open3D: DESIGN §3 literally, on a random subset of the pairs (``--pairs``,
+(b) Open3D: docs/design.md §3 literally, on a random subset of the pairs (``--pairs``,
     or all with ``--full``) and extrapolated: the same 512-point normalised
     clouds and the same 30 initial matrices, each applied to A, then
     ``registration_icp`` point-to-point (rigid: the initial matrix supplies
@@ -36,6 +36,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from partsym import icp
+from partsym.constants import ICP_MAX_ITER, ICP_RESTARTS
 from partsym.geometry.sampling import farthest_point_sampling
 
 PATCH_SIZE = 1024
@@ -143,9 +144,9 @@ def make_patches(seed: int = 0) -> tuple[list[np.ndarray], list[tuple[int, int]]
 
 
 def open3d_distance(
-    a: icp.PreparedCloud, b: icp.PreparedCloud, initial: np.ndarray, max_iter: int = 100
+    a: icp.PreparedCloud, b: icp.PreparedCloud, initial: np.ndarray, max_iter: int = ICP_MAX_ITER
 ) -> float:
-    """DESIGN §3 with Open3D's point-to-point ICP (reflections via the initial matrix)."""
+    """docs/design.md §3 with Open3D's point-to-point ICP (reflections via the initial matrix)."""
     import open3d as o3d
 
     registration = o3d.pipelines.registration
@@ -200,7 +201,7 @@ def main() -> None:
         else [upper[k] for k in sorted(rng.choice(len(upper), args.pairs, replace=False))]
     )
     prepared = [icp.prepare(p) for p in patches]
-    initial = icp.initial_matrices(30, args.seed)
+    initial = icp.initial_matrices(ICP_RESTARTS, args.seed)
     started = time.perf_counter()
     cpu_started = time.process_time()
     reference = np.array([open3d_distance(prepared[i], prepared[j], initial) for i, j in chosen])

@@ -53,13 +53,18 @@ def test_synth_then_index_then_sample_a_partnet_shape(tmp_path, capsys):
     import pandas as pd
 
     index = pd.read_parquet(tmp_path / "index.parquet")
-    assert len(index) == 4 and (index["n_parts"] > 1).all()
+    from partsym.datasets import generate_shape, plan
+
+    # The leaf parts the generator builds for these four shapes (12, 11, 13 and 6).
+    expected = {s.anno_id: len(generate_shape(s).parts) for s in plan(("Chair", "Table"), 2, seed=1)}
+    assert dict(zip(index["sid"], index["n_parts"], strict=True)) == expected
     shape_dir = Path(index.loc[0, "source"])
     assert main(["-q", "sample", str(shape_dir), "-o", str(tmp_path / "c.npz"), "--points", "2048", "--centres", "16"]) == 0
     from partsym.io.artefacts import load_cloud
 
     cloud = load_cloud(tmp_path / "c.npz")
-    assert cloud.part.min() >= 0 and len(np.unique(cloud.part)) > 1
+    # Every part is sampled (the smallest gets ~33 of the 2048 points), none is unlabelled.
+    assert np.unique(cloud.part).tolist() == list(range(index.loc[0, "n_parts"]))
     assert len(cloud.meta["part_names"]) == index.loc[0, "n_parts"]
 
 

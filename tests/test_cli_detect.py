@@ -35,15 +35,16 @@ def inputs(tmp_path_factory):
     second.apply_translation((2.0, 0.0, 0.0))
     mesh = trimesh.util.concatenate([first, second])
     mesh.export(folder / "pair.obj")
-    torch_seed = __import__("torch").manual_seed(0)
-    assert torch_seed is not None
+    import torch
+
+    torch.manual_seed(0)
     # a narrow untrained encoder: the CLI's plumbing is under test, not the features
     config = EncoderConfig(edge_widths=(4, 4), k=8, fuse_width=8, head_widths=(16,), out_dim=8)
     save_encoder(PatchEncoder(config), folder / "untrained.pt", extra={"test": True})
     return folder
 
 
-def test_detect_writes_all_files_reproducibly(inputs, capsys):
+def test_detect_writes_all_files_reproducibly(inputs, capsys, read_png):
     model = str(inputs / "untrained.pt")
     outputs = []
     for run in ("a", "b"):
@@ -61,14 +62,29 @@ def test_detect_writes_all_files_reproducibly(inputs, capsys):
     record = json.loads(first)
     assert record["format"] == "partsym.symmetries" and record["input"]["n_points"] == 2048
     assert record["model"]["kind"] == "encoder"
+    # Even the untrained encoder pairs the two boxes here (measured: one symmetry of
+    # two regions of ~1000 points, d_ICP 0.0037), so the per-symmetry files are written.
+    symmetries = record["symmetries"]
+    assert len(symmetries) >= 1 and summary["symmetries"] == len(symmetries)
     for out in outputs:
-        assert (out / "cloud.ply").stat().st_size > 2048 * 12
-        assert (out / "preview.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        cloud = trimesh.load(out / "cloud.ply", process=False)
+        assert len(cloud.vertices) == 2048
+        for k in range(len(symmetries)):
+            assert len(trimesh.load(out / f"symmetry_{k}.ply", process=False).vertices) == 2048
         written = sorted(p.name for p in out.glob("symmetry_*.ply"))
-        assert written == [f"symmetry_{k}.ply" for k in range(len(record["symmetries"]))]
-    assert summary["symmetries"] == len(record["symmetries"])
-    for symmetry in record["symmetries"]:
+        assert written == [f"symmetry_{k}.ply" for k in range(len(symmetries))]
+        # One 320 x 320 panel per symmetry (up to 4 a row): grey cloud, region 0 blue,
+        # region 1 red (measured ~1000 blue-ish and ~900 red-ish pixels).
+        preview = read_png(out / "preview.png")
+        columns = min(4, len(symmetries))
+        assert preview.size == (320 * columns, 320 * -(-len(symmetries) // columns))
+        red, green, blue = (preview.rgb[..., c].astype(int) for c in range(3))
+        assert ((blue - red) > 40).sum() > 200 and ((red - blue) > 40).sum() > 200
+    points = np.asarray(cloud.vertices)  # normalised: the boxes lie either side of x = 0
+    for symmetry in symmetries:
         assert np.max(symmetry["pairwise_d_icp"]) <= record["parameters"]["delta_sim"]
+        sides = {frozenset(np.sign(points[np.asarray(r), 0]).tolist()) for r in symmetry["regions"]}
+        assert sides == {frozenset({1.0}), frozenset({-1.0})}, "one region on each box"
 
 
 def test_split_flag_reaches_the_detection(inputs, capsys):

@@ -64,7 +64,6 @@ MOVED: dict[str, dict[str, str]] = {
     "partsym.detect_jobs": {
         "DETECT_MODELS": "partsym.workflow.detect_jobs",
         "DETECT_STAGES": "partsym.workflow.detect_jobs",
-        "FAILED_PREFIX": "partsym.io.artefacts",
         "checked_key": "partsym.workflow.detect_jobs",
         "cluster_job": "partsym.workflow.detect_jobs",
         "detect_stage_keys": "partsym.workflow.detect_jobs",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -124,7 +126,19 @@ def test_delta_sym_choice_and_ground_truth(chair_parts):
     assert record["groups"] == threshold_groups(parts.matrix, chosen["delta_sym"])
     for group, worst in zip(record["groups"], record["group_icp"], strict=True):
         assert worst <= chosen["delta_sym"] * len(group)  # chained components can exceed δ
-    assert 0.0 <= record["precision"] <= 1.0 and 0.0 <= record["recall"] <= 1.0
+    # The pairwise scores, counted independently: a group of k parts holds k(k-1)/2 pairs.
+    def pairs(groups):
+        return {frozenset(pair) for g in groups for pair in itertools.combinations(g, 2)}
+
+    found, constructed = pairs(record["groups"]), pairs(parts.constructed)
+    assert record["true_positive"] == len(found & constructed)
+    assert record["false_positive"] == len(found - constructed)
+    assert record["false_negative"] == len(constructed - found)
+    assert record["precision"] == pytest.approx(len(found & constructed) / len(found))
+    assert record["recall"] == pytest.approx(len(found & constructed) / len(constructed))
+    # Copies are found (measured recall 1.0); near-misses merge (d_ICP is scale
+    # invariant: legs and stretchers chain, measured precision 0.17), so only recall is firm.
+    assert record["recall"] >= 0.9
     real = type(parts)(**{**parts.__dict__, "constructed": None})
     with pytest.raises(InputError, match="set annotate.delta_sym"):
         choose_delta_sym("Chair", [real])

@@ -21,6 +21,7 @@ from partsym.bench.tables import (
     write_per_shape,
     write_summary,
 )
+from partsym.report.figures import plot_sweep
 
 A = list(range(0, 10))
 B = list(range(10, 20))
@@ -216,11 +217,17 @@ def test_candidates_come_from_calibration_distances():
     assert len(sweep) == len(with_paper)
 
 
-def test_plot_sweep(tmp_path):
+def test_plot_sweep(tmp_path, read_png):
     shape = _calibration_shape({(0, 1): 0.01}, 3, [[0, 1]])
     _, sweep = sweep_thresholds([shape], candidates=[0.005, 0.02, 0.5])
-    bench.plot_sweep(sweep, tmp_path / "sweep.png")
-    assert (tmp_path / "sweep.png").read_bytes()[:4] == b"\x89PNG"
+    plot_sweep(sweep, tmp_path / "sweep.png")
+    image = read_png(tmp_path / "sweep.png")
+    assert image.size == (704, 440) and image.distinct_colours > 100  # 6.4 x 4.0 in at 110 dpi
+    # The curves in Matplotlib's first three colours (IoU, COV, pair F1; here IoU, COV
+    # and F1 coincide, so F1, drawn last, covers most of them) and #Models in grey.
+    # Measured: 1208 green, 996 grey, 59 blue and 58 orange pixels; bounds at ~half.
+    assert image.count("#2ca02c") > 500 and image.count("#808080") > 400
+    assert image.count("#1f77b4") > 25 and image.count("#ff7f0e") > 25
 
 
 # ----------------------------------------------------------------- tables

@@ -42,20 +42,8 @@ PLACEMENTS = [
 ]
 
 
-def l_bracket(a: float, b: float, c: float, width: float = 0.12) -> trimesh.Trimesh:
-    bars = []
-    for axis, length in enumerate((a, b, c)):
-        extents = [width] * 3
-        extents[axis] = length
-        bar = trimesh.creation.box(extents)
-        shift = np.zeros(3)
-        shift[axis] = length / 2
-        bar.apply_translation(shift)
-        bars.append(bar)
-    return trimesh.util.concatenate(bars)
-
-
-def scene_shape():
+def scene_shape(l_bracket):
+    """The scene of the module docstring (``l_bracket``: the conftest fixture)."""
     parts = []
     template = l_bracket(0.6, 0.4, 0.3)
     for matrix, shift in PLACEMENTS:
@@ -93,18 +81,18 @@ def invariant_descriptor(patches: np.ndarray) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def scene():
-    cloud = sample_shape(scene_shape(), 3000, 48, seed=3)
+def scene(l_bracket):
+    cloud = sample_shape(scene_shape(l_bracket), 3000, 48, seed=3)
     solver = GeodesicSolver(cloud.points)
     patches = compute_patches(cloud.points, cloud.centres, (128, 256), solver=solver)
     return cloud, solver, patches
 
 
 @pytest.fixture(scope="module")
-def detection():
+def detection(l_bracket):
     params = {"grow_steps": 20, "hdbscan": {"min_cluster_size": 3, "min_samples": 2}}
     return detect(
-        scene_shape(),
+        scene_shape(l_bracket),
         model=invariant_descriptor,
         params=params,
         n_points=4096,
@@ -361,9 +349,9 @@ def test_detected_symmetries_pass_their_own_icp_check(detection):
             assert set(region) <= set(grown)
 
 
-def test_detection_record_is_deterministic_json(detection):
+def test_detection_record_is_deterministic_json(detection, l_bracket):
     again = detect(
-        scene_shape(),
+        scene_shape(l_bracket),
         model=invariant_descriptor,
         params=detection.params,
         n_points=4096,
@@ -374,7 +362,7 @@ def test_detection_record_is_deterministic_json(detection):
     first = json.dumps(detection_record(detection), sort_keys=True, allow_nan=False)
     assert first == json.dumps(detection_record(again), sort_keys=True, allow_nan=False)
     record = json.loads(first)
-    assert record["counts"]["accepted"] == len(record["symmetries"])
+    assert record["counts"]["accepted"] == len(record["symmetries"]) >= 1
     for symmetry in record["symmetries"]:
         assert len(symmetry["transforms"]) == len(symmetry["regions"]) - 1
         assert all(max(r) < record["input"]["n_points"] for r in symmetry["regions"])

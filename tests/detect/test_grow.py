@@ -16,22 +16,9 @@ from partsym.io.mesh import shape_from_arrays
 SHIFT = np.array([2.5, 0.0, 0.0])
 
 
-def l_bracket() -> trimesh.Trimesh:
-    bars = []
-    for axis, length in enumerate((0.8, 0.5, 0.3)):
-        extents = [0.15] * 3
-        extents[axis] = length
-        bar = trimesh.creation.box(extents)
-        shift = np.zeros(3)
-        shift[axis] = length / 2
-        bar.apply_translation(shift)
-        bars.append(bar)
-    return trimesh.util.concatenate(bars)
-
-
 @pytest.fixture(scope="module")
-def twins():
-    first = l_bracket()
+def twins(l_bracket):
+    first = l_bracket(0.8, 0.5, 0.3, width=0.15)
     second = first.copy()
     second.apply_translation(SHIFT)
     mesh = trimesh.util.concatenate([first, second])

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
+import re
 import subprocess
 import sys
 
 import numpy as np
+import pandas as pd
 import pytest
 import trimesh
 
@@ -21,9 +24,19 @@ def test_shipped_weights_load_with_provenance(name):
     model = load_encoder(name)
     provenance = json.loads(path.with_suffix(".json").read_text())
     assert provenance["method"] == name.split("-")[1]
-    assert provenance["fingerprint"] and provenance["git_commit"]
+    assert re.fullmatch(r"[0-9a-f]{64}", provenance["fingerprint"])
+    assert re.fullmatch(r"[0-9a-f]{40}", provenance["git_commit"])
+    assert provenance["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()  # these weights
     assert {"seed", "encoder", provenance["method"]} <= set(provenance["config"])  # the train config
-    assert path.with_name(f"{name}.train_log.csv").stat().st_size > 0
+    # The training log: every epoch, finite losses, and the validation the provenance quotes.
+    log = pd.read_csv(path.with_name(f"{name}.train_log.csv"))
+    assert list(log.columns) == ["step", "epoch", "loss", "lr", "val_spearman", "val_auroc"]
+    assert log["step"].tolist() == list(range(len(log)))
+    assert sorted(log["epoch"].unique()) == list(range(provenance["epochs"]))
+    assert np.isfinite(log["loss"]).all()
+    last = log.iloc[-1]
+    assert last["val_auroc"] == pytest.approx(provenance["validation"]["auroc"])
+    assert last["val_spearman"] == pytest.approx(provenance["validation"]["spearman"])
     z = load_encoder(name)(_random_patches(4))
     assert z.shape == (4, model.config.out_dim) and bool(np.isfinite(z.detach().numpy()).all())
 
@@ -46,7 +59,23 @@ def _detect(shape, out, *extra: str) -> dict:
     return json.loads((out / "symmetries.json").read_text())
 
 
-def test_detect_with_shipped_weights_on_a_generated_chair(tmp_path):
+def _check_preview(read_png, path, n_symmetries: int) -> None:
+    """One 320 x 320 panel per symmetry (4 a row): the grey cloud with region 0 in blue
+    and region 1 in red, dark where detected and light where grown. Measured per panel:
+    ~1100-1500 blue-ish, 570-980 red-ish and 1190-1780 grey pixels; bounds at 100."""
+    preview = read_png(path)
+    columns = min(4, n_symmetries)
+    assert preview.size == (320 * columns, 320 * -(-n_symmetries // columns))
+    for k in range(n_symmetries):
+        row, column = divmod(k, columns)
+        panel = preview.rgb[320 * row : 320 * (row + 1), 320 * column : 320 * (column + 1)]
+        red, blue = panel[..., 0].astype(int), panel[..., 2].astype(int)
+        assert ((blue - red) > 40).sum() > 100 and ((red - blue) > 40).sum() > 100, k
+        assert (np.abs(panel.astype(int) - 205).max(axis=-1) <= 12).sum() > 100, k
+
+
+@pytest.mark.slow
+def test_detect_with_shipped_weights_on_a_generated_chair(tmp_path, read_png):
     from partsym.datasets import synthetic
     from partsym.detect.recall import group_recall
     from partsym.icp.align import DELTA_SIM, icp_distance
@@ -71,11 +100,20 @@ def test_detect_with_shipped_weights_on_a_generated_chair(tmp_path):
     shape = load_any(directory)
     truth = constructed_groups(directory, list(shape.part_ids))
     part = sample_shape(shape, 4096, 64, seed=0).part
-    recall, _ = group_recall([s["regions"] for s in record["symmetries"]], part, truth)
-    assert recall > 0.0
+    recall, recovered = group_recall([s["regions"] for s in record["symmetries"]], part, truth)
+    # The four legs (~200 of the 4096 points each) are found. The other constructed
+    # groups are thin bars of 48-242 points, under the smallest patch (256 points),
+    # which these small CPU-trained weights (2 epochs, validation AUROC 0.61) do not
+    # separate. Measured: 2 symmetries, the first pairing two legs; recall 1 of 5 groups.
+    legs = [g for g in truth if {shape.part_names[p] for p in g} == {"leg"}]
+    assert len(legs) == 1 and len(legs[0]) == 4
+    assert recovered[truth.index(legs[0])], "the legs are not recovered"
+    assert recall >= 1 / len(truth)
+    _check_preview(read_png, tmp_path / "out" / "preview.png", len(record["symmetries"]))
 
 
-def test_detect_with_shipped_weights_on_a_messy_mesh(tmp_path):
+@pytest.mark.slow
+def test_detect_with_shipped_weights_on_a_messy_mesh(tmp_path, read_png):
     # Several components, an open surface, duplicated faces (non-manifold edges).
     boxes = [
         trimesh.creation.box(extents=(0.2, 0.6, 0.2), transform=trimesh.transformations.translation_matrix(t))
@@ -88,6 +126,13 @@ def test_detect_with_shipped_weights_on_a_messy_mesh(tmp_path):
     path = tmp_path / "messy.ply"
     mesh.export(path)
     record = _detect(path, tmp_path / "out", "--model", "pretrained-symml")
+    from partsym.icp.align import DELTA_SIM, icp_distance
+
+    # Measured: one symmetry, the two halves of the (open) cylinder, d_ICP 0.0023.
+    assert record["symmetries"], "no symmetry found on a mesh of three equal boxes and a cylinder"
+    points = np.asarray(trimesh.load(tmp_path / "out" / "cloud.ply", process=False).vertices)
     for symmetry in record["symmetries"]:
-        assert symmetry["max_d_icp"] <= 0.005
-    assert (tmp_path / "out" / "preview.png").stat().st_size > 0
+        regions = [np.asarray(r) for r in symmetry["regions"]]
+        assert len(regions) >= 2 and symmetry["max_d_icp"] <= DELTA_SIM
+        assert icp_distance(points[regions[0]], points[regions[1]]) <= DELTA_SIM + 1e-6
+    _check_preview(read_png, tmp_path / "out" / "preview.png", len(record["symmetries"]))

@@ -13,30 +13,12 @@ from partsym.errors import InputError
 from partsym.geometry.geodesic import GeodesicSolver, knn_graph, smallest_k
 
 
-def sphere_cloud(n: int, seed: int = 0, centre=(0.0, 0.0, 0.0), radius: float = 1.0):
-    """Uniform samples of a sphere (normalised Gaussians: exactly area-uniform)."""
-    points = np.random.default_rng(seed).normal(size=(n, 3))
-    points /= np.linalg.norm(points, axis=1, keepdims=True)
-    return points * radius + np.asarray(centre)
-
-
-def folded_sheet(n: int, gap: float, seed: int = 0):
-    """Two unit plates at z=0 and z=gap joined along x=1 by a strip, area-uniform."""
-    rng = np.random.default_rng(seed)
-    areas = np.array([1.0, 1.0, gap])
-    counts = rng.multinomial(n, areas / areas.sum())
-    lower = np.c_[rng.uniform(0, 1, (counts[0], 2)), np.zeros(counts[0])]
-    upper = np.c_[rng.uniform(0, 1, (counts[1], 2)), np.full(counts[1], gap)]
-    fold = np.c_[np.ones(counts[2]), rng.uniform(0, 1, counts[2]), rng.uniform(0, gap, counts[2])]
-    return np.concatenate([lower, upper, fold])
-
-
 def great_circle(points, sources):
     return np.arccos(np.clip(points[sources] @ points.T, -1.0, 1.0))
 
 
 @pytest.fixture(scope="module")
-def sphere():
+def sphere(sphere_cloud):
     points = sphere_cloud(8192)
     return points, GeodesicSolver(points).prepare()
 
@@ -88,7 +70,7 @@ def test_local_regions_agree_with_whole_component_solve(sphere):
         assert len(a & b) / len(a | b) > 0.95
 
 
-def test_two_separate_spheres_never_mix():
+def test_two_separate_spheres_never_mix(sphere_cloud):
     left = sphere_cloud(3000, seed=1, centre=(-2.0, 0.0, 0.0))
     right = sphere_cloud(1000, seed=2, centre=(2.0, 0.0, 0.0), radius=0.6)
     points = np.concatenate([left, right])
@@ -110,7 +92,7 @@ def test_two_separate_spheres_never_mix():
         assert np.isinf(result.distance[row, 1000:]).all()
 
 
-def test_folded_sheet_patch_stays_on_its_plate():
+def test_folded_sheet_patch_stays_on_its_plate(folded_sheet):
     gap = 0.06  # about 2 neighbour distances at 8192 points
     points = folded_sheet(8192, gap)
     solver = GeodesicSolver(points)
@@ -138,7 +120,7 @@ def test_planar_cloud_geodesic_is_euclidean():
     assert np.abs(result.distance[0] - euclid).max() < 0.015
 
 
-def test_duplicate_points_share_their_distance():
+def test_duplicate_points_share_their_distance(sphere_cloud):
     base = sphere_cloud(2048, seed=4)
     points = np.concatenate([base, base[:100]])  # points 2048.. copy 0..99
     solver = GeodesicSolver(points)
@@ -152,7 +134,7 @@ def test_duplicate_points_share_their_distance():
     assert len(np.unique(result.index[0])) == 256
 
 
-def test_deterministic():
+def test_deterministic(sphere_cloud):
     points = sphere_cloud(4096, seed=5)
     a = GeodesicSolver(points).nearest(np.arange(0, 4096, 97), 700)
     b = GeodesicSolver(points).nearest(np.arange(0, 4096, 97), 700)
@@ -174,7 +156,7 @@ def test_bad_clouds_are_refused(points, problem):
         GeodesicSolver(points)
 
 
-def test_tiny_component_falls_back_to_euclidean():
+def test_tiny_component_falls_back_to_euclidean(sphere_cloud):
     main = sphere_cloud(2000, seed=6)
     speck = np.array([[5.0, 0, 0], [5.01, 0, 0], [5.0, 0.01, 0], [5.0, 0, 0.01], [5.01, 0.01, 0]])
     points = np.concatenate([main, speck])
@@ -192,7 +174,7 @@ def test_smallest_k_breaks_ties_by_index():
     assert smallest_k(values, 10).tolist() == [1, 3, 6, 2, 5, 0]
 
 
-def test_knn_graph_cuts_long_edges():
+def test_knn_graph_cuts_long_edges(sphere_cloud):
     points = np.concatenate([sphere_cloud(500, seed=7), sphere_cloud(20, seed=8, centre=(9, 0, 0))])
     graph, reach = knn_graph(points, k=10, cutoff=2.0)
     assert (graph != graph.T).nnz == 0

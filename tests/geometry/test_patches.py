@@ -32,26 +32,9 @@ SIZES = (128, 256, 512)
 N_FPS = 64
 
 
-def sphere_cloud(n: int, seed: int = 0, centre=(0.0, 0.0, 0.0), radius: float = 1.0):
-    points = np.random.default_rng(seed).normal(size=(n, 3))
-    points /= np.linalg.norm(points, axis=1, keepdims=True)
-    return (points * radius + np.asarray(centre)).astype(np.float32)
-
-
-def folded_sheet(n: int, gap: float, seed: int = 0):
-    """Two unit plates at z=0 and z=gap joined along x=1 by a strip, area-uniform."""
-    rng = np.random.default_rng(seed)
-    areas = np.array([1.0, 1.0, gap])
-    counts = rng.multinomial(n, areas / areas.sum())
-    lower = np.c_[rng.uniform(0, 1, (counts[0], 2)), np.zeros(counts[0])]
-    upper = np.c_[rng.uniform(0, 1, (counts[1], 2)), np.full(counts[1], gap)]
-    fold = np.c_[np.ones(counts[2]), rng.uniform(0, 1, counts[2]), rng.uniform(0, gap, counts[2])]
-    return np.concatenate([lower, upper, fold]).astype(np.float32)
-
-
 @pytest.fixture(scope="module")
-def sphere():
-    points = sphere_cloud(4096)
+def sphere(sphere_cloud):
+    points = sphere_cloud(4096, dtype=np.float32)
     centres = farthest_point_sampling(points, 48)
     solver = GeodesicSolver(points).prepare()
     patches = compute_patches(points, centres, SIZES, n_fps=N_FPS, solver=solver)
@@ -81,8 +64,8 @@ def test_patch_shapes_ranges_and_membership(sphere):
     assert np.all(patches.radius[256] < patches.radius[512])
 
 
-def test_patch_fps_is_the_project_fps():
-    points = sphere_cloud(1000, seed=3)
+def test_patch_fps_is_the_project_fps(sphere_cloud):
+    points = sphere_cloud(1000, seed=3, dtype=np.float32)
     members = np.arange(100, 700)
     expected = members[farthest_point_sampling(points[members], 64)]
     assert np.array_equal(patch_fps(points, members, 64), expected)
@@ -105,9 +88,9 @@ def test_geodesic_patches_on_sphere_are_caps(sphere):
         assert np.all(np.abs(patches.radius[size] - true_radius) < 0.04)
 
 
-def test_patches_never_contain_two_components():
-    left = sphere_cloud(2500, seed=1, centre=(-2, 0, 0))
-    right = sphere_cloud(400, seed=2, centre=(2, 0, 0), radius=0.5)
+def test_patches_never_contain_two_components(sphere_cloud):
+    left = sphere_cloud(2500, seed=1, centre=(-2, 0, 0), dtype=np.float32)
+    right = sphere_cloud(400, seed=2, centre=(2, 0, 0), radius=0.5, dtype=np.float32)
     points = np.concatenate([left, right])
     centres = np.array([0, 10, 2500, 2510])
     patches = compute_patches(points, centres, (256, 512), n_fps=N_FPS)
@@ -123,9 +106,9 @@ def test_patches_never_contain_two_components():
     assert (euclid.index[512][2] < 2500).any()
 
 
-def test_component_smaller_than_fps_size_is_repeated_cyclically():
-    main = sphere_cloud(1500, seed=4)
-    speck = sphere_cloud(40, seed=5, centre=(3, 0, 0), radius=0.1)
+def test_component_smaller_than_fps_size_is_repeated_cyclically(sphere_cloud):
+    main = sphere_cloud(1500, seed=4, dtype=np.float32)
+    speck = sphere_cloud(40, seed=5, centre=(3, 0, 0), radius=0.1, dtype=np.float32)
     points = np.concatenate([main, speck])
     patches = compute_patches(points, [0, 1500], (256,), n_fps=N_FPS)
     assert np.array_equal(patches.count[256], [256, 40])
@@ -135,8 +118,8 @@ def test_component_smaller_than_fps_size_is_repeated_cyclically():
     assert patches.radius[256][1] > 0
 
 
-def test_duplicate_points_in_a_cloud():
-    base = sphere_cloud(2000, seed=6)
+def test_duplicate_points_in_a_cloud(sphere_cloud):
+    base = sphere_cloud(2000, seed=6, dtype=np.float32)
     points = np.concatenate([base, base[:300]])
     patches = compute_patches(points, [0, 2000 + 5], (128, 256), n_fps=N_FPS)
     for size in (128, 256):
@@ -146,9 +129,9 @@ def test_duplicate_points_in_a_cloud():
             assert len(np.unique(points[row], axis=0)) == N_FPS
 
 
-def test_folded_sheet_geodesic_stays_euclidean_crosses():
+def test_folded_sheet_geodesic_stays_euclidean_crosses(folded_sheet):
     gap = 0.06
-    points = folded_sheet(8192, gap)
+    points = folded_sheet(8192, gap, dtype=np.float32)
     centre = int(np.argmin(np.linalg.norm(points - [0.3, 0.5, 0.0], axis=1)))
     geodesic = compute_patches(points, [centre], (512,), n_fps=N_FPS)
     euclid = compute_patches(points, [centre], (512,), n_fps=N_FPS, method="euclidean")
@@ -167,8 +150,8 @@ def test_deterministic_and_independent_of_jobs(sphere):
         assert np.array_equal(again.radius[size], patches.radius[size])
 
 
-def test_bad_input():
-    points = sphere_cloud(300)
+def test_bad_input(sphere_cloud):
+    points = sphere_cloud(300, dtype=np.float32)
     with pytest.raises(InputError, match="fewer than the largest patch size"):
         compute_patches(points, [0], (512,))
     line = np.c_[np.linspace(0, 1, 600), np.zeros(600), np.zeros(600)]

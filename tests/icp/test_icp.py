@@ -7,9 +7,10 @@ import pytest
 import trimesh
 from scipy.spatial import cKDTree
 
+import partsym.icp.kernels as kernels
 from partsym import icp
 from partsym.errors import InputError
-from partsym.icp import kernels as kernels
+from partsym.icp import align
 
 
 def _surface(mesh: trimesh.Trimesh, n: int, seed: int) -> np.ndarray:
@@ -26,7 +27,7 @@ def _l_shape() -> trimesh.Trimesh:
 
 
 def _orthogonal(seed: int, reflect: bool) -> np.ndarray:
-    rotation = icp._random_rotation(np.random.default_rng(seed))
+    rotation = align._random_rotation(np.random.default_rng(seed))
     return rotation @ np.diag([1.0, 1.0, -1.0]) if reflect else rotation
 
 

@@ -1,55 +1,17 @@
-"""PartNet reader on a hand-written minimal tree (nested children, multi-obj leaves)."""
+"""PartNet reader on a hand-written minimal tree (nested children, multi-obj leaves;
+the `write_minimal_partnet` fixture of tests/conftest.py)."""
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import numpy as np
 import pytest
-import trimesh
 
 from partsym.datasets.index import build_index, category_slug, plan_dataset
 from partsym.errors import InputError
 from partsym.io.partnet import index_partnet, leaf_parts, load_partnet_shape, read_hierarchy
 
-TREE = [
-    {
-        "id": 0, "name": "chair", "text": "Chair", "objs": ["new-0", "new-1", "new-2", "original-5"],
-        "children": [
-            {"id": 1, "name": "chair_seat", "text": "Chair Seat", "objs": ["new-0", "new-1"],
-             "children": [{"id": 4, "name": "seat_surface", "text": "Seat Surface", "objs": ["new-0", "new-1"]}]},
-            {"id": 2, "name": "chair_base", "text": "Chair Base", "objs": ["new-2", "original-5"],
-             "children": [{"id": 3, "name": "regular_leg_base", "text": "Regular Leg Base",
-                           "objs": ["new-2", "original-5"],
-                           "children": [{"id": 5, "name": "leg", "text": "Leg", "objs": ["new-2"]},
-                                        {"id": 6, "name": "leg", "text": "Leg", "objs": ["original-5"]}]}]},
-        ],
-    }
-]
 
-
-def write_minimal_partnet(root: Path) -> Path:
-    shape = root / "data_v0" / "1234"
-    (shape / "objs").mkdir(parents=True)
-    boxes = {
-        "new-0": trimesh.creation.box(extents=(0.5, 0.05, 0.25), transform=trimesh.transformations.translation_matrix((0, 0.5, 0.125))),
-        "new-1": trimesh.creation.box(extents=(0.5, 0.05, 0.25), transform=trimesh.transformations.translation_matrix((0, 0.5, -0.125))),
-        "new-2": trimesh.creation.box(extents=(0.05, 0.5, 0.05), transform=trimesh.transformations.translation_matrix((-0.2, 0.25, 0))),
-        "original-5": trimesh.creation.box(extents=(0.05, 0.5, 0.05), transform=trimesh.transformations.translation_matrix((0.2, 0.25, 0))),
-    }
-    for name, mesh in boxes.items():
-        mesh.export(shape / "objs" / f"{name}.obj")
-    (shape / "result_after_merging.json").write_text(json.dumps(TREE))
-    (shape / "meta.json").write_text(json.dumps({"model_cat": "Chair", "anno_id": "1234", "model_id": "abc"}))
-    split_dir = root / "stats" / "train_val_test_split"
-    split_dir.mkdir(parents=True)
-    (split_dir / "Chair.test.json").write_text(json.dumps([{"anno_id": "1234", "model_id": "abc"}]))
-    (split_dir / "Chair.train.json").write_text(json.dumps([]))
-    return shape
-
-
-def test_leaves_depth_first_with_paths(tmp_path):
+def test_leaves_depth_first_with_paths(tmp_path, write_minimal_partnet):
     shape = write_minimal_partnet(tmp_path)
     leaves = leaf_parts(read_hierarchy(shape / "result_after_merging.json"))
     assert [leaf.id for leaf in leaves] == [4, 5, 6]
@@ -57,7 +19,7 @@ def test_leaves_depth_first_with_paths(tmp_path):
     assert leaves[1].path == ("chair", "chair_base", "regular_leg_base", "leg")
 
 
-def test_load_shape_unions_objs_per_leaf(tmp_path):
+def test_load_shape_unions_objs_per_leaf(tmp_path, write_minimal_partnet):
     shape = load_partnet_shape(write_minimal_partnet(tmp_path))
     assert shape.part_names == ["seat_surface", "leg", "leg"] and shape.part_ids == [4, 5, 6]
     assert shape.face_part.shape == (len(shape.faces),)
@@ -67,7 +29,7 @@ def test_load_shape_unions_objs_per_leaf(tmp_path):
     assert np.isclose(seat[:, 2].min(), -0.25) and np.isclose(seat[:, 2].max(), 0.25)
 
 
-def test_index_and_plan(tmp_path):
+def test_index_and_plan(tmp_path, write_minimal_partnet):
     write_minimal_partnet(tmp_path)
     entries = index_partnet(tmp_path)
     assert [(e.sid, e.category, e.split) for e in entries] == [("1234", "Chair", "test")]
@@ -78,7 +40,7 @@ def test_index_and_plan(tmp_path):
     assert category_slug("StorageFurniture") == "storage_furniture"
 
 
-def test_broken_shapes_reported(tmp_path):
+def test_broken_shapes_reported(tmp_path, write_minimal_partnet):
     shape = write_minimal_partnet(tmp_path)
     (shape / "objs" / "new-2.obj").unlink()
     with pytest.raises(InputError, match="new-2.obj: obj file named in the hierarchy is missing"):

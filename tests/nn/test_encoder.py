@@ -14,6 +14,7 @@ import pytest
 import torch
 
 import partsym.nn.edgeconv as encoder_module
+import partsym.nn.weights as weights_module
 from partsym.errors import InputError
 from partsym.nn.edgeconv import knn_indices
 from partsym.nn.encoder import EncoderConfig, PatchEncoder, embed, normalize_patches
@@ -21,6 +22,10 @@ from partsym.nn.literal import LiteralPatchEncoder
 from partsym.nn.weights import load_encoder, save_encoder, shipped_weights_path
 
 SMALL = EncoderConfig(edge_widths=(4, 6, 8), k=8, fuse_width=8, head_widths=(16,), out_dim=32)
+
+# Small tensors: torch on one thread for the whole module (the conftest fixture).
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
 SMALL_VARIANTS = {
     "small": SMALL,
     "small-dynamic-max": EncoderConfig(
@@ -73,16 +78,6 @@ def trained_encoder(config: EncoderConfig, dtype=torch.float64, seed: int = 0) -
 @pytest.fixture
 def generator() -> torch.Generator:
     return torch.Generator().manual_seed(2024)
-
-
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """These tensors are small: a second thread buys nothing, and on a shared CPU its
-    spinning OpenMP barriers slow every one of the many small operations."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
 
 
 # ---------------------------------------------------------------------------------------
@@ -376,6 +371,6 @@ def test_named_weights_lookup(tmp_path: Path, monkeypatch):
     assert shipped_weights_path("pretrained-symcl").parts[-2:] == ("weights", "pretrained-symcl.pt")
     save_encoder(PatchEncoder(SMALL), tmp_path / "pretrained-symcl.pt", extra={})
     monkeypatch.setattr(
-        encoder_module, "shipped_weights_path", lambda name: tmp_path / f"{name}.pt"
+        weights_module, "shipped_weights_path", lambda name: tmp_path / f"{name}.pt"
     )
     assert load_encoder("pretrained-symcl").config == SMALL

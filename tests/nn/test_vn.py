@@ -26,15 +26,8 @@ from partsym.nn.vn import (
 
 ATOL = 1e-9
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """These tensors are small: a second thread buys nothing, and on a shared CPU its
-    spinning OpenMP barriers slow every one of the many small operations."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
+# Small tensors: torch on one thread for the whole module (the conftest fixture).
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def random_orthogonal(generator: torch.Generator, determinant: int) -> torch.Tensor:

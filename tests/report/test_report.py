@@ -77,9 +77,27 @@ def _figures(tmp_path):
     return render, growth
 
 
-def test_figures_are_png(tmp_path):
-    for path in _figures(tmp_path):
-        assert path.read_bytes()[:4] == b"\x89PNG"
+def test_figures_are_png(tmp_path, read_png):
+    """Decoded, of the figure's size, and drawn in the groups' colours (not blank).
+
+    Sizes: figsize x dpi 110 (3 panels of 3.2 x 3.4 in; 6.0 x 3.8 in). Colours:
+    Tab10 blue and orange for the first and second group or curve, light grey for
+    points of no group. Pixel counts measured: 38-60 blue and 27 orange pixels per
+    panel, 600 blue and 290 orange curve pixels; the bounds leave ~2x margin.
+    """
+    render_path, growth_path = _figures(tmp_path)
+    render = read_png(render_path)
+    assert render.size == (1056, 374) and render.distinct_colours > 100
+    width = render.size[0] // 3
+    gt, symcl, symml = (render.crop(k * width, (k + 1) * width) for k in range(3))
+    for panel in (gt, symcl, symml):
+        assert panel.count("#d0d0d0") > 100  # the points of no group
+        assert panel.count("#1f77b4") > 15  # the first group
+    assert gt.count("#ff7f0e") > 10  # GT has a second group ...
+    assert symcl.count("#ff7f0e") == 0 and symml.count("#ff7f0e") == 0  # ... the others do not
+    growth = read_png(growth_path)
+    assert growth.size == (660, 418) and growth.distinct_colours > 100
+    assert growth.count("#1f77b4") > 300 and growth.count("#ff7f0e") > 150
     with pytest.raises(ValueError, match="up"):
         plot_group_panels(np.zeros((3, 3)), {"GT": []}, tmp_path / "x.png", up="w")
     with pytest.raises(ValueError, match="steps"):

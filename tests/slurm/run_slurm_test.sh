@@ -171,14 +171,19 @@ say "cluster up on $NODE ($CPUS CPUs, $MEM_MB MB) after $((SECONDS - START)) s"
 RUN=slurmtest
 TARGETS=("results/$RUN/patches_chair.csv" "results/$RUN/icp_chair.csv")
 OVERLAY="$TMP/overlay.yaml"
-cat >"$OVERLAY" <<EOF
-run: $RUN
-dataset: {kind: synthetic, categories: [Chair, Table], per_category: 2, seed: 3}
-sample: {points: 2048, centres: 32}
-patches: {sizes: [128, 256], points_per_patch: 64}
-views: {counts: [4, 2]}
-icp: {patches: 6, size: 256}
+# The tests' tiny config (tests/tiny_config.yaml, the `tiny_config` fixture) under its own run name.
+"$PYTHON" - "$REPO/tests/tiny_config.yaml" "$OVERLAY" "$RUN" <<'EOF'
+import sys
+from pathlib import Path
+
+import yaml
+
+source, target, run = sys.argv[1:]
+config = yaml.safe_load(Path(source).read_text())
+config["run"] = run
+Path(target).write_text(yaml.safe_dump(config, sort_keys=False))
 EOF
+[ -f "$OVERLAY" ] || fail "could not write the overlay from tests/tiny_config.yaml"
 
 # The profile as shipped, with this cluster's partition, its CPU count as the largest
 # job, and small memory requests (the shipped sizes are for the paper config).

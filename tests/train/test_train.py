@@ -28,6 +28,9 @@ from partsym.train.views import ViewSet
 
 POINTS = 32  # points per tiny patch: keeps every training run well under a second per epoch
 
+# Small tensors: torch on one thread for the whole module (the conftest fixture).
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
 
 def _rotation(rng: np.random.Generator) -> np.ndarray:
     q, r = np.linalg.qr(rng.normal(size=(3, 3)))
@@ -107,15 +110,6 @@ def _params(**symcl) -> dict:
             "warmup_epochs": 1,
         },
     }
-
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Tiny models on a shared CPU: one thread avoids OpenMP spin-waiting between two."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
 
 
 def _state(path) -> dict[str, torch.Tensor]:
@@ -384,23 +378,15 @@ TINY_RUN = {
 
 
 @pytest.mark.slow
-def test_workflow_trains_all_three_models(tmp_path):
+def test_workflow_trains_all_three_models(tmp_path, snakemake_command):
     """A real Snakemake run of the train rules on a tiny config, through the shims."""
     import subprocess
-    import sys
-    from pathlib import Path
 
     import yaml
 
-    repo = Path(__file__).resolve().parents[2]
-    snakemake = Path(sys.executable).parent / "snakemake"
-    if not snakemake.exists():
-        pytest.skip("snakemake not installed beside python")
     (tmp_path / "overlay.yaml").write_text(yaml.safe_dump(TINY_RUN))
-    command = [
-        str(snakemake), "-s", str(repo / "Snakefile"), "-d", str(tmp_path), "--cores", "2",
-        "train_symml", "untrained_model", "--configfile", str(tmp_path / "overlay.yaml"),
-    ]  # fmt: skip
+    command = snakemake_command(tmp_path, "train_symml", "untrained_model",
+                                configfile=tmp_path / "overlay.yaml")  # fmt: skip
     result = subprocess.run(command, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr[-4000:]
     models = tmp_path / "results" / "cache" / "models"
@@ -417,18 +403,19 @@ def test_workflow_trains_all_three_models(tmp_path):
 
 
 def test_failed_upstream_shapes_are_skipped(tmp_path, caplog):
-    from partsym.io.artefacts import load_icp_shapes
+    from partsym.errors import InputError
+    from partsym.io.artefacts import load_icp_shapes, read_view_stores
     from partsym.io.store import write_store_failure
 
     failed = write_store_failure(tmp_path / "views" / "bad.zarr", "bad.obj: no faces")
     failed_icp = write_store_failure(tmp_path / "icp" / "bad.zarr", "bad.obj: no faces")
     views, _ = _tiny_problem()
     params = _params(epochs=1)
-    with caplog.at_level(logging.WARNING, logger="partsym.train"):
-        train_symcl([failed, views], tmp_path / "cl", params=params, progress=False)
+    with caplog.at_level(logging.WARNING, logger="partsym"):
+        readable = read_view_stores([failed])
+        assert readable == {}
+        train_symcl({"good": views} | readable, tmp_path / "cl", params=params, progress=False)
         assert load_icp_shapes([(tmp_path / "c.npz", tmp_path / "p.zarr", failed_icp)]) == []
     assert caplog.text.count("upstream stage failed: bad.obj: no faces") == 2
-    from partsym.errors import InputError
-
     with pytest.raises(InputError, match="no usable SymCL view pairs"):
-        train_symcl([failed], tmp_path / "cl2", params=params, progress=False)
+        train_symcl(read_view_stores([failed]), tmp_path / "cl2", params=params, progress=False)

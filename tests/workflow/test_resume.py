@@ -16,31 +16,30 @@ import zarr
 
 from partsym.io.artefacts import icp_patch_clouds, read_icp_store
 
-REPO = Path(__file__).resolve().parents[2]
-SNAKEMAKE = REPO / ".venv" / "bin" / "snakemake"
-if not SNAKEMAKE.exists():
-    import shutil
-
-    SNAKEMAKE = Path(shutil.which("snakemake") or "snakemake")
-
 N_PATCHES = 20
-CONFIG = {
-    "run": "resume",
-    # 3 chairs: one test, two train (one ICP batch job of two shapes)
-    "dataset": {"kind": "synthetic", "categories": ["Chair"], "per_category": 3, "seed": 3},
-    "sample": {"points": 2048, "centres": 32},
-    "patches": {"sizes": [128, 256], "points_per_patch": 64},
-    "views": {"counts": [4, 2]},
-    # The literal method is the slow one: it leaves time to kill the run part-way.
-    "icp": {"patches": N_PATCHES, "size": 256, "row_block": 1, "method": "literal"},
-}
 TARGET = "results/resume/icp_chair.csv"
 
 
-def command(workdir: Path, *args: str) -> list[str]:
-    # --configfile takes several values: it must come after the targets.
-    return [str(SNAKEMAKE), "-s", str(REPO / "Snakefile"), "-d", str(workdir), "--cores", "2",
-            *args, "--configfile", str(workdir / "overlay.yaml")]
+@pytest.fixture
+def resume_config(tiny_config):
+    """The tiny config on 3 chairs: one test, two train (one ICP batch job of two shapes).
+    The literal ICP method is the slow one: it leaves time to kill the run part-way."""
+    return dict(
+        tiny_config,
+        run="resume",
+        dataset=dict(tiny_config["dataset"], categories=["Chair"], per_category=3),
+        icp={"patches": N_PATCHES, "size": 256, "row_block": 1, "method": "literal"},
+    )
+
+
+@pytest.fixture
+def command(snakemake_command):
+    """argv of a workflow run in ``workdir`` with its ``overlay.yaml``."""
+
+    def build(workdir: Path, *args: str) -> list[str]:
+        return snakemake_command(workdir, *args, configfile=workdir / "overlay.yaml")
+
+    return build
 
 
 def done_rows(partial: Path) -> int:
@@ -51,12 +50,12 @@ def done_rows(partial: Path) -> int:
 
 
 @pytest.mark.slow
-def test_killed_icp_run_resumes_without_recomputing(tmp_path):
+def test_killed_icp_run_resumes_without_recomputing(tmp_path, command, resume_config):
     """Two training chairs share one ICP batch job; it is killed inside the second
     shape's matrix. The rerun reuses the first shape (batch journal) and the second's
     finished rows (partial store), and ends with the uninterrupted matrices."""
     tmp_path.mkdir(exist_ok=True)
-    (tmp_path / "overlay.yaml").write_text(yaml.safe_dump(CONFIG))
+    (tmp_path / "overlay.yaml").write_text(yaml.safe_dump(resume_config))
     process = subprocess.Popen(command(tmp_path, TARGET), stdout=subprocess.DEVNULL,
                                stderr=subprocess.DEVNULL, start_new_session=True)
     icp_dir = tmp_path / "results/cache/icp"
@@ -106,9 +105,10 @@ def test_killed_icp_run_resumes_without_recomputing(tmp_path):
         np.testing.assert_array_equal(result, reference)
 
 
-def test_corrupt_icp_store_is_detected_and_rebuilt(tmp_path):
-    config = dict(CONFIG, run="corrupt", dataset=dict(CONFIG["dataset"], per_category=2),
-                  icp=dict(CONFIG["icp"], patches=6, method="fast", row_block=3))
+@pytest.mark.slow
+def test_corrupt_icp_store_is_detected_and_rebuilt(tmp_path, command, resume_config):
+    config = dict(resume_config, run="corrupt", dataset=dict(resume_config["dataset"], per_category=2),
+                  icp=dict(resume_config["icp"], patches=6, method="fast", row_block=3))
     (tmp_path / "overlay.yaml").write_text(yaml.safe_dump(config))
     target = "results/corrupt/icp_chair.csv"
     subprocess.run(command(tmp_path, target), check=True, capture_output=True)
@@ -132,24 +132,21 @@ def test_corrupt_icp_store_is_detected_and_rebuilt(tmp_path):
     np.testing.assert_array_equal(rebuilt, good)
 
 
-TRAIN_CONFIG = dict(
-    CONFIG,
-    run="train_resume",
-    dataset=dict(CONFIG["dataset"], per_category=3),
-    patches={"sizes": [128, 256], "points_per_patch": 128},
-    views={"counts": [16, 8]},
-    icp={"patches": 4, "size": 256, "restarts": 4},
-    train={"checkpoint_every": 1, "symcl": {"epochs": 30, "batch_size": 8}},
-)
-
-
 @pytest.mark.slow
-def test_killed_training_resumes_from_its_checkpoint(tmp_path):
+def test_killed_training_resumes_from_its_checkpoint(tmp_path, command, resume_config):
     import shutil
 
     import torch
 
-    (tmp_path / "overlay.yaml").write_text(yaml.safe_dump(TRAIN_CONFIG))
+    train_config = dict(
+        resume_config,
+        run="train_resume",
+        patches={"sizes": [128, 256], "points_per_patch": 128},
+        views={"counts": [16, 8]},
+        icp={"patches": 4, "size": 256, "restarts": 4},
+        train={"checkpoint_every": 1, "symcl": {"epochs": 30, "batch_size": 8}},
+    )
+    (tmp_path / "overlay.yaml").write_text(yaml.safe_dump(train_config))
     target = "train_symcl"
     process = subprocess.Popen(command(tmp_path, target), stdout=subprocess.DEVNULL,
                                stderr=subprocess.DEVNULL, start_new_session=True)

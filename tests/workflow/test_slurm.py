@@ -22,7 +22,6 @@ REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / "tests" / "slurm" / "run_slurm_test.sh"
 SLURM = REPO / "profiles" / "slurm" / "config.yaml"
 SLURM_GPU = REPO / "profiles" / "slurm-gpu" / "config.yaml"
-SNAKEMAKE = Path(sys.executable).parent / "snakemake"
 GPU_RULES = ("train_symcl", "train_symml", "embed")
 
 
@@ -41,41 +40,32 @@ def test_slurm_profiles_agree_except_for_the_gpu_lines():
     assert cpu == gpu
 
 
-@pytest.mark.skipif(not SNAKEMAKE.exists(), reason="snakemake not installed beside python")
-def test_slurm_profile_dry_run_plans_batch_jobs(tmp_path):
+def test_slurm_profile_dry_run_plans_batch_jobs(tmp_path, snakemake_command, planned_jobs, tiny_config):
     """The profile parses (resources, threads) and plans the tiny target, a job per batch."""
     pytest.importorskip("snakemake_executor_plugin_slurm")
     overlay = tmp_path / "overlay.yaml"
-    overlay.write_text(yaml.safe_dump({
-        "run": "tiny",
-        "dataset": {"kind": "synthetic", "categories": ["Chair"], "per_category": 2, "seed": 3},
-        "sample": {"points": 2048, "centres": 32},
-        "patches": {"sizes": [128, 256], "points_per_patch": 64},
-        "views": {"counts": [4, 2]},
-        "icp": {"patches": 6, "size": 256},
-    }))
-    result = subprocess.run(
-        [str(SNAKEMAKE), "-s", str(REPO / "Snakefile"), "-d", str(tmp_path), "-n",
-         "--workflow-profile", str(SLURM.parent), "results/tiny/icp_chair.csv",
-         "--configfile", str(overlay)],
-        capture_output=True, text=True, cwd=tmp_path)
+    chairs = dict(tiny_config, dataset=dict(tiny_config["dataset"], categories=["Chair"]))
+    overlay.write_text(yaml.safe_dump(chairs))
+    command = snakemake_command(tmp_path, "-n", "--workflow-profile", str(SLURM.parent),
+                                "results/tiny/icp_chair.csv", configfile=overlay, cores=None)  # fmt: skip
+    result = subprocess.run(command, capture_output=True, text=True, cwd=tmp_path)
     out = result.stdout + result.stderr
     assert result.returncode == 0, out[-3000:]
     assert "runtime=60" in out and "mem_mb=16000" in out  # the patches rule's limits
     # The ICP table needs the train shape only: one batch job per per-shape stage.
-    for rule in ("sample", "patches", "icp"):
-        assert re.search(rf"^{rule}\s+1$", out, re.M), out
-    assert "batch=chair-train-000" in out
+    assert planned_jobs(result.stdout) == {"dataset": 1, "sample": 1, "patches": 1, "icp": 1,
+                                           "icp_table": 1, "total": 5}  # fmt: skip
+    assert set(re.findall(r"wildcards: batch=([\w-]+)", result.stdout)) == {"chair-train-000"}
 
 
 @pytest.mark.slow
 @pytest.mark.skipif(os.environ.get("PARTSYM_SLURM_TEST") == "0",
                     reason="real SLURM test switched off (PARTSYM_SLURM_TEST=0)")
-def test_tiny_target_through_a_real_slurm_cluster():
+def test_tiny_target_through_a_real_slurm_cluster(snakemake_bin):
     pytest.importorskip("snakemake_executor_plugin_slurm",
                         reason="snakemake-executor-plugin-slurm missing (pip install -e '.[dev]')")
     result = subprocess.run(["bash", str(SCRIPT)], capture_output=True, text=True, cwd=REPO,
-                            env=dict(os.environ, PYTHON=sys.executable, SNAKEMAKE=str(SNAKEMAKE)))
+                            env=dict(os.environ, PYTHON=sys.executable, SNAKEMAKE=str(snakemake_bin)))
     if result.returncode == 77:
         pytest.skip(result.stderr.strip().splitlines()[-1])
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-6000:]

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pandas as pd
@@ -14,87 +14,107 @@ import pytest
 import yaml
 
 REPO = Path(__file__).resolve().parents[2]
-SNAKEMAKE = Path(sys.executable).parent / "snakemake"
-SNAKEFMT = Path(sys.executable).parent / "snakefmt"
-
-pytestmark = pytest.mark.skipif(not SNAKEMAKE.exists(), reason="snakemake not installed beside python")
 
 
-def snakemake(workdir: Path, *args: str, config: dict | None = None, check: bool = True):
-    command = [str(SNAKEMAKE), "-s", str(REPO / "Snakefile"), "-d", str(workdir), "--cores", "2", *args]
-    if config is not None:
-        overlay = workdir / "overlay.yaml"
-        workdir.mkdir(parents=True, exist_ok=True)
-        overlay.write_text(yaml.safe_dump(config))
-        command += ["--configfile", str(overlay)]
-    result = subprocess.run(command, capture_output=True, text=True, cwd=workdir if workdir.exists() else None)
-    if check and result.returncode != 0:
-        raise AssertionError(f"snakemake failed ({result.returncode}):\n{result.stdout[-3000:]}\n{result.stderr[-5000:]}")
-    return result
+@pytest.fixture
+def snakemake(snakemake_command):
+    """``snakemake(workdir, *args, config=None, check=True)``: one run of the workflow,
+    ``config`` written as an overlay; fails with the log tails unless it succeeds."""
+
+    def run(workdir: Path, *args: str, config: dict | None = None, check: bool = True):
+        overlay = None
+        if config is not None:
+            workdir.mkdir(parents=True, exist_ok=True)
+            overlay = workdir / "overlay.yaml"
+            overlay.write_text(yaml.safe_dump(config))
+        command = snakemake_command(workdir, *args, configfile=overlay)
+        result = subprocess.run(command, capture_output=True, text=True,
+                                cwd=workdir if workdir.exists() else None)  # fmt: skip
+        if check and result.returncode != 0:
+            raise AssertionError(f"snakemake failed ({result.returncode}):\n{result.stdout[-3000:]}\n"
+                                 f"{result.stderr[-5000:]}")  # fmt: skip
+        return result
+
+    return run
 
 
-def planned_jobs(dry_run_output: str) -> dict[str, int]:
-    """Rule -> job count from the 'Job stats' table of a dry run."""
-    table = dry_run_output.split("Job stats:")[1].split("\n\n")[0]
-    return {m.group(1): int(m.group(2)) for m in re.finditer(r"^(\w+)\s+(\d+)$", table, re.M)}
+def generated(dataset: dict) -> dict:
+    """sid -> the generator's shape, for a synthetic dataset config."""
+    from partsym.datasets import generate_shape, plan
+
+    specs = plan(dataset["categories"], dataset["per_category"], seed=dataset["seed"])
+    return {spec.anno_id: generate_shape(spec) for spec in specs}
 
 
-TINY = {
-    "run": "tiny",
-    "dataset": {"kind": "synthetic", "categories": ["Chair", "Table"], "per_category": 2, "seed": 3},
-    "sample": {"points": 2048, "centres": 32},
-    "patches": {"sizes": [128, 256], "points_per_patch": 64},
-    "views": {"counts": [4, 2]},
-    "icp": {"patches": 6, "size": 256},
-}
-
-
-def test_lint_and_format_clean():
-    lint = subprocess.run([str(SNAKEMAKE), "--lint"], capture_output=True, text=True, cwd=REPO)
+def test_lint_and_format_clean(snakemake_bin):
+    lint = subprocess.run([str(snakemake_bin), "--lint"], capture_output=True, text=True, cwd=REPO)
     assert lint.returncode == 0 and "Congratulations" in lint.stdout + lint.stderr, lint.stdout + lint.stderr
-    fmt = subprocess.run([str(SNAKEFMT), "--check", "."], capture_output=True, text=True, cwd=REPO)
+    snakefmt = snakemake_bin.with_name("snakefmt")
+    fmt = subprocess.run([str(snakefmt), "--check", "."], capture_output=True, text=True, cwd=REPO)
     assert fmt.returncode == 0, fmt.stdout + fmt.stderr
 
 
-def test_default_config_dry_run(tmp_path):
+def test_default_config_dry_run(tmp_path, snakemake, planned_jobs):
+    """The default config's chair cloud table: the dataset, one sample job per batch of
+    chairs (category and split, at most batching.shapes_per_job shapes), the table."""
+    from partsym.config import load_config
+    from partsym.datasets.index import category_slug, plan_dataset
+    from partsym.workflow.batches import plan_batches
+
     result = snakemake(tmp_path, "-n", "results/clouds_chair.csv")
-    assert "sample" in result.stdout and "dataset" in result.stdout
+    config = load_config(REPO / "config" / "config.yaml").to_dict()  # schema defaults filled in
+    chairs = [(s.sid, category_slug(s.category), s.split) for s in plan_dataset(config["dataset"])
+              if s.category == "Chair"]  # fmt: skip
+    batches = plan_batches(chairs, config["batching"]["shapes_per_job"])
+    assert len(batches) == 2  # the 6 default chairs: train and test (no val), one batch each
+    assert planned_jobs(result.stdout) == {"dataset": 1, "sample": len(batches), "clouds_table": 1,
+                                           "total": 2 + len(batches)}  # fmt: skip
+    assert set(re.findall(r"wildcards: batch=([\w-]+)", result.stdout)) == set(batches)
 
 
-def test_invalid_config_is_rejected(tmp_path):
+def test_invalid_config_is_rejected(tmp_path, snakemake):
     result = snakemake(tmp_path, "-n", "results/x/clouds_chair.csv", config={"run": "x", "sample": {"points": -1}},
                        check=False)
-    assert result.returncode != 0 and "points" in result.stdout + result.stderr
+    out = result.stdout + result.stderr
+    # The schema's own words (jsonschema): which key, and why.
+    assert result.returncode != 0 and "['sample']['points']" in out, out[-3000:]
+    assert "-1 is less than the minimum" in out, out[-3000:]
     mismatch = {"run": "x", "patches": {"sizes": [512]}, "views": {"counts": [4]}}
     result = snakemake(tmp_path, "-n", "results/x/clouds_chair.csv", config=mismatch, check=False)
     assert result.returncode != 0 and "icp.size must be one of patches.sizes" in result.stdout + result.stderr
 
 
-def test_tiny_synthetic_run_caches_and_reuses(tmp_path):
-    snakemake(tmp_path, "results/tiny/clouds_chair.csv", "results/tiny/clouds_table.csv", config=TINY)
+@pytest.mark.slow
+def test_tiny_synthetic_run_caches_and_reuses(tmp_path, snakemake, tiny_config):
+    snakemake(tmp_path, "results/tiny/clouds_chair.csv", "results/tiny/clouds_table.csv", config=tiny_config)
     table = pd.read_csv(tmp_path / "results/tiny/clouds_chair.csv")
     assert len(table) == 2 and (table["status"] == "ok").all() and (table["points"] == 2048).all()
-    assert (table["parts"] > 1).all()
+    # Every leaf part of the generated chairs (15 and 12) is counted.
+    shapes = generated(tiny_config["dataset"])
+    assert {sid: parts for sid, parts in zip(table["sid"], table["parts"], strict=True)} == {
+        sid: len(shape.parts) for sid, shape in shapes.items() if sid.startswith("chair")
+    }
     clouds = sorted((tmp_path / "results/cache/sample").glob("*/*.npz"))
     assert len(clouds) == 4
     stamps = {p: p.stat().st_mtime_ns for p in clouds}
     # A second run has nothing to do.
-    again = snakemake(tmp_path, "-n", "results/tiny/clouds_chair.csv", config=TINY)
+    again = snakemake(tmp_path, "-n", "results/tiny/clouds_chair.csv", config=tiny_config)
     assert "Nothing to be done" in again.stdout + again.stderr
     # An overlay that changes only the run name reuses every cached artefact.
-    renamed = dict(TINY, run="tiny_renamed")
+    renamed = dict(tiny_config, run="tiny_renamed")
     snakemake(tmp_path, "results/tiny_renamed/clouds_chair.csv", config=renamed)
     assert {p: p.stat().st_mtime_ns for p in clouds} == stamps
     assert (tmp_path / "results/tiny_renamed/clouds_chair.csv").exists()
     # Changing the sample size writes new clouds under a new key, beside the old ones.
-    bigger = dict(TINY, sample={"points": 1024, "centres": 16})
+    bigger = dict(tiny_config, sample={"points": 1024, "centres": 16})
     snakemake(tmp_path, "results/tiny/clouds_chair.csv", "--forcerun", "clouds_table", config=bigger)
     assert len(list((tmp_path / "results/cache/sample").glob("*/*.npz"))) == 4 + 2
     assert {p: p.stat().st_mtime_ns for p in clouds} == stamps
 
 
-def test_tiny_patch_stage(tmp_path):
-    snakemake(tmp_path, "results/tiny/patches_chair.csv", config=TINY)
+@pytest.mark.slow
+def test_tiny_patch_stage(tmp_path, snakemake, planned_jobs, tiny_config):
+    snakemake(tmp_path, "results/tiny/patches_chair.csv", config=tiny_config)
     table = pd.read_csv(tmp_path / "results/tiny/patches_chair.csv")
     assert (table["status"] == "ok").all() and (table["patches"] == 32 * 2).all()
     train = table["split"] == "train"
@@ -104,19 +124,34 @@ def test_tiny_patch_stage(tmp_path):
     store = read_patch_store(next((tmp_path / "results/cache/patches").glob("*/*.zarr")))
     assert store.sizes == (128, 256) and store.index[256].shape == (32, 64)
     # Euclidean patches (the ablation) reuse the clouds and write beside the geodesic ones.
-    euclid = dict(TINY, run="euclid", patches=dict(TINY["patches"], method="euclidean"))
+    euclid = dict(tiny_config, run="euclid", patches=dict(tiny_config["patches"], method="euclidean"))
     result = snakemake(tmp_path, "-n", "results/euclid/patches_chair.csv", config=euclid)
-    planned = planned_jobs(result.stdout)
-    assert planned.get("patches") == 2 and "sample" not in planned and "dataset" not in planned
+    # Patches of both chair batches (train, test), views of the train batch, the table;
+    # no dataset or sample job.
+    assert planned_jobs(result.stdout) == {"patches": 2, "views": 1, "patches_table": 1, "total": 4}
 
 
-def test_tiny_annotate_stage(tmp_path):
-    config = dict(TINY, annotate={"points_per_part": 128}, icp=dict(TINY["icp"], restarts=8))
+@pytest.mark.slow
+def test_tiny_annotate_stage(tmp_path, snakemake, planned_jobs, tiny_config):
+    config = dict(tiny_config, annotate={"points_per_part": 128}, icp=dict(tiny_config["icp"], restarts=8))
     snakemake(tmp_path, "results/tiny/annotate_chair.csv", config=config)
-    table = pd.read_csv(tmp_path / "results/tiny/annotate_chair.csv")
+    table = pd.read_csv(tmp_path / "results/tiny/annotate_chair.csv").set_index("sid")
     assert (table["status"] == "ok").all() and len(table) == 2
-    assert table["delta_sym"].nunique() == 1 and (table["constructed_groups"] > 0).all()
-    assert table["precision"].between(0, 1).all() and table["recall"].between(0, 1).all()
+    assert table["delta_sym"].nunique() == 1
+    # The generator's parts and groups of copies, and the pairs of parts in those groups.
+    chairs = {sid: shape for sid, shape in generated(config["dataset"]).items() if sid.startswith("chair")}
+    for sid, shape in chairs.items():
+        row = table.loc[sid]
+        assert row["parts"] == len(shape.parts) and row["constructed_groups"] == len(shape.groups)
+        pairs = sum(len(list(itertools.combinations(g.part_ids, 2))) for g in shape.groups)
+        assert row["true_positive"] + row["false_negative"] == pairs, sid
+        assert row["recall"] == pytest.approx(row["true_positive"] / pairs)
+        assert row["precision"] == pytest.approx(
+            row["true_positive"] / (row["true_positive"] + row["false_positive"]))
+    # Copies are found (measured recall 1.0 on both chairs); near-misses merge (d_ICP is
+    # scale invariant; measured precision 0.36 and 0.86), so only recall is firm.
+    assert (table["recall"] >= 0.9).all()
+    table = table.reset_index()
     # The threshold was calibrated on train+val shapes only.
     (choice,) = (tmp_path / "results/cache/gt").glob("*/delta/chair.json")
     calibrated = json.loads(choice.read_text())
@@ -125,20 +160,18 @@ def test_tiny_annotate_stage(tmp_path):
     # A given threshold replaces calibration and needs no calibration shapes.
     given = dict(config, run="given", annotate=dict(config["annotate"], delta_sym={"Chair": 0.01}))
     result = snakemake(tmp_path, "-n", "results/given/annotate_chair.csv", config=given)
-    planned = planned_jobs(result.stdout)
-    assert "parts" not in planned and planned["gt"] == 2
+    # The threshold is written once; no part clouds or part matrices (calibration) needed.
+    assert planned_jobs(result.stdout) == {"delta_sym": 1, "gt": 2, "annotate_table": 1, "total": 4}
 
 
-def test_partnet_needs_given_delta_sym(tmp_path):
+def test_partnet_needs_given_delta_sym(tmp_path, snakemake):
     config = {"run": "pn", "dataset": {"kind": "partnet", "root": str(tmp_path), "categories": ["Chair"]}}
     result = snakemake(tmp_path, "-n", "results/pn/clouds_chair.csv", config=config, check=False)
     assert result.returncode != 0 and "annotate.delta_sym must be given" in result.stdout + result.stderr
 
 
-def test_bad_shape_is_recorded_and_skipped(tmp_path):
-    sys.path.insert(0, str(REPO / "tests" / "io"))
-    from test_partnet import write_minimal_partnet
-
+@pytest.mark.slow
+def test_bad_shape_is_recorded_and_skipped(tmp_path, snakemake, write_minimal_partnet):
     root = tmp_path / "partnet"
     write_minimal_partnet(root)
     good = root / "data_v0" / "1234"
@@ -167,29 +200,34 @@ def test_bad_shape_is_recorded_and_skipped(tmp_path):
     assert table.loc[9999, "status"] == "failed" and "data_v0/9999: no such file" in table.loc[9999, "message"]
 
 
-END_TO_END = dict(
-    TINY,
-    run="e2e",
-    dataset=dict(TINY["dataset"], per_category=3),
-    icp=dict(TINY["icp"], restarts=8),
-    annotate={"points_per_part": 128},
-    train={
-        "symcl": {"epochs": 1, "batch_size": 8},
-        "symml": {"epochs": 1, "batch_patches": 4, "batches_per_shape": 1},
-    },
-    detect={"grow_steps": 10},
-    bench={"oracle_shapes": 1, "oracle_patches": 8, "render_shapes": 1},
-)
-
-
-def test_tiny_end_to_end_benchmark(tmp_path):
+@pytest.mark.slow
+def test_tiny_end_to_end_benchmark(tmp_path, snakemake, tiny_config, read_png):
     """The main job's whole DAG on a tiny config: dataset to report."""
-    snakemake(tmp_path, "results/e2e/report.md", config=END_TO_END)
+    e2e_config = dict(
+        tiny_config,
+        run="e2e",
+        dataset=dict(tiny_config["dataset"], per_category=3),
+        icp=dict(tiny_config["icp"], restarts=8),
+        annotate={"points_per_part": 128},
+        train={
+            "symcl": {"epochs": 1, "batch_size": 8},
+            "symml": {"epochs": 1, "batch_patches": 4, "batches_per_shape": 1},
+        },
+        detect={"grow_steps": 10},
+        bench={"oracle_shapes": 1, "oracle_patches": 8, "render_shapes": 1},
+    )
+    snakemake(tmp_path, "results/e2e/report.md", config=e2e_config)
     models = ["symcl", "symml", "untrained", "descriptor", "oracle"]
+    # 3 chairs per category: one test chair (chair_0000) is benchmarked.
+    test_chairs = [sid for sid, shape in generated(e2e_config["dataset"]).items()
+                   if sid.startswith("chair") and shape.spec.split == "test"]  # fmt: skip
+    assert test_chairs == ["chair_0000"]
     for bench in ("pspsb", "psb"):
         table = pd.read_csv(tmp_path / f"results/e2e/{bench}_chair.csv")
         assert list(table["model"]) == models
         assert {"ICP", "IoU", "COV", "#Models", "gt_icp", "n_shapes_with_gt"} <= set(table.columns)
+        assert (table["n_shapes"] == len(test_chairs)).all()
+        assert (table["n_shapes_with_gt"] == len(test_chairs)).all()  # it has groups of copies
         for column in ("IoU", "COV"):
             values = table[column].dropna()
             assert ((values >= 0) & (values <= 1)).all(), (bench, column)
@@ -197,11 +235,22 @@ def test_tiny_end_to_end_benchmark(tmp_path):
         assert (table["#Models"] <= table["n_shapes"]).all()
         per_shape = pd.read_parquet(tmp_path / f"results/e2e/{bench}_chair.parquet")
         assert set(per_shape["model"]) == set(models)
+        assert set(per_shape["sid"]) == set(test_chairs)
     pspsb = pd.read_csv(tmp_path / "results/e2e/pspsb_chair.csv")
     assert pspsb["threshold"].notna().all()
     report = (tmp_path / "results/e2e/report.md").read_text()
-    assert "PSPSB" in report and "PSB" in report and "symml" in report
-    assert (tmp_path / "results/e2e/report.html").stat().st_size > 1000
+    assert "## PSPSB (pre-segmented)" in report and "## PSB (full shape)" in report
+    for model in models:
+        assert re.search(rf"^\| {model} \|", report, re.M), model
+    # Figures: a threshold sweep per model and one shape's groups (bench.render_shapes 1).
+    figures = {f"sweep_{model}___Chair.png" for model in models} | {f"groups_{test_chairs[0]}.png"}
+    assert {p.name for p in (tmp_path / "results/e2e/figures").iterdir()} == figures
+    for name in sorted(figures):
+        assert read_png(tmp_path / "results/e2e/figures" / name).distinct_colours > 100, name
+        assert f"](figures/{name})" in report, name
+    page = (tmp_path / "results/e2e/report.html").read_text()
+    # Tables: PSPSB, PSB, the sweep's choices, runtimes, parameters; every figure inlined.
+    assert page.count("<table") == 5 and page.count("data:image/png;base64,") == len(figures)
     # Every stage's artefacts are cached: a second request has nothing to do.
-    again = snakemake(tmp_path, "-n", "results/e2e/report.md", config=END_TO_END)
+    again = snakemake(tmp_path, "-n", "results/e2e/report.md", config=e2e_config)
     assert "Nothing to be done" in again.stdout + again.stderr

@@ -1,4 +1,4 @@
-# Annotate stage (SymPartNet protocol, DESIGN §5): part clouds and part d_ICP per
+# Annotate stage (SymPartNet protocol, docs/design.md §5): part clouds and part d_ICP per
 # shape, delta_sym per category (given, or calibrated on train+val against the
 # generator's constructed groups), ground-truth groups per shape.
 
@@ -18,20 +18,8 @@ rule parts:
     resources:
         mem_mb=2000,
     params:
-        # (sid, shape folder, part store, seed) per shape of the batch
-        shapes=lambda wc: [
-            (
-                sid,
-                f"{DATA_ROOT}/data_v0/{sid}",
-                artefact("parts", sid),
-                shape_seed(config["annotate"]["seed"], sid),
-            )
-            for sid in batch_sids(wc)
-        ],
-        # Only what the part store depends on: a changed param triggers a rerun.
-        points_per_part=config["annotate"]["points_per_part"],
-        max_parts=config["annotate"]["max_parts"],
-        icp={k: config["icp"][k] for k in ("restarts", "max_iter", "method", "seed")},
+        shapes=lambda wc: shape_paths(batch_sids(wc), shape=shape_dir, out=of("parts")),
+        parts=stage_params(config, "parts"),
     script:
         "../scripts/parts.py"
 
@@ -57,7 +45,7 @@ rule delta_sym:
             if given_delta_sym(wc.category) is not None
             else [artefact("parts", sid) for sid in calibration_sids_of(wc.category)]
         ),
-        grid=config["annotate"]["calibration_grid"],
+        grid=stage_params(config, "gt")["calibration_grid"],
     script:
         "../scripts/delta_sym.py"
 
@@ -75,11 +63,7 @@ rule gt:
     conda:
         ENV
     params:
-        # (sid, part store, GT record) per shape of the batch
-        shapes=lambda wc: [
-            (sid, artefact("parts", sid), artefact("gt", sid))
-            for sid in batch_sids(wc)
-        ],
+        shapes=lambda wc: shape_paths(batch_sids(wc), parts=of("parts"), out=of("gt")),
         category=lambda wc: CATEGORY_BY_SLUG[batch_category(wc)],
     script:
         "../scripts/gt.py"

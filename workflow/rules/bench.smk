@@ -1,4 +1,4 @@
-# Benchmark stage (DESIGN §5): PSPSB and PSB tables per category, one row per model.
+# Benchmark stage (docs/design.md §5): PSPSB and PSB tables per category, one row per model.
 
 
 rule pspsb:
@@ -26,7 +26,7 @@ rule pspsb:
         },
         calibration=lambda wc: bench_entries(wc.category, ("train", "val")),
         test=lambda wc: bench_entries(wc.category, ("test",)),
-        bench=config["bench"],
+        bench=stage_params(config, "pspsb"),
     script:
         "../scripts/pspsb.py"
 
@@ -49,7 +49,7 @@ rule psb:
     params:
         category=lambda wc: CATEGORY_BY_SLUG[wc.category],
         detections=lambda wc: psb_entries(wc.category),
-        grown=config["detect"]["grow"],
+        psb=stage_params(config, "psb"),
     script:
         "../scripts/psb.py"
 
@@ -91,11 +91,6 @@ rule report:
             ]
         ),
         out_dir=lambda wc, output: os.path.dirname(output.markdown) or ".",
-        settings={
-            "run": config["run"],
-            "grow_delta": config["detect"]["grow_delta"],
-            "delta_sim": config["detect"]["delta_sim"],
-            "bench": config["bench"],
-        },
+        settings=stage_params(config, "report"),
     script:
         "../scripts/report.py"

@@ -12,56 +12,42 @@ os.environ.update(
 )
 sys.path.insert(0, SRC_DIR)
 
+from partsym.config import Config  # noqa: E402
 from partsym.workflow.batches import BATCH_PATTERN, plan_batches  # noqa: E402
+from partsym.workflow.batches import ShapePaths  # noqa: E402
 from partsym.datasets.index import category_slug, plan_dataset  # noqa: E402
 from partsym.errors import InputError  # noqa: E402
-from partsym.workflow.keys import derive_seed, stage_key  # noqa: E402
+from partsym.workflow.keys import cache_keys, stage_params  # noqa: E402
 
 ENV = "../../envs/partsym.yaml"
 RUN_DIR = "results" if config["run"] == "default" else f"results/{config['run']}"
 CACHE = "results/cache"
 LOGS = "results/logs"
 
-DATA_KEY = stage_key("data", config["dataset"])
-SAMPLE_KEY = stage_key("sample", config["sample"], DATA_KEY)
-PATCH_KEY = stage_key("patches", config["patches"], SAMPLE_KEY)
-VIEW_KEY = stage_key("views", config["views"], PATCH_KEY)
-# row_block only decides how often progress is saved, not the result.
-ICP_KEY = stage_key(
-    "icp", {k: v for k, v in config["icp"].items() if k != "row_block"}, PATCH_KEY
-)
+# The rules the schema cannot say (icp.size one of patches.sizes, ...).
+try:
+    Config.from_dict(config)
+except InputError as error:
+    raise WorkflowError(str(error))
 
-# Part clouds and the part x part d_ICP matrix of every shape (annotate stage);
-# shapes with more than max_parts parts are skipped, so max_parts belongs here.
-PARTS_KEY = stage_key(
-    "parts",
-    {k: config["annotate"][k] for k in ("points_per_part", "max_parts", "seed")}
-    | {
-        "icp": {k: config["icp"][k] for k in ("restarts", "max_iter", "method", "seed")}
-    },
-    DATA_KEY,
-)
+# Each stage's parameters come from one table (partsym.workflow.keys.STAGE_PARAMS):
+# the same dict names its cache folder and is its rule's params, so a rule reruns
+# exactly when its key changes. Operational settings (icp.row_block,
+# detect.batch_size) are in neither: the shims read them from snakemake.config.
+KEYS = cache_keys(config)
+DATA_KEY = KEYS["data"]
+SAMPLE_KEY = KEYS["sample"]
+PATCH_KEY = KEYS["patches"]
+VIEW_KEY = KEYS["views"]
+ICP_KEY = KEYS["icp"]
+# Part clouds and the part x part d_ICP matrix of every shape (annotate stage).
+PARTS_KEY = KEYS["parts"]
 # Ground-truth groups: the thresholds (given or calibrated) decide them.
-GT_KEY = stage_key(
-    "gt",
-    {k: config["annotate"][k] for k in ("delta_sym", "calibration_grid")},
-    PARTS_KEY,
-)
+GT_KEY = KEYS["gt"]
 # Encoders. Validation reads the val split's ICP matrices, so ICP_KEY is upstream of both.
-TRAIN_COMMON = {
-    k: config["train"][k] for k in ("device", "seed", "encoder", "checkpoint_every")
-}
-SYMCL_KEY = stage_key(
-    "symcl", TRAIN_COMMON | {"symcl": config["train"]["symcl"]}, VIEW_KEY + ICP_KEY
-)
-SYMML_KEY = stage_key(
-    "symml",
-    TRAIN_COMMON | {"symml": config["train"]["symml"]},
-    ICP_KEY + (SYMCL_KEY if config["train"]["symml"]["init"] == "symcl" else ""),
-)
-UNTRAINED_KEY = stage_key(
-    "untrained", {k: TRAIN_COMMON[k] for k in ("seed", "encoder")}
-)
+SYMCL_KEY = KEYS["symcl"]
+SYMML_KEY = KEYS["symml"]
+UNTRAINED_KEY = KEYS["untrained"]
 MODEL_KEYS = {"symcl": SYMCL_KEY, "symml": SYMML_KEY, "untrained": UNTRAINED_KEY}
 
 
@@ -69,27 +55,6 @@ def model_path(name):
     """The encoder file of a trained (or untrained) model of this config."""
     return f"{CACHE}/models/{name}/{MODEL_KEYS[name]}/encoder.pt"
 
-
-if len(config["views"]["counts"]) != len(config["patches"]["sizes"]):
-    raise WorkflowError("views.counts needs one entry per patches.sizes entry")
-if config["icp"]["size"] not in config["patches"]["sizes"]:
-    raise WorkflowError("icp.size must be one of patches.sizes")
-if config["icp"]["patches"] > config["sample"]["centres"]:
-    raise WorkflowError("icp.patches may not exceed sample.centres")
-if max(config["patches"]["sizes"]) > config["sample"]["points"]:
-    raise WorkflowError("patches.sizes may not exceed sample.points")
-
-if config["dataset"]["kind"] != "synthetic":
-    missing = [
-        c
-        for c in config["dataset"]["categories"]
-        if config["annotate"]["delta_sym"].get(c) is None
-    ]
-    if missing:
-        raise WorkflowError(
-            f"annotate.delta_sym must be given for {missing}: without the generator's "
-            "constructed groups the ground-truth threshold cannot be calibrated"
-        )
 
 DATA_DIR = f"{CACHE}/data/{DATA_KEY}"
 if config["dataset"]["kind"] == "synthetic":
@@ -140,6 +105,24 @@ def artefact(stage, sid):
     return f"{folder}/{sid}{ext}"
 
 
+def of(stage):
+    """sid -> the shape's artefact of a per-shape stage (a field of shape_paths)."""
+    return lambda sid: artefact(stage, sid)
+
+
+def shape_dir(sid):
+    """The shape's folder in the dataset (a field of shape_paths)."""
+    return f"{DATA_ROOT}/data_v0/{sid}"
+
+
+def shape_paths(sids, **fields):
+    """A ShapePaths per shape (partsym.workflow.batches), each field sid -> path."""
+    return [
+        ShapePaths(sid, **{name: path(sid) for name, path in fields.items()})
+        for sid in sids
+    ]
+
+
 def manifest_pattern(stage):
     """The declared output of a per-shape stage's batch job, with a {batch} wildcard."""
     return f"{STAGE_DIRS[stage][0]}/batches/{{batch}}.json"
@@ -187,10 +170,6 @@ def train_sids_of(category_slug_name):
     return sids_of(category_slug_name, splits=("train",))
 
 
-def shape_seed(seed, sid):
-    return derive_seed(seed, sid)
-
-
 def split_sids(*splits):
     """Shape ids of every configured category in the given splits."""
     return [s.sid for s in SHAPES if s.split in splits]
@@ -224,15 +203,15 @@ ENCODER_MODELS = [m for m in config["bench"]["models"] if m in MODEL_KEYS]
 
 
 def bench_entries(category_slug_name, splits):
-    """(sid, split, part store, gt record) of a category's shapes in ``splits``."""
+    """ShapePaths (split, parts, gt) of a category's shapes in ``splits``."""
     return [
-        (
-            s,
-            SHAPE_BY_SID[s].split,
-            artefact("parts", s),
-            artefact("gt", s),
+        ShapePaths(
+            sid,
+            split=SHAPE_BY_SID[sid].split,
+            parts=artefact("parts", sid),
+            gt=artefact("gt", sid),
         )
-        for s in sids_of(category_slug_name, splits=splits)
+        for sid in sids_of(category_slug_name, splits=splits)
     ]
 
 
@@ -251,18 +230,15 @@ def psb_test_sids(category_slug_name, model):
 
 
 def psb_entries(category_slug_name):
-    """Model -> (sid, cloud, part store, gt record, detection record) per test shape."""
+    """Model -> ShapePaths (cloud, parts, gt, detection record) per test shape."""
     return {
-        model: [
-            (
-                sid,
-                artefact("sample", sid),
-                artefact("parts", sid),
-                artefact("gt", sid),
-                detect_artefact(DETECTION_STAGE, model, sid),
-            )
-            for sid in psb_test_sids(category_slug_name, model)
-        ]
+        model: shape_paths(
+            psb_test_sids(category_slug_name, model),
+            cloud=of("sample"),
+            parts=of("parts"),
+            gt=of("gt"),
+            detection=detected(DETECTION_STAGE, model),
+        )
         for model in config["bench"]["models"]
     }
 
@@ -271,23 +247,25 @@ REPORT_SLUGS = [category_slug(c) for c in config["bench"]["report_categories"]]
 
 
 def report_categories():
-    """Per report category: its tables and the shapes to render."""
+    """Per report category: its tables and the shapes to render (ShapePaths: cloud,
+    gt, and the detection record of every model that ran on the shape)."""
     entries = {}
     for slug in REPORT_SLUGS:
         detections = psb_entries(slug)
-        renders = []
-        for sid in test_sids_of(slug)[: config["bench"]["render_shapes"]]:
-            paths = {
-                m: e[4] for m, rows in detections.items() for e in rows if e[0] == sid
-            }
-            renders.append(
-                (
-                    sid,
-                    artefact("sample", sid),
-                    artefact("gt", sid),
-                    paths,
-                )
+        renders = [
+            ShapePaths(
+                sid,
+                cloud=artefact("sample", sid),
+                gt=artefact("gt", sid),
+                detections={
+                    model: e.detection
+                    for model, rows in detections.items()
+                    for e in rows
+                    if e.sid == sid
+                },
             )
+            for sid in test_sids_of(slug)[: config["bench"]["render_shapes"]]
+        ]
         entries[CATEGORY_BY_SLUG[slug]] = {
             "pspsb": f"{RUN_DIR}/pspsb_{slug}.csv",
             "psb": f"{RUN_DIR}/psb_{slug}.csv",
@@ -325,6 +303,11 @@ def detect_dir(stage, model):
 def detect_artefact(stage, model, sid):
     """One test shape's artefact of a detection stage and model."""
     return f"{detect_dir(stage, model)}/{sid}{DETECT_EXTENSIONS[stage]}"
+
+
+def detected(stage, model):
+    """sid -> the shape's artefact of a detection stage (a field of shape_paths)."""
+    return lambda sid: detect_artefact(stage, model, sid)
 
 
 def detect_manifests(stage, model, sids):

@@ -9,7 +9,7 @@ rule dataset:
     conda:
         ENV
     params:
-        dataset=config["dataset"],
+        dataset=stage_params(config, "data"),
         root=DATA_ROOT,
     script:
         "../scripts/dataset.py"

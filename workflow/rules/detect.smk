@@ -3,17 +3,13 @@
 # (the hand-crafted baseline, no file). Artefacts: {CACHE}/<stage>/{model}/<key>/,
 # the key covering the stage's detect parameters and everything upstream: one file
 # per shape (detect_artefact) and one manifest per batch job (detect_manifests).
-from partsym.workflow.detect_jobs import DETECT_MODELS, checked_key, detect_stage_keys
+# The parameters of each stage (and so its key and its rule's params) come from
+# partsym.workflow.keys.STAGE_PARAMS; detect.batch_size (patches per encoder call)
+# is operational: embed.py reads it from snakemake.config.
+from partsym.workflow.detect_jobs import DETECT_MODELS, checked_key
+from partsym.workflow.keys import detect_keys
 
-DETECT = config["detect"]
-# The ICP oracle clusters the d_ICP matrix of the first bench.oracle_patches patches
-# of size icp.size (O(n^2) ICP runs, so only a subset of the patches).
-ORACLE = {
-    "patches": config["bench"]["oracle_patches"],
-    "size": config["icp"]["size"],
-    "icp": {k: config["icp"][k] for k in ("restarts", "max_iter", "method", "seed")},
-}
-DETECT_KEYS = detect_stage_keys(DETECT, PATCH_KEY, MODEL_KEYS, ORACLE)
+DETECT_KEYS = detect_keys(config, PATCH_KEY, MODEL_KEYS, DETECT_MODELS)
 
 
 wildcard_constraints:
@@ -37,21 +33,16 @@ rule embed:
     resources:
         mem_mb=3000,
     params:
-        # (sid, cloud, patch store, embeddings) per shape
-        shapes=lambda wc: [
-            (
-                sid,
-                artefact("sample", sid),
-                artefact("patches", sid),
-                detect_artefact("embed", wc.model, sid),
-            )
-            for sid in detect_sids(wc)
-        ],
+        shapes=lambda wc: shape_paths(
+            detect_sids(wc),
+            cloud=of("sample"),
+            patches=of("patches"),
+            out=detected("embed", wc.model),
+        ),
         model=lambda wc, input: (
             "descriptor" if wc.model == "descriptor" else input.model[0]
         ),
         key=lambda wc: checked_key(DETECT_KEYS, "embed", wc),
-        batch_size=DETECT["batch_size"],
     script:
         "../scripts/embed.py"
 
@@ -74,18 +65,14 @@ rule cluster:
     resources:
         mem_mb=2000,
     params:
-        # (sid, embeddings, patch store, clusters) per shape
-        shapes=lambda wc: [
-            (
-                sid,
-                detect_artefact("embed", wc.model, sid),
-                artefact("patches", sid),
-                detect_artefact("clusters", wc.model, sid),
-            )
-            for sid in detect_sids(wc)
-        ],
+        shapes=lambda wc: shape_paths(
+            detect_sids(wc),
+            embed=detected("embed", wc.model),
+            patches=of("patches"),
+            out=detected("clusters", wc.model),
+        ),
         key=lambda wc: checked_key(DETECT_KEYS, "clusters", wc),
-        hdbscan=DETECT["hdbscan"],
+        hdbscan=stage_params(config, "cluster"),
     script:
         "../scripts/cluster.py"
 
@@ -106,19 +93,15 @@ rule verify:
     resources:
         mem_mb=2000,
     params:
-        # (sid, cloud, patch store, clusters, symmetries) per shape
-        shapes=lambda wc: [
-            (
-                sid,
-                artefact("sample", sid),
-                artefact("patches", sid),
-                detect_artefact("clusters", wc.model, sid),
-                detect_artefact("symmetries", wc.model, sid),
-            )
-            for sid in detect_sids(wc)
-        ],
+        shapes=lambda wc: shape_paths(
+            detect_sids(wc),
+            cloud=of("sample"),
+            patches=of("patches"),
+            clusters=detected("clusters", wc.model),
+            out=detected("symmetries", wc.model),
+        ),
         key=lambda wc: checked_key(DETECT_KEYS, "symmetries", wc),
-        detect=DETECT,
+        verify=stage_params(config, "verify"),
     script:
         "../scripts/verify.py"
 
@@ -139,18 +122,14 @@ rule grow:
     resources:
         mem_mb=2000,
     params:
-        # (sid, cloud, symmetries, grown regions) per shape
-        shapes=lambda wc: [
-            (
-                sid,
-                artefact("sample", sid),
-                detect_artefact("symmetries", wc.model, sid),
-                detect_artefact("grown", wc.model, sid),
-            )
-            for sid in detect_sids(wc)
-        ],
+        shapes=lambda wc: shape_paths(
+            detect_sids(wc),
+            cloud=of("sample"),
+            symmetries=detected("symmetries", wc.model),
+            out=detected("grown", wc.model),
+        ),
         key=lambda wc: checked_key(DETECT_KEYS, "grown", wc),
-        detect=DETECT,
+        grow=stage_params(config, "grow"),
     script:
         "../scripts/grow.py"
 
@@ -172,18 +151,13 @@ rule oracle_cluster:
     resources:
         mem_mb=2000,
     params:
-        # (sid, cloud, patch store, clusters) per shape
-        shapes=lambda wc: [
-            (
-                sid,
-                artefact("sample", sid),
-                artefact("patches", sid),
-                detect_artefact("clusters", wc.model, sid),
-            )
-            for sid in detect_sids(wc)
-        ],
+        shapes=lambda wc: shape_paths(
+            detect_sids(wc),
+            cloud=of("sample"),
+            patches=of("patches"),
+            out=detected("clusters", wc.model),
+        ),
         key=lambda wc: checked_key(DETECT_KEYS, "clusters", wc),
-        hdbscan=DETECT["hdbscan"],
-        oracle=ORACLE,
+        oracle=stage_params(config, "oracle_cluster"),
     script:
         "../scripts/oracle_cluster.py"

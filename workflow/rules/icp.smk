@@ -20,17 +20,12 @@ rule icp:
     resources:
         mem_mb=2000,
     params:
-        # (sid, cloud, patch store, ICP store) per shape of the batch
-        shapes=lambda wc: [
-            (
-                sid,
-                artefact("sample", sid),
-                artefact("patches", sid),
-                artefact("icp", sid),
-            )
-            for sid in batch_sids(wc)
-        ],
-        icp=config["icp"],
+        shapes=lambda wc: shape_paths(
+            batch_sids(wc), cloud=of("sample"), patches=of("patches"), out=of("icp")
+        ),
+        # Not icp.row_block (how often progress is saved): icp.py reads it from
+        # snakemake.config, so changing it reruns nothing.
+        icp=stage_params(config, "icp"),
         key=ICP_KEY,
     script:
         "../scripts/icp.py"

@@ -17,14 +17,10 @@ rule patches:
     resources:
         mem_mb=2000,
     params:
-        # (sid, cloud, patch store) per shape of the batch
-        shapes=lambda wc: [
-            (sid, artefact("sample", sid), artefact("patches", sid))
-            for sid in batch_sids(wc)
-        ],
-        method=config["patches"]["method"],
-        sizes=config["patches"]["sizes"],
-        n_fps=config["patches"]["points_per_patch"],
+        shapes=lambda wc: shape_paths(
+            batch_sids(wc), cloud=of("sample"), out=of("patches")
+        ),
+        patches=stage_params(config, "patches"),
         key=PATCH_KEY,
     script:
         "../scripts/patches.py"
@@ -45,23 +41,12 @@ rule views:
     resources:
         mem_mb=2000,
     params:
-        # (sid, cloud, view store, seed) per shape of the batch
-        shapes=lambda wc: [
-            (
-                sid,
-                artefact("sample", sid),
-                artefact("views", sid),
-                shape_seed(config["views"]["seed"], sid),
-            )
-            for sid in batch_sids(wc)
-        ],
-        method=config["patches"]["method"],
-        sizes=config["patches"]["sizes"],
-        n_fps=config["patches"]["points_per_patch"],
-        counts=config["views"]["counts"],
-        offset=config["views"]["offset"],
-        anisotropic=config["views"]["anisotropic"],
-        reflection=config["views"]["reflection"],
+        shapes=lambda wc: shape_paths(
+            batch_sids(wc), cloud=of("sample"), out=of("views")
+        ),
+        # The views are cut as the patches are (method, sizes, points per patch).
+        patches=stage_params(config, "patches"),
+        views=stage_params(config, "views"),
         key=VIEW_KEY,
     script:
         "../scripts/views.py"

@@ -17,18 +17,8 @@ rule sample:
     resources:
         mem_mb=2000,
     params:
-        # (sid, shape folder, cloud, seed) per shape of the batch
-        shapes=lambda wc: [
-            (
-                sid,
-                f"{DATA_ROOT}/data_v0/{sid}",
-                artefact("sample", sid),
-                shape_seed(config["sample"]["seed"], sid),
-            )
-            for sid in batch_sids(wc)
-        ],
-        points=config["sample"]["points"],
-        centres=config["sample"]["centres"],
+        shapes=lambda wc: shape_paths(batch_sids(wc), shape=shape_dir, out=of("sample")),
+        sample=stage_params(config, "sample"),
     script:
         "../scripts/sample.py"
 

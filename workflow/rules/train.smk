@@ -13,11 +13,9 @@ VAL_INPUTS = (
     + manifests("patches", VAL_SIDS)
     + manifests("icp", VAL_SIDS)
 )
-# (cloud, patch store, ICP store) per val shape
-VAL_SHAPES = [
-    (artefact("sample", s), artefact("patches", s), artefact("icp", s))
-    for s in VAL_SIDS
-]
+VAL_SHAPES = shape_paths(
+    VAL_SIDS, cloud=of("sample"), patches=of("patches"), icp=of("icp")
+)
 
 
 rule train_symcl:
@@ -41,7 +39,7 @@ rule train_symcl:
     params:
         views=[artefact("views", s) for s in TRAIN_SIDS],
         validation=VAL_SHAPES,
-        train=config["train"],
+        train=stage_params(config, "symcl"),
     script:
         "../scripts/train_symcl.py"
 
@@ -74,13 +72,11 @@ rule train_symml:
     resources:
         mem_mb=4000,
     params:
-        # (cloud, patch store, ICP store) per training shape
-        shapes=[
-            (artefact("sample", s), artefact("patches", s), artefact("icp", s))
-            for s in TRAIN_SIDS
-        ],
+        shapes=shape_paths(
+            TRAIN_SIDS, cloud=of("sample"), patches=of("patches"), icp=of("icp")
+        ),
         validation=VAL_SHAPES,
-        train=config["train"],
+        train=stage_params(config, "symml"),
     script:
         "../scripts/train_symml.py"
 
@@ -95,6 +91,6 @@ rule untrained_model:
     resources:
         mem_mb=1000,
     params:
-        train=config["train"],
+        train=stage_params(config, "untrained"),
     script:
         "../scripts/untrained_model.py"

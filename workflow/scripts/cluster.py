@@ -10,7 +10,7 @@ snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
 hdbscan = dict(snakemake.params.hdbscan)
 tasks = [
-    BatchTask(sid, out, partial(cluster_job, embed, patches, out, hdbscan=hdbscan))
-    for sid, embed, patches, out in snakemake.params.shapes
+    BatchTask(s.sid, s.out, partial(cluster_job, s.embed, s.patches, s.out, hdbscan=hdbscan))
+    for s in snakemake.params.shapes
 ]
 run_batch(snakemake.output.manifest, tasks, workers=snakemake.threads)

@@ -13,10 +13,11 @@ from partsym.workflow.logs import log_to_file  # noqa: E402
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-params = snakemake.params
+# Patches per encoder call bound memory, not the embeddings: from the config, not a
+# rule param, so that changing it reruns nothing.
+options = dict(model=snakemake.params.model, batch_size=snakemake.config["detect"]["batch_size"])
 tasks = [
-    BatchTask(sid, out, partial(embed_job, cloud, patches, out, model=params.model,
-                                batch_size=params.batch_size))
-    for sid, cloud, patches, out in params.shapes
-]  # fmt: skip
+    BatchTask(s.sid, s.out, partial(embed_job, s.cloud, s.patches, s.out, **options))
+    for s in snakemake.params.shapes
+]
 run_batch(snakemake.output.manifest, tasks)

@@ -8,9 +8,9 @@ from partsym.workflow.logs import log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-options = dict(params=dict(snakemake.params.detect), n_jobs=snakemake.threads)
+options = dict(params=dict(snakemake.params.grow), n_jobs=snakemake.threads)
 tasks = [
-    BatchTask(sid, out, partial(grow_job, cloud, symmetries, out, **options))
-    for sid, cloud, symmetries, out in snakemake.params.shapes
+    BatchTask(s.sid, s.out, partial(grow_job, s.cloud, s.symmetries, s.out, **options))
+    for s in snakemake.params.shapes
 ]
 run_batch(snakemake.output.manifest, tasks)

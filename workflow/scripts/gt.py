@@ -8,11 +8,10 @@ from partsym.workflow.logs import log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-params = snakemake.params
+category = snakemake.params.category
 delta = snakemake.input.delta[0]
 tasks = [
-    BatchTask(sid, record, partial(gt_job, parts, delta, record, sid=sid,
-                                   category=params.category))
-    for sid, parts, record in params.shapes
-]  # fmt: skip
+    BatchTask(s.sid, s.out, partial(gt_job, s.parts, delta, s.out, sid=s.sid, category=category))
+    for s in snakemake.params.shapes
+]
 run_batch(snakemake.output.manifest, tasks)

@@ -9,10 +9,10 @@ from partsym.workflow.logs import log_to_file
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
 oracle = snakemake.params.oracle
-options = dict(hdbscan=dict(snakemake.params.hdbscan), n_patches=oracle["patches"],
+options = dict(hdbscan=dict(oracle["hdbscan"]), n_patches=oracle["patches"],
                size=oracle["size"], icp=dict(oracle["icp"]), n_jobs=snakemake.threads)  # fmt: skip
 tasks = [
-    BatchTask(sid, out, partial(oracle_cluster_job, cloud, patches, out, **options))
-    for sid, cloud, patches, out in snakemake.params.shapes
+    BatchTask(s.sid, s.out, partial(oracle_cluster_job, s.cloud, s.patches, s.out, **options))
+    for s in snakemake.params.shapes
 ]
 run_batch(snakemake.output.manifest, tasks)

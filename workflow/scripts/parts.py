@@ -4,16 +4,18 @@ from functools import partial
 
 from partsym.workflow.annotate_jobs import parts_job
 from partsym.workflow.batches import BatchTask, run_batch
+from partsym.workflow.keys import derive_seed
 from partsym.workflow.logs import log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-params = snakemake.params
-options = dict(points_per_part=params.points_per_part, max_parts=params.max_parts,
-               icp=params.icp, n_jobs=snakemake.threads)  # fmt: skip
+parts = snakemake.params.parts
+options = dict(points_per_part=parts["points_per_part"], max_parts=parts["max_parts"],
+               icp=parts["icp"], n_jobs=snakemake.threads)  # fmt: skip
 # One shape at a time: each part matrix already uses every thread of the job.
 tasks = [
-    BatchTask(sid, store, partial(parts_job, shape, store, seed=seed, **options))
-    for sid, shape, store, seed in params.shapes
-]
+    BatchTask(s.sid, s.out, partial(parts_job, s.shape, s.out,
+                                    seed=derive_seed(parts["seed"], s.sid), **options))
+    for s in snakemake.params.shapes
+]  # fmt: skip
 run_batch(snakemake.output.manifest, tasks)

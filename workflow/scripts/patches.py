@@ -8,10 +8,11 @@ from partsym.workflow.patch_jobs import patch_job
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-params = snakemake.params
+patches = snakemake.params.patches
+options = dict(method=patches["method"], sizes=patches["sizes"],
+               n_fps=patches["points_per_patch"], key=snakemake.params.key)  # fmt: skip
 tasks = [
-    BatchTask(sid, store, partial(patch_job, cloud, store, method=params.method,
-                                  sizes=params.sizes, n_fps=params.n_fps, key=params.key))
-    for sid, cloud, store in params.shapes
-]  # fmt: skip
+    BatchTask(s.sid, s.out, partial(patch_job, s.cloud, s.out, **options))
+    for s in snakemake.params.shapes
+]
 run_batch(snakemake.output.manifest, tasks, workers=snakemake.threads)

@@ -7,8 +7,11 @@ snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
 psb_job(
     snakemake.params.category,
-    {model: [tuple(e) for e in entries] for model, entries in snakemake.params.detections.items()},
-    grown=snakemake.params.grown,
+    {
+        model: [(s.sid, s.cloud, s.parts, s.gt, s.detection) for s in shapes]
+        for model, shapes in snakemake.params.detections.items()
+    },
+    grown=snakemake.params.psb["grown"],
     table=snakemake.output.table,
     per_shape=snakemake.output.per_shape,
 )

@@ -15,7 +15,7 @@ from partsym.workflow.logs import log_to_file  # noqa: E402
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
 params = snakemake.params
-validation = load_icp_shapes([tuple(shape) for shape in params.validation])
+validation = load_icp_shapes([(s.cloud, s.patches, s.icp) for s in params.validation])
 train_symcl(
     read_view_stores(params.views),
     os.path.dirname(snakemake.output.encoder),

@@ -12,8 +12,10 @@ from partsym.workflow.logs import log_to_file  # noqa: E402
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
 params = snakemake.params
-shapes = load_icp_shapes([tuple(shape) for shape in params.shapes])
-validation = load_icp_shapes([tuple(shape) for shape in params.validation])
+shapes, validation = (
+    load_icp_shapes([(s.cloud, s.patches, s.icp) for s in group])
+    for group in (params.shapes, params.validation)
+)
 train_symml(
     shapes,
     os.path.dirname(snakemake.output.encoder),

@@ -8,10 +8,10 @@ from partsym.workflow.logs import log_to_file
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-options = dict(params=dict(snakemake.params.detect), model=snakemake.wildcards.model,
+options = dict(params=dict(snakemake.params.verify), model=snakemake.wildcards.model,
                n_jobs=snakemake.threads)  # fmt: skip
 tasks = [
-    BatchTask(sid, out, partial(verify_job, cloud, patches, clusters, out, **options))
-    for sid, cloud, patches, clusters, out in snakemake.params.shapes
+    BatchTask(s.sid, s.out, partial(verify_job, s.cloud, s.patches, s.clusters, s.out, **options))
+    for s in snakemake.params.shapes
 ]
 run_batch(snakemake.output.manifest, tasks)

@@ -3,17 +3,20 @@
 from functools import partial
 
 from partsym.workflow.batches import BatchTask, run_batch
+from partsym.workflow.keys import derive_seed
 from partsym.workflow.logs import log_to_file
 from partsym.workflow.patch_jobs import view_job
 
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
-params = snakemake.params
-options = dict(method=params.method, sizes=params.sizes, counts=params.counts,
-               n_fps=params.n_fps, offset=params.offset, anisotropic=params.anisotropic,
-               reflection=params.reflection, key=params.key)  # fmt: skip
+patches, views = snakemake.params.patches, snakemake.params.views
+options = dict(method=patches["method"], sizes=patches["sizes"], counts=views["counts"],
+               n_fps=patches["points_per_patch"], offset=views["offset"],
+               anisotropic=views["anisotropic"], reflection=views["reflection"],
+               key=snakemake.params.key)  # fmt: skip
 tasks = [
-    BatchTask(sid, store, partial(view_job, cloud, store, seed=seed, **options))
-    for sid, cloud, store, seed in params.shapes
-]
+    BatchTask(s.sid, s.out, partial(view_job, s.cloud, s.out,
+                                    seed=derive_seed(views["seed"], s.sid), **options))
+    for s in snakemake.params.shapes
+]  # fmt: skip
 run_batch(snakemake.output.manifest, tasks, workers=snakemake.threads)

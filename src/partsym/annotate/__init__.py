@@ -1,4 +1,4 @@
-"""Part-level ground truth (DESIGN §5): part clouds and part d_ICP (:mod:`.parts`),
+"""Part-level ground truth (docs/design.md §5): part clouds and part d_ICP (:mod:`.parts`),
 threshold groups, delta_sym calibration and agreement scores (:mod:`.groups`).
 """
 

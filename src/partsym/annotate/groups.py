@@ -1,4 +1,18 @@
-"""TODO module docstring.
+"""Ground-truth groups of parts, δ_sym calibration, and agreement scores.
+
+Two leaf parts are symmetric when their d_ICP is at most a per-category threshold
+δ_sym; the ground-truth groups are the connected components with at least two
+parts of that relation (:func:`threshold_groups`, on a ``(P, P)`` distance
+matrix). On the synthetic dataset the constructed groups (``gt_groups.json``) are
+known too, so δ_sym can be calibrated against them on a calibration split
+(:func:`calibrate_threshold`: the best pooled pairwise F1, from
+:func:`pair_scores` / :class:`PairScores`) and the two ground truths compared on
+the test split.
+
+After :func:`partsym.annotate.parts.annotate_parts` (per shape), the ``annotate``
+stage runs :func:`choose_delta_sym` (per category, on the calibration shapes only:
+the configured value, or a calibrated one) and :func:`ground_truth` (per shape: the
+``gt/{sid}.json`` record of the groups at that threshold).
 """
 
 from __future__ import annotations
@@ -169,8 +183,11 @@ def choose_delta_sym(
         )
     grid = {"start": 5e-4, "stop": 5e-2, "num": 25} | dict(grid or {})
     candidates = np.geomspace(grid["start"], grid["stop"], int(grid["num"]))
+    # The `is not None` filters repeat the checks above (no-ops), for the type checker.
     threshold, sweep = calibrate_threshold(
-        [p.matrix for p in usable], [p.constructed for p in usable], candidates
+        [p.matrix for p in usable if p.matrix is not None],
+        [p.constructed for p in usable if p.constructed is not None],
+        candidates,
     )
     return {
         "category": category,

@@ -1,15 +1,15 @@
-"""Part-level symmetry ground truth (the SymPartNet protocol, DESIGN §5).
+"""Part clouds and part d_ICP of one shape (the ``parts`` step of the ``annotate`` stage).
 
-Two leaf parts are symmetric when their d_ICP is at most a per-category
-threshold δ_sym; the ground-truth groups are the connected components with at
-least two parts of that relation. On the synthetic dataset the constructed groups
-(``gt_groups.json``) are known too, so δ_sym can be calibrated against them on a
-calibration split and the two ground truths compared on the test split.
-
-The ``annotate`` workflow stage runs in three steps: :func:`annotate_parts` (per
-shape: part clouds and their d_ICP matrix, stored with :func:`save_part_set`),
-:func:`choose_delta_sym` (per category, on the calibration shapes only) and
-:func:`ground_truth` (per shape: the groups at that threshold).
+The ground truth follows the SymPartNet protocol (docs/design.md §5): two leaf parts
+are symmetric when their d_ICP is at most a per-category threshold δ_sym
+(:mod:`partsym.annotate.groups`). This module computes what that relation needs.
+:func:`sample_part_clouds` samples every leaf part on its own, area-uniformly (so a
+handle gets as many points as a seat); :func:`annotate_parts` returns a
+:class:`PartSet` with the part clouds ``(P, n, 3)``, the part d_ICP matrix ``(P, P)``
+(not computed for shapes with more than ``max_parts`` parts, which are skipped)
+and, on the synthetic dataset, the generator's constructed groups
+(:func:`constructed_groups`, from ``gt_groups.json``). The part store is written and
+read by :mod:`partsym.io.artefacts`.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ def sample_part_clouds(
     list of (points_per_part, 3) float64
         One cloud per part, in ``shape.part_names`` order, in input coordinates.
     """
-    if not shape.is_mesh or not shape.part_names:
+    if shape.faces is None or not shape.part_names:  # not shape.is_mesh, spelt to narrow
         raise InputError(shape.source, "part annotation needs a segmented mesh")
     rng = np.random.default_rng(seed)
     clouds = []

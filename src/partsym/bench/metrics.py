@@ -1,26 +1,20 @@
-"""Benchmark metrics and tables: PSPSB and PSB (paper §4.1, DESIGN §5).
+"""Per-shape benchmark metrics shared by PSPSB and PSB (paper §4.1, docs/design.md §5).
 
 Both benchmarks compare *predicted* symmetry groups with *ground-truth* groups of
-one shape, each group a set of point indices into one evaluation cloud:
-
-* **PSPSB** (pre-segmented): parts are grouped by thresholding a part x part
-  distance (cosine distance of part embeddings, or d_ICP for the oracle); a
-  group's points are the IoU points (a 2^12 farthest point sample of the merged
-  part clouds) that belong to its parts.
-* **PSB** (full shape): a detected symmetry's points are the union of its
-  (grown) regions in the sampled cloud; a ground-truth group's points are the
-  cloud points whose part is in the group.
-
-Per shape (paper eqs. 11-13), with ``S_P`` the predicted and ``S_GT`` the true
-groups:
+one shape, each group a set of point indices into one evaluation cloud
+(:mod:`.pspsb` and :mod:`.psb` say which cloud, and how groups become point sets).
+Per shape (paper eqs. 11-13, :func:`shape_metrics` -> :class:`ShapeMetrics`), with
+``S_P`` the predicted and ``S_GT`` the true groups:
 
 * ICP = mean over ``S_P`` of the group's largest pairwise d_ICP,
-* IoU = mean over ``S_P`` of the best IoU with a group of ``S_GT``,
+* IoU = mean over ``S_P`` of the best IoU with a group of ``S_GT``
+  (:func:`iou_matrix`),
 * COV = (number of distinct true groups that are the best match of some
   prediction) / ``|S_GT|``.
 
 A model's row averages these over the shapes with at least one prediction;
-#Models counts those shapes. Edge cases (documented in ``docs/benchmark.md``):
+#Models counts those shapes (:func:`partsym.bench.tables.summarize`). Edge cases
+(documented in ``docs/benchmark.md``):
 
 * no prediction: the shape has no ICP/IoU/COV and is left out of the averages
   (paper: "models with no detected symmetry clusters are not considered");
@@ -32,7 +26,11 @@ A model's row averages these over the shapes with at least one prediction;
 * a predicted group without a d_ICP (not computed) has ICP NaN, which the
   averages skip.
 
-The module takes plain arrays and lists; it does not read the workflow's files.
+Helpers: :func:`group_max_distance` (largest pairwise distance of a group),
+:func:`cosine_distances` (``(n, d)`` embeddings -> ``(n, n)``) and
+:func:`iou_points` (the PSPSB evaluation cloud: an FPS of the merged part clouds,
+with part labels). The module takes plain arrays and lists; it does not read the
+workflow's files.
 """
 
 from __future__ import annotations
@@ -42,6 +40,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from partsym.geometry.sampling import farthest_point_sampling
 
@@ -138,12 +137,12 @@ class ShapeMetrics:
     best_iou: tuple[float, ...] = ()
 
 
-def mean_finite(values: Sequence[float] | None) -> float:
+def mean_finite(values: npt.ArrayLike | None) -> float:
     if values is None:
         return math.nan
-    values = np.asarray(values, dtype=np.float64).reshape(-1)
-    values = values[np.isfinite(values)]
-    return float(values.mean()) if len(values) else math.nan
+    array = np.asarray(values, dtype=np.float64).reshape(-1)
+    array = array[np.isfinite(array)]
+    return float(array.mean()) if len(array) else math.nan
 
 
 def shape_metrics(
@@ -200,7 +199,7 @@ def shape_metrics(
     )
 
 
-def group_max_distance(distances: np.ndarray, members: Sequence[int]) -> float:
+def group_max_distance(distances: np.ndarray, members: npt.ArrayLike) -> float:
     """Largest pairwise distance among ``members`` (NaN for fewer than two).
 
     Parameters

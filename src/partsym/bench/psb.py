@@ -1,4 +1,12 @@
-"""TODO module docstring.
+"""The PSB protocol: full-shape partial symmetry benchmark (paper §4.1).
+
+The model sees only the unsegmented shape. A detected symmetry's points are the
+union of its (grown) regions in the sampled cloud (:func:`psb_predicted_groups`);
+a ground-truth group's points are the cloud points whose part label (``Cloud.part``,
+``(n,)``; -1 belongs to no group) is in the group (:func:`psb_truth_groups`).
+:func:`evaluate_psb_shape` scores one shape
+(:func:`partsym.bench.metrics.shape_metrics`), each symmetry's ICP being its largest
+pairwise region d_ICP and the ground-truth ICP coming from the part d_ICP matrix.
 """
 
 from __future__ import annotations
@@ -80,8 +88,8 @@ def evaluate_psb_shape(
     n = len(point_part)
     for k, regions in enumerate(symmetries):
         for region in regions:
-            region = np.asarray(region, dtype=np.int64)
-            if len(region) and (region.min() < 0 or region.max() >= n):
+            points = np.asarray(region, dtype=np.int64)
+            if len(points) and (points.min() < 0 or points.max() >= n):
                 raise ValueError(f"symmetry {k} has point indices outside the cloud of {n}")
     group_icp = None
     if symmetry_icp is not None:

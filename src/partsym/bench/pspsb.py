@@ -1,4 +1,16 @@
-"""TODO module docstring.
+"""The PSPSB protocol: pre-segmented partial symmetry benchmark (paper §4.1).
+
+The parts of a shape are given; a model groups them by thresholding a part x part
+distance ``(p, p)`` -- cosine distance of part embeddings, or d_ICP for the ICP
+oracle -- at its δ_sym: :func:`pspsb_predict` returns the connected components
+(≥ 2 parts) of ``distance <= threshold``
+(:func:`partsym.annotate.groups.threshold_groups`, as the ground truth). A group's
+points are the IoU points (:func:`partsym.bench.metrics.iou_points`, a 2^12 farthest
+point sample of the merged part clouds) that belong to its parts
+(:func:`pspsb_point_groups`). :func:`evaluate_pspsb_shape` scores one shape for one
+model and threshold (:func:`partsym.bench.metrics.shape_metrics`), the ICP column
+from the part d_ICP matrix. The threshold is chosen on calibration shapes
+(:mod:`.sweep`).
 """
 
 from __future__ import annotations

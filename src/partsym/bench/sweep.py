@@ -1,4 +1,15 @@
-"""TODO module docstring.
+"""Choosing a model's PSPSB threshold δ_sym on calibration shapes (paper supplementary §11).
+
+:class:`CalibrationShape` is one train or val shape: the model's part distances
+``(p, p)``, the true groups and the IoU points' part labels; a test shape is
+refused. :func:`candidate_thresholds` proposes quantiles of the pooled calibration
+part distances, denser at the low end, plus the paper's Table 4 values
+(:data:`PAPER_THRESHOLDS`). :func:`sweep_thresholds` evaluates every candidate with
+the benchmark's own metrics and picks the best by one of :data:`CRITERIA` (``iou``,
+the paper's; ``iou_cov``; ``pair_f1``) among the candidates that reach
+``min_models_fraction`` of the largest #Models; ties go to the larger COV, then to
+the lower middle of a plateau. It returns the threshold and the whole sweep as a
+DataFrame.
 """
 
 from __future__ import annotations
@@ -6,8 +17,10 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 
 from partsym.annotate.groups import PairScores, pair_scores
@@ -88,8 +101,8 @@ def candidate_thresholds(
     if len(pooled):
         levels = np.linspace(0.0, 1.0, sweep_points) ** 2
         candidates.extend(np.quantile(pooled, levels, method="inverted_cdf"))
-    candidates = np.unique(np.asarray(candidates, dtype=np.float64))
-    return candidates[np.isfinite(candidates)]
+    thresholds = np.unique(np.asarray(candidates, dtype=np.float64))
+    return thresholds[np.isfinite(thresholds)]
 
 
 def _sweep_row(shapes: Sequence[CalibrationShape], threshold: float) -> dict:
@@ -125,7 +138,7 @@ def _score(row: pd.Series, criterion: str) -> float:
 def sweep_thresholds(
     shapes: Sequence[CalibrationShape],
     *,
-    candidates: Sequence[float] | None = None,
+    candidates: npt.ArrayLike | None = None,
     sweep_points: int = 40,
     criterion: str = "iou",
     min_models_fraction: float = 0.9,
@@ -196,4 +209,5 @@ def sweep_thresholds(
         best = int(top.index[(len(top) - 1) // 2])
     sweep.loc[best, "chosen"] = True
     sweep.attrs.update(criterion=criterion, min_models_fraction=min_models_fraction)
-    return float(sweep.loc[best, "threshold"]), sweep
+    # A cell of the float column "threshold" (pandas-stubs types it as any scalar).
+    return float(cast(float, sweep.loc[best, "threshold"])), sweep

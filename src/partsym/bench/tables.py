@@ -1,4 +1,12 @@
-"""TODO module docstring.
+"""Benchmark tables: per-shape rows, per-model summaries, and their files.
+
+:func:`shape_record` turns one shape's :class:`~partsym.bench.metrics.ShapeMetrics`
+into a row (:data:`SHAPE_COLUMNS` plus extras); :func:`summarize` averages a
+per-shape table into one row per model (:data:`SUMMARY_COLUMNS`: ICP, IoU, COV over
+the shapes with a prediction, #Models, ground-truth ICP). :func:`write_summary`
+writes that table as CSV (``pspsb_{category}.csv``, ``psb_{category}.csv``);
+:func:`write_per_shape` and :func:`read_per_shape` the per-shape Parquet file, with
+its parameters in the schema metadata. Every write is atomic.
 """
 
 from __future__ import annotations

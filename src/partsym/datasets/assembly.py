@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -334,7 +335,13 @@ class Assembly:
             raise ValueError("a symmetry group needs at least two copies")
         template = [template] if isinstance(template, TriMesh) else list(template)
         count = len(transforms)
-        parents = list(parents) if isinstance(parents, list | tuple) else [parents] * count
+        # Only a list or tuple means one parent per copy (as documented); anything else is
+        # the one parent of all copies.
+        parents = (
+            list(parents)
+            if isinstance(parents, list | tuple)
+            else [cast("Node | None", parents)] * count
+        )
         names = [names] * count if isinstance(names, str) else list(names)
         leaves = [
             self._leaf(parent, name, [piece.transformed(t) for piece in template])
@@ -368,7 +375,8 @@ class Assembly:
         size and would not trigger it.
         """
         shapes = [concatenate(template) for _, _, template in self._groups]
-        shapes += [concatenate(leaf.pieces) for leaf in self._singles]
+        # Leaves are made by _leaf, always with pieces.
+        shapes += [concatenate(cast("list[TriMesh]", leaf.pieces)) for leaf in self._singles]
         descriptors = [shape_descriptor(shape) for shape in shapes]
         sizes = [part_size(shape.vertices) for shape in shapes]
         for i in range(len(shapes)):
@@ -401,6 +409,7 @@ class Assembly:
         # Perturb only once the draw is accepted (it is the costly step), in creation
         # order so the noise of a part does not depend on the tree's layout.
         for leaf in self._leaves:
+            assert leaf.pieces is not None  # made by _leaf, always with pieces
             leaf.perturbed = perturb(leaf.pieces, self.perturbation, self.noise_rng)
         counters = {"original": 0, "new": 0}
         parts: dict[int, SyntheticPart] = {}
@@ -411,7 +420,7 @@ class Assembly:
             node.id = next_id
             next_id += 1
             record: dict = {"id": node.id, "name": node.name, "text": node.text}
-            if node.is_leaf:
+            if node.pieces is not None:  # node.is_leaf, spelt so that it narrows
                 names = []
                 for _ in node.pieces:
                     prefix = "original" if name_rng.random() < 0.7 else "new"
@@ -420,6 +429,7 @@ class Assembly:
                     counters[prefix] += 1 + int(name_rng.random() < 0.2)
                 node.objs = names
                 record["objs"] = list(names)
+                assert node.perturbed is not None  # every leaf was perturbed above
                 parts[node.id] = SyntheticPart(
                     node.id, node.name, tuple(names), tuple(node.perturbed)
                 )

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 __all__ = [
     "TriMesh",
@@ -351,7 +352,7 @@ def extrude_y(section: np.ndarray, y0: float, y1: float, n_rings: int = 2, cap_r
     return loft_y(np.broadcast_to(section, (len(heights), *section.shape)), heights, cap_rings)
 
 
-def lathe(radii: np.ndarray, heights: np.ndarray, n: int = 16, closed_ends: bool = False):
+def lathe(radii: npt.ArrayLike, heights: npt.ArrayLike, n: int = 16, closed_ends: bool = False):
     """A surface of revolution about the y axis.
 
     Parameters
@@ -368,16 +369,15 @@ def lathe(radii: np.ndarray, heights: np.ndarray, n: int = 16, closed_ends: bool
     radii = np.asarray(radii, dtype=np.float64)
     heights = np.asarray(heights, dtype=np.float64)
     sections = circle[None] * radii[:, None, None]
-    poles = {}
+    start_pole: np.ndarray | None = None
+    end_pole: np.ndarray | None = None
     if closed_ends:
-        poles = {
-            "start_pole": np.array([0.0, heights[0] - radii[0] * 0.5, 0.0]),
-            "end_pole": np.array([0.0, heights[-1] + radii[-1] * 0.5, 0.0]),
-        }
-    return loft_y(sections, heights, **poles)
+        start_pole = np.array([0.0, heights[0] - radii[0] * 0.5, 0.0])
+        end_pole = np.array([0.0, heights[-1] + radii[-1] * 0.5, 0.0])
+    return loft_y(sections, heights, start_pole=start_pole, end_pole=end_pole)
 
 
-def box(size: Sequence[float], center: Sequence[float] = (0.0, 0.0, 0.0), edge: float = 0.03):
+def box(size: npt.ArrayLike, center: npt.ArrayLike = (0.0, 0.0, 0.0), edge: float = 0.03):
     """An axis-aligned box, subdivided to about ``edge`` metres (at most 16 per side).
 
     Parameters

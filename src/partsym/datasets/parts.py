@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from partsym.datasets.meshes import (
     TriMesh,
@@ -138,7 +139,7 @@ def leg_template(design: LegDesign, length: float) -> TriMesh:
     raise ValueError(f"unknown leg style {design.style!r}")
 
 
-def corner_leg_transforms(design: LegDesign, corners: np.ndarray) -> list[np.ndarray]:
+def corner_leg_transforms(design: LegDesign, corners: npt.ArrayLike) -> list[np.ndarray]:
     """Placements of a leg template at the given corners of a base.
 
     Symmetric styles are translated; ``tapered`` legs are rotated about their axis so

@@ -13,6 +13,8 @@ Frame: the carcass is centred on the y axis; +z is the front. Tree (a subset)::
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from partsym.datasets.assembly import Assembly, Node
@@ -127,7 +129,11 @@ def build_storage(asm: Assembly, rng: np.random.Generator) -> None:
             inner_w,
             (opening[0], split - t),
             z_front,
-            handle=(asm.style["handle"], asm.style["handle_width"] * ratio),
+            # Set by the drawers above: the style's name and its width.
+            handle=(
+                cast(str, asm.style["handle"]),
+                cast(float, asm.style["handle_width"]) * ratio,
+            ),
         )
         asm.near_miss(
             drawer_handles + door_handles,
@@ -303,9 +309,9 @@ def _doors(
         handle = (str(rng.choice(HANDLE_STYLES)), float(min(0.18, door_h * 0.25)))
     handle_style = handle[0]
     vertical = handle_style in ("bar", "bow") and rng.random() < 0.6
-    handle = handle_template(handle_style, handle[1])
+    handle_pieces = handle_template(handle_style, handle[1])
     if vertical:
-        handle = [p.transformed(rotation("z", np.pi / 2)) for p in handle]
+        handle_pieces = [p.transformed(rotation("z", np.pi / 2)) for p in handle_pieces]
     surface = box((door_w, door_h, door_t))
     # The right door's handle sits near its left (inner) edge; the left door mirrors it.
     inset = 0.06
@@ -318,7 +324,7 @@ def _doors(
         handles = asm.group(
             doors,
             "handle",
-            handle,
+            handle_pieces,
             [
                 translation(hx, y, z + door_t / 2),
                 compose(translation(-hx, y, z + door_t / 2), reflection("x")),
@@ -330,7 +336,9 @@ def _doors(
         hx = door_w / 2 - inset
         handles = [
             asm.part(
-                door, "handle", [p.transformed(translation(hx, y, z + door_t / 2)) for p in handle]
+                door,
+                "handle",
+                [p.transformed(translation(hx, y, z + door_t / 2)) for p in handle_pieces],
             )
         ]
     asm.style.update(doors=n_doors, door_handle=handle_style)

@@ -409,7 +409,7 @@ def write_dataset(
     """
     categories = tuple(categories)
     specs = plan(categories, per_category, seed, split_fractions)
-    iterator = specs
+    iterator: Iterable[ShapeSpec] = specs
     if progress:
         from tqdm import tqdm
 

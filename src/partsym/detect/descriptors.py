@@ -5,7 +5,7 @@ reflection, translation and uniform scale, and whose cosine distance is
 meaningful, so it can stand wherever an encoder's embedding is used (retrieval
 metrics, PSPSB, detection).
 
-Each patch is normalised as DESIGN §3 defines (mean 0, largest norm 1). Then four
+Each patch is normalised as docs/design.md §3 defines (mean 0, largest norm 1). Then four
 blocks of distribution features, each a probability vector ``p`` (non-negative,
 summing to 1), all invariant by construction:
 

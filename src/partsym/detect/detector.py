@@ -1,19 +1,26 @@
-"""Partial symmetry detection end to end, and its output files.
+"""Partial symmetry detection of one shape, end to end.
 
-The chain (DESIGN §3, paper §3.4-3.5)::
+The chain (docs/design.md §3, paper §3.4-3.5)::
 
-    shape -> sample (cloud + FPS centres) -> geodesic patches (S sizes)
-          -> embed all C*S patches          (partsym.embedding)
-          -> cosine distance + HDBSCAN      (partsym.cluster)
-          -> regions per cluster, refined   (partsym.regions)
-          -> duplicates merged, ICP check   (partsym.verify)
-          -> region growing                 (partsym.grow)
+    shape -> sample (cloud + FPS centres)  (partsym.geometry.cloud)
+          -> geodesic patches (S sizes)    (partsym.geometry.patches)
+          -> embed all C*S patches         (partsym.detect.embedding)
+          -> cosine distance + HDBSCAN     (partsym.detect.cluster)
+          -> regions per cluster, refined  (partsym.detect.regions)
+          -> duplicates merged, ICP check  (partsym.detect.verify)
+          -> region growing                (partsym.detect.grow)
 
-One :class:`~partsym.geodesic.GeodesicSolver` serves the patches, the centre
-neighbourhood and growing. :func:`detect` runs everything for one shape; the
-workflow calls the stage functions (:func:`find_symmetries`,
-:func:`grow_symmetries`) with artefacts read from disk. ``docs/detect.md``
-documents the parameters and the ``symmetries.json`` schema.
+One :class:`~partsym.geometry.geodesic.GeodesicSolver` serves the patches, the
+centre neighbourhood and growing. :func:`detect` runs everything for one shape and
+returns a :class:`Detection`: the cloud, its patches, the ``(C * S, d)`` patch
+features, the ``(C * S,)`` HDBSCAN labels and the accepted :class:`Symmetry`
+objects (regions, pairwise d_ICP, transforms, growth). The stage functions
+:func:`find_symmetries` (regions + verification) and :func:`grow_symmetries` work
+on arrays, so the workflow's jobs call them (or :func:`partsym.detect.grow.grow_regions`)
+with artefacts read from disk. :data:`DEFAULT_PARAMS` is the ``detect:`` config
+section (:func:`detection_params` merges overrides). :mod:`partsym.detect.output`
+writes the files of ``partsym detect``; ``docs/detect.md`` documents the parameters
+and the ``symmetries.json`` schema (:mod:`partsym.detect.records`).
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from partsym.constants import config_defaults
 from partsym.detect.grow import Growth, grow_regions
 from partsym.detect.regions import (
     Hypothesis,
@@ -47,21 +55,9 @@ from partsym.icp.align import Alignment
 log = logging.getLogger("partsym.detect")
 
 
-#: The ``detect:`` section of ``config/config.yaml``, as defaults.
-DEFAULT_PARAMS: dict[str, Any] = {
-    "batch_size": 256,
-    "hdbscan": {"min_cluster_size": 4, "min_samples": 2, "cluster_selection_epsilon": 0.0},
-    "neighbourhood": 1.5,
-    "refine_epsilon": 2.0,
-    "delta_sim": 0.005,
-    "max_regions": 30,
-    "split_rejected": False,
-    "split_cover_iou": 0.5,
-    "grow": True,
-    "grow_steps": 100,
-    "grow_delta": 0.01,
-    "seed": 0,
-}
+#: The ``detect:`` section of the workflow config's defaults, read from its schema
+#: (``partsym/config.schema.yaml``, the one place of every config default).
+DEFAULT_PARAMS: dict[str, Any] = config_defaults("detect")
 
 
 def detection_params(params: dict | None = None) -> dict[str, Any]:

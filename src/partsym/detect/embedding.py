@@ -1,12 +1,16 @@
 """Batched embedding of every patch of a cloud (the ``embed`` stage).
 
-A :class:`~partsym.patches.PatchSet` holds, per size ``s``, ``(C, 512)`` cloud
-indices. The detection pipeline embeds all ``C * S`` patches in one stream, in
+A :class:`~partsym.geometry.patches.PatchSet` holds, per size ``s``, ``(C, 512)``
+cloud indices. The detection pipeline embeds all ``C * S`` patches in one stream, in
 *size-major* order: rows ``0 .. C-1`` are the centres at the smallest size, the
 next ``C`` rows the next size, and so on (:func:`patch_rows` says which size and
-centre a row is). The embedder is anything that maps ``(n, N, 3)`` float
-patches to ``(n, d)`` features: a :class:`~partsym.nn.encoder.PatchEncoder`, the
-hand-crafted ``partsym.descriptors.describe`` baseline, or any callable.
+centre a row is; :func:`gather_patches` gives the ``(C * S, 512, 3)`` points). The
+embedder is anything that maps ``(n, N, 3)`` float patches to ``(n, d)`` features:
+a :class:`~partsym.nn.encoder.PatchEncoder`, the hand-crafted
+:func:`partsym.detect.descriptors.describe` baseline, or any callable;
+:func:`resolve_embedder` turns a model argument (shipped weights name, encoder
+file, ``"descriptor"``, encoder, callable) into an :class:`Embedder` and
+:func:`embed_patches` runs it.
 """
 
 from __future__ import annotations
@@ -81,13 +85,18 @@ def resolve_embedder(model: Any, *, batch_size: int = 256) -> Embedder:
         from partsym.nn.weights import load_encoder
 
         encoder = load_encoder(model)
-        info = {"kind": "encoder", "source": str(encoder.provenance.get("source", model))}
+        info: dict[str, Any] = {
+            "kind": "encoder",
+            "source": str(encoder.provenance.get("source", model)),
+        }
         info["config"] = encoder.config.to_dict()
         return Embedder(_encoder_features(encoder, batch_size), os.fspath(model), info)
     try:
         from partsym.nn.encoder import PatchEncoder
     except ImportError:  # pragma: no cover - torch is a hard dependency
-        PatchEncoder = ()  # type: ignore[assignment]
+        # A stand-in that isinstance matches with nothing (an empty tuple of classes);
+        # mypy does not allow rebinding a class name to it.
+        PatchEncoder = ()  # type: ignore[assignment,misc]
     if isinstance(model, PatchEncoder):
         info = {"kind": "encoder", "source": None, "config": model.config.to_dict()}
         source = getattr(model, "provenance", {}).get("source")

@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
+from partsym.constants import GROW_DELTA, GROW_STEPS, ICP_RESTARTS
 from partsym.errors import InputError
 from partsym.geometry.geodesic import GeodesicSolver
 from partsym.icp.align import icp_distance, prepare
@@ -165,12 +166,12 @@ def grow_regions(
     solver: GeodesicSolver,
     regions: list[np.ndarray],
     *,
-    steps: int = 100,
-    grow_delta: float = 0.01,
+    steps: int = GROW_STEPS,
+    grow_delta: float = GROW_DELTA,
     search: str = "coarse",
     stride: int = 10,
     initial_pairwise: np.ndarray | None = None,
-    restarts: int = 30,
+    restarts: int = ICP_RESTARTS,
     seed: int = 0,
     n_jobs: int = 2,
     pool: ThreadPoolExecutor | None = None,
@@ -184,9 +185,9 @@ def grow_regions(
     regions : list of (m_i,) int
         The verified regions (at least two).
     steps : int
-        Thresholds in ``[0, d_geo_max]`` (paper: 100).
+        Thresholds in ``[0, d_geo_max]`` (paper: :data:`~partsym.constants.GROW_STEPS`).
     grow_delta : float
-        Bound on the largest pairwise d_ICP (paper: 0.01).
+        Bound on the largest pairwise d_ICP (paper: :data:`~partsym.constants.GROW_DELTA`).
     search : {"coarse", "full"}
         See the module notes.
     stride : int

@@ -1,4 +1,12 @@
-"""TODO module docstring.
+"""The files of ``partsym detect``: :func:`write_detection`.
+
+Writes one :class:`~partsym.detect.detector.Detection` into a folder:
+``symmetries.json`` (:func:`partsym.detect.records.detection_record`), ``cloud.ply``
+(the normalised cloud with normals and part labels), one ``symmetry_K.ply`` per
+symmetry (the cloud coloured by region, with an ``int label``: region index, -1
+outside) and ``preview.png`` (one panel per symmetry, :mod:`partsym.report.preview`).
+``symmetry_K.ply`` files left by an earlier run are removed, so the folder always
+describes one detection.
 """
 
 from __future__ import annotations

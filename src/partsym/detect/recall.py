@@ -1,4 +1,11 @@
-"""TODO module docstring.
+"""Recall of detected symmetries against ground-truth part groups.
+
+:func:`group_recall` counts a ground-truth group as recovered when one detected
+symmetry has regions in at least two distinct parts of the group, each region at
+least ``purity`` (default one half) inside its part; it takes the regions of every
+symmetry and the ``(n,)`` part label of every cloud point. :func:`gt_part_groups`
+turns the generator's ``gt_groups.json`` (PartNet leaf ids) into part indices of a
+cloud. See ``docs/detect.md``.
 """
 
 from __future__ import annotations

@@ -1,4 +1,15 @@
-"""TODO module docstring.
+"""The JSON records of a detection: the ``symmetries.json`` schema.
+
+:func:`detection_record` is the whole ``symmetries.json`` of ``partsym detect``
+(:data:`SYMMETRIES_FORMAT`, :data:`SYMMETRIES_VERSION`; input, model, parameters,
+counts, symmetries), :func:`symmetry_record` one accepted symmetry (regions as
+point indices into the cloud, the ``R x R`` pairwise d_ICP, the transforms from
+region 0 onto each other region, its growth) and :func:`growth_record` one
+symmetry's growth (grown regions, chosen step, d_ICP curve). The workflow's
+``symmetries/{sid}.json`` and ``grown/{sid}.json`` are made of the same records.
+Pairwise d_ICP values that were not computed are written as ``null``, and no
+timings are recorded, so the same input and seed give the same bytes. The schema
+is documented in ``docs/detect.md``.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ regions that the hypothesis claims to be copies of each other (paper §3.4).
 * **Neighbourhood of centres.** Two centres are neighbours when their geodesic
   distance is at most ``neighbourhood`` times the median geodesic distance from
   a centre to its nearest other centre. Geodesic distance here is the shortest
-  path along the solver's k-nearest-neighbour graph (:mod:`partsym.geodesic`),
+  path along the solver's k-nearest-neighbour graph (:mod:`partsym.geometry.geodesic`),
   which never crosses between connected components and is a few per cent longer
   than the heat-method distance, uniformly, so the *relative* threshold is
   unaffected.
@@ -31,6 +31,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
+from partsym.constants import PATCH_POINTS
 from partsym.detect.embedding import patch_rows
 from partsym.geometry.geodesic import GeodesicSolver
 from partsym.geometry.patches import PatchSet
@@ -119,16 +120,18 @@ def centre_neighbourhood(
     # geodesic >= Euclidean, and about equal for nearest neighbours: a start
     limit = max(2.0 * neighbourhood, 3.0) * max(float(np.median(euclidean[:, 1])), solver.reach)
     while True:
-        rows, cols, values = [], [], []
+        row_parts: list[np.ndarray] = []
+        col_parts: list[np.ndarray] = []
+        value_parts: list[np.ndarray] = []
         for start in range(0, n_centres, chunk):
             block = dijkstra(
                 solver.graph, directed=True, indices=distinct[start : start + chunk], limit=limit
             )[:, distinct]
             r, c = np.nonzero(np.isfinite(block))
-            rows.append(r + start)
-            cols.append(c)
-            values.append(block[r, c])
-        rows, cols, values = map(np.concatenate, (rows, cols, values))
+            row_parts.append(r + start)
+            col_parts.append(c)
+            value_parts.append(block[r, c])
+        rows, cols, values = map(np.concatenate, (row_parts, col_parts, value_parts))
         off = rows != cols
         nearest = np.full(n_centres, np.inf)
         np.minimum.at(nearest, rows[off], values[off])
@@ -159,7 +162,7 @@ class Refiner:
         Points stored per patch.
     """
 
-    def __init__(self, solver: GeodesicSolver, refine_epsilon: float, n_fps: int = 512):
+    def __init__(self, solver: GeodesicSolver, refine_epsilon: float, n_fps: int = PATCH_POINTS):
         self.points = solver.points
         self.component = solver.component_of(np.arange(len(solver.points)))
         self.refine_epsilon = float(refine_epsilon)

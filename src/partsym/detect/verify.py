@@ -23,11 +23,13 @@ from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
+from partsym.constants import DELTA_SIM, ICP_RESTARTS
 from partsym.errors import InputError
-from partsym.icp.align import Alignment, icp_align, prepare
+from partsym.icp.align import Alignment, PreparedCloud, icp_align, prepare
 
 #: Outcomes of :func:`verify_regions`.
 REASONS = (
@@ -72,9 +74,9 @@ def verify_regions(
     points: np.ndarray,
     regions: list[np.ndarray],
     *,
-    delta_sim: float = 0.005,
+    delta_sim: float = DELTA_SIM,
     max_regions: int = 30,
-    restarts: int = 30,
+    restarts: int = ICP_RESTARTS,
     seed: int = 0,
     n_jobs: int = 2,
     pool: ThreadPoolExecutor | None = None,
@@ -148,8 +150,8 @@ def split_regions(
     points: np.ndarray,
     regions: list[np.ndarray],
     *,
-    delta_sim: float = 0.005,
-    restarts: int = 30,
+    delta_sim: float = DELTA_SIM,
+    restarts: int = ICP_RESTARTS,
     seed: int = 0,
     n_jobs: int = 2,
     pool: ThreadPoolExecutor | None = None,
@@ -185,12 +187,14 @@ def split_regions(
         dropped.
     """
     points = np.asarray(points, dtype=np.float64)
-    prepared = []
+    prepared: list[PreparedCloud | None] = []
     for region in regions:
         try:
             prepared.append(prepare(points[np.asarray(region, dtype=np.int64)]))
         except InputError:
             prepared.append(None)
+    # Only the regions that prepared (not None) are ever paired below.
+    clouds = cast("list[PreparedCloud]", prepared)
     distance: dict[tuple[int, int], float] = {}
     alignment: dict[tuple[int, int], Alignment] = {}
     if known is not None:
@@ -206,7 +210,7 @@ def split_regions(
 
     def compute(pairs: list[tuple[int, int]], *, need_alignment: bool = False) -> None:
         todo = [p for p in pairs if p not in (alignment if need_alignment else distance)]
-        runs = pool.map(lambda p: icp_align(prepared[p[0]], prepared[p[1]],
+        runs = pool.map(lambda p: icp_align(clouds[p[0]], clouds[p[1]],
                                             restarts=restarts, seed=seed), todo)  # fmt: skip
         for pair, result in zip(todo, runs, strict=True):
             distance[pair], alignment[pair] = result.distance, result

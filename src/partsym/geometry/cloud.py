@@ -1,9 +1,13 @@
-"""Sampled point clouds: the ``sample`` and ``centres`` stages and their artefact.
+"""Sampled point clouds (the ``sample`` stage): :class:`Cloud` and :func:`sample_shape`.
 
-A cloud is sampled area-uniformly from a mesh (or subsampled from a point file),
-normalised into the unit ball (DESIGN §3), and carries FPS patch centres. It is
-stored as one ``.npz`` per shape with a JSON ``meta`` entry holding the
-parameters that made it and a digest of the arrays.
+:func:`sample_shape` samples a mesh area-uniformly (or subsamples a point file),
+normalises the points into the unit ball (docs/design.md §3: mean 0, largest norm
+1) and picks FPS patch centres. A :class:`Cloud` holds points ``(n, 3)``, normals
+``(n, 3)``, the source face ``(n,)`` and part label ``(n,)`` of every point, the
+centres ``(C,)`` in FPS order, the normalisation (``centre``, ``scale``) that maps
+it back to input units, and a ``meta`` dict (source, parameters, part names and
+ids). :func:`estimate_normals` gives normals to point files without them. The
+``.npz`` cloud store is written and read by :mod:`partsym.io.artefacts`.
 """
 
 from __future__ import annotations
@@ -97,7 +101,13 @@ def sample_shape(shape: Shape, n_points: int, n_centres: int, *, seed: int = 0) 
         points, face = trimesh.sample.sample_surface(mesh, n_points, seed=rng)
         face = np.asarray(face, dtype=np.int64)
         normals = np.asarray(mesh.face_normals[face], dtype=np.float64)
-        part = shape.face_part[face].astype(np.int32)
+        # A Shape built directly may have no face_part: unsegmented, like
+        # shape_from_arrays's -1 for every face.
+        part = (
+            shape.face_part[face].astype(np.int32)
+            if shape.face_part is not None
+            else np.full(len(face), -1, dtype=np.int32)
+        )
     else:
         available = len(shape.vertices)
         if available < n_points:

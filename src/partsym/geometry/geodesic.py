@@ -241,7 +241,7 @@ class _Region:
         out = np.full(n, np.inf)
         source_local = int(np.searchsorted(self.vertices, source))
         heat_source, offset = source_local, 0.0
-        position = np.searchsorted(self.referenced, heat_source)
+        position: np.integer | int = np.searchsorted(self.referenced, heat_source)
         if position >= len(self.referenced) or self.referenced[position] != heat_source:
             heat_source, offset = (
                 int(self.proxy[source_local]),

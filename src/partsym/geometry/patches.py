@@ -1,23 +1,22 @@
-"""Multi-size geodesic patches, SymCL training views, and their Zarr stores.
+"""Multi-size geodesic patches around the FPS centres of a cloud (the ``patches`` stage).
 
 A *patch* of size ``s`` around centre ``c`` is the ``s`` cloud points nearest to
 ``c`` (heat-method geodesic distance by default, Euclidean for the paper's
-ablation), reduced to ``n_fps = 512`` points by farthest point sampling (DESIGN §3).
-For every centre and size this module returns the 512 indices into the cloud and
-the patch radius (the distance of the ``s``-th nearest point).
-
-*Training views* (SymCL): per size, a number of centres (paper: 128, 64, 32, 16, 8
-for the five sizes) get two augmented views each: re-centre at a point drawn among
-the ``ceil(0.1 s)`` nearest points (centre offset), take the ``s`` nearest points
-of the new centre, scale each axis by U(0.8, 1.2), reflect one random axis with
-probability 1/2, FPS to 512 and normalise into the unit ball. Each augmentation
-can be switched off for the ablations; the random draws do not depend on which
-are switched on, so an ablation changes only what it removes.
+ablation), reduced to ``n_fps = 512`` points by farthest point sampling
+(docs/design.md §3). :func:`compute_patches` returns, for every centre and size,
+the 512 indices into the cloud and the patch radius (the distance of the ``s``-th
+nearest point) as a :class:`PatchSet`: per size ``index[s]`` ``(C, 512)``,
+``radius[s]`` and ``count[s]`` ``(C,)``.
 
 Fallbacks (documented in ``docs/patches.md``): a centre whose connected component
 has fewer than ``s`` points gets the whole component as its patch (``count < s``
 records it); if that is fewer than 512 points, the FPS order of all of them is
 repeated cyclically to fill the 512 slots.
+
+The per-patch FPS (:func:`patch_fps`), Euclidean nearest points
+(:func:`euclidean_nearest`), input checks and the worker pool are shared with the
+SymCL training views (:mod:`partsym.train.views`). The Zarr patch store is written
+and read by :mod:`partsym.io.artefacts`.
 """
 
 from __future__ import annotations
@@ -32,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from partsym.constants import PATCH_POINTS
 from partsym.errors import InputError
 from partsym.geometry.geodesic import GeodesicSolver, Nearest, smallest_k
 from partsym.geometry.sampling import farthest_point_sampling
@@ -40,8 +40,6 @@ from partsym.geometry.sampling import farthest_point_sampling
 PAPER_SIZES = (512, 1024, 2048, 4096, 8192)
 
 
-#: Points the encoder sees per patch.
-PATCH_POINTS = 512
 
 
 METHODS = ("geodesic", "euclidean")

@@ -1,4 +1,8 @@
-"""Point sampling: area-uniform surface samples, farthest point sampling, normalisation.
+"""Farthest point sampling of ``(n, 3)`` point sets, and their unit-ball normalisation.
+
+:func:`farthest_point_sampling` returns FPS indices, :func:`normalize` the points
+with mean 0 and largest norm 1 (and the centre and scale it removed);
+area-uniform surface sampling is in :mod:`partsym.geometry.cloud`.
 
 Farthest point sampling uses :mod:`fpsample`, chosen by ``benchmarks/bench_fps.py``:
 its bucket (QuickFPS) variant returns exactly the textbook FPS sequence, tens of
@@ -112,7 +116,7 @@ def farthest_point_sampling_reference(
 
 
 def normalize(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """Centre a cloud at its mean and scale it into the unit ball (DESIGN §3).
+    """Centre a cloud at its mean and scale it into the unit ball (docs/design.md §3).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""The ICP distance d_ICP between patches (DESIGN §3): public API in :mod:`.align`,
+"""The ICP distance d_ICP between patches (docs/design.md §3): public API in :mod:`.align`,
 the compiled k-d tree, cell-table and solver kernels in :mod:`.kernels`.
 """
 

@@ -1,8 +1,8 @@
-"""The ICP distance d_ICP (DESIGN §3), its alignment, and distance matrices.
+"""The ICP distance d_ICP (docs/design.md §3), its alignment, and distance matrices.
 
 d_ICP is the method's reference measure: it verifies symmetry hypotheses
-(δ_sim = 0.005), drives region growing, supervises SymML and builds the
-benchmarks' ground truth. The definition: farthest-point sample both clouds to
+(δ_sim, :data:`partsym.constants.DELTA_SIM`), drives region growing, supervises
+SymML and builds the benchmarks' ground truth. The definition: farthest-point sample both clouds to
 512 points, normalise both (mean to the origin, largest norm 1); from each of 30
 initial orthogonal matrices applied to A (the eight sign matrices
 ``diag(±1, ±1, ±1)``, then uniform random rotations times a sign matrix) run
@@ -22,7 +22,7 @@ Two methods compute it (``method=``):
     the definition (+1e-5) on 99 % of benchmark pairs and typically 10 % smaller,
     3-4× faster per pair than the literal method here (``docs/icp.md``).
 ``"literal"``
-    DESIGN §3 verbatim (one-sided ICP from the 30 matrices, each run to an exact
+    docs/design.md §3 verbatim (one-sided ICP from the 30 matrices, each run to an exact
     fixed point or 100 iterations, Chamfer-scored): the reference.
 
 Any Chamfer value of an alignment is an upper bound on the best alignment's,
@@ -44,21 +44,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+import partsym.icp.kernels as kernels
+from partsym.constants import DELTA_SIM as DELTA_SIM  # re-exported: partsym.icp.DELTA_SIM
+from partsym.constants import ICP_MAX_ITER, ICP_RESTARTS
+from partsym.constants import ICP_POINTS as ICP_POINTS  # re-exported: partsym.icp.ICP_POINTS
 from partsym.errors import InputError
 from partsym.geometry.sampling import default_start, farthest_point_sampling, normalize
-from partsym.icp import kernels as kernels
-
-ICP_POINTS = 512
-
-
-"""Points per cloud after farthest point sampling (DESIGN §3)."""
-
-
-DELTA_SIM = 0.005
-
-
-"""Acceptance threshold on d_ICP for a symmetry hypothesis (DESIGN §3)."""
-
 
 SIGN_MATRICES = np.array(
     [np.diag([sx, sy, sz]) for sx in (1, -1) for sy in (1, -1) for sz in (1, -1)], dtype=np.float64
@@ -297,7 +288,7 @@ def _random_rotation(rng: np.random.Generator) -> np.ndarray:
     )
 
 
-def initial_matrices(restarts: int = 30, seed: int = 0) -> np.ndarray:
+def initial_matrices(restarts: int = ICP_RESTARTS, seed: int = 0) -> np.ndarray:
     """The definition's initial orthogonal matrices.
 
     Parameters
@@ -335,7 +326,7 @@ def _principal_starts(a: PreparedCloud, b: PreparedCloud) -> np.ndarray:
 
 
 def chamfer_distance(a: np.ndarray, b: np.ndarray) -> float:
-    """Chamfer distance between two clouds as given (DESIGN §3).
+    """Chamfer distance between two clouds as given (docs/design.md §3).
 
     Mean over ``a`` of the squared distance to the nearest point of ``b``, plus
     the mean over ``b`` of the squared distance to the nearest point of ``a``.
@@ -413,8 +404,8 @@ def icp_align(
     a: CloudLike,
     b: CloudLike,
     *,
-    restarts: int = 30,
-    max_iter: int = 100,
+    restarts: int = ICP_RESTARTS,
+    max_iter: int = ICP_MAX_ITER,
     seed: int = 0,
     method: str = "fast",
 ) -> Alignment:
@@ -468,8 +459,8 @@ def icp_distance(
     a: CloudLike,
     b: CloudLike,
     *,
-    restarts: int = 30,
-    max_iter: int = 100,
+    restarts: int = ICP_RESTARTS,
+    max_iter: int = ICP_MAX_ITER,
     seed: int = 0,
     method: str = "fast",
 ) -> float:
@@ -520,8 +511,8 @@ def icp_cross(
     clouds_a: Sequence[CloudLike],
     clouds_b: Sequence[CloudLike],
     *,
-    restarts: int = 30,
-    max_iter: int = 100,
+    restarts: int = ICP_RESTARTS,
+    max_iter: int = ICP_MAX_ITER,
     seed: int = 0,
     method: str = "fast",
     n_jobs: int = 2,
@@ -553,11 +544,11 @@ def icp_cross(
 
 def icp_rows(
     clouds: Sequence[CloudLike],
-    rows: Sequence[int],
+    rows: Sequence[int] | np.ndarray,
     *,
     known: np.ndarray | None = None,
-    restarts: int = 30,
-    max_iter: int = 100,
+    restarts: int = ICP_RESTARTS,
+    max_iter: int = ICP_MAX_ITER,
     seed: int = 0,
     method: str = "fast",
     n_jobs: int = 2,
@@ -626,8 +617,8 @@ def icp_rows(
 def icp_distance_matrix(
     clouds: Sequence[CloudLike],
     *,
-    restarts: int = 30,
-    max_iter: int = 100,
+    restarts: int = ICP_RESTARTS,
+    max_iter: int = ICP_MAX_ITER,
     seed: int = 0,
     method: str = "fast",
     n_jobs: int = 2,

@@ -437,7 +437,7 @@ def run_icp(
     over the pairs *without* determinant correction (reflections allowed) and
     re-estimates the translation.
 
-    One-sided (``symmetric=False``) this is the ICP of DESIGN §3. Symmetric, the
+    One-sided (``symmetric=False``) this is the ICP of docs/design.md §3. Symmetric, the
     two pair sets weigh ``1/|a_used|`` and ``1/|b_used|``, so the pair energy *is*
     the Chamfer distance of the used points, and no iteration can raise it
     (nearest neighbours are optimal for a fixed transform, Procrustes for fixed
@@ -676,7 +676,7 @@ def run_icp_accelerated(
 
 @njit(cache=True, nogil=True)
 def chamfer(a, a_tree, a_table, b, b_tree, b_table, rotation, translation):
-    """Chamfer distance (DESIGN §3) between ``rotation @ a + translation`` and ``b``."""
+    """Chamfer distance (docs/design.md §3) between ``rotation @ a + translation`` and ``b``."""
     result = run_icp(
         a,
         a_tree,
@@ -917,7 +917,7 @@ def search_pair(
 
 @njit(cache=True, nogil=True)
 def literal_pair(a, a_tree, a_table, b, b_tree, b_table, initial, max_iter):
-    """DESIGN §3 verbatim: one-sided ICP from every initial matrix, Chamfer-scored.
+    """docs/design.md §3 verbatim: one-sided ICP from every initial matrix, Chamfer-scored.
 
     Returns ``(chamfer, rotation, translation, queries)`` of the best restart.
     """

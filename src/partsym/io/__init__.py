@@ -1,4 +1,11 @@
-"""Reading and writing shapes, point clouds and artefacts."""
+"""Input and output: shapes, point clouds and artefacts.
+
+Shapes are read by :mod:`.mesh` (meshes and point files; :func:`load_any` also takes
+a PartNet shape folder) and :mod:`.partnet` (the PartNet layout); :mod:`.ply` writes
+point clouds; :mod:`.store` holds atomic writing, digests and failure records;
+:mod:`.artefacts` (not imported here: it sits above the algorithm packages) the
+stores of every stage's artefacts.
+"""
 
 from partsym.io.mesh import Shape, load_shape, shape_from_arrays
 from partsym.io.partnet import index_partnet, leaf_parts, load_partnet_shape, read_hierarchy

@@ -1,4 +1,20 @@
-"""TODO module docstring.
+"""The VN edge convolution (fast formulation) and the kNN graph it runs on.
+
+:func:`knn_indices` gives the ``(B, N, k)`` nearest neighbours of every point, the
+point itself included, from ``(B, N, D)`` coordinates or flattened vector features.
+:class:`VNEdgeConv` maps channels-last features ``(B, N, 3, C_in)`` to
+``(B, N, 3, C_out)``: per edge ``[x_j - x_i; x_i]`` -> VN linear -> VN batch norm ->
+VN leaky ReLU, then the mean (or a VN max) over the ``k`` neighbours.
+
+The edge map is linear, ``W [x_j - x_i; x_i] = W_1 x_j + (W_2 - W_1) x_i``
+(:meth:`VNEdgeConv.split_weights`), so both maps are applied per point (N rows
+instead of N k) and only the projected neighbour rows are gathered. The batch norm
+and leaky ReLU, which are not linear, run per edge on those gathered values in
+cache-sized runs of points (:data:`EDGE_CHUNK_FLOATS`), inside a hand-fused autograd
+function with its own backward (once differentiable). Max pooling, and any call
+under ``torch.compile``, use a plain autograd formulation instead. The layers come
+from :mod:`partsym.nn.vn`; :mod:`partsym.nn.encoder` stacks them and
+:mod:`partsym.nn.literal` is the reference formulation.
 """
 
 from __future__ import annotations
@@ -172,6 +188,8 @@ class _EdgeConvMean(torch.autograd.Function):
                 unbiased = var * (count / max(count - 1, 1))
                 running_var.mul_(1 - momentum).add_(unbiased, alpha=momentum)
         else:
+            # The caller asks for batch statistics whenever there are no running ones.
+            assert running_mean is not None and running_var is not None
             mean, var = running_mean, running_var
         inv_std = torch.rsqrt(var + bn_eps)
         out = centre.new_empty(n_points, 3, channels)
@@ -213,7 +231,7 @@ class _EdgeConvMean(torch.autograd.Function):
         return grad_scale, grad_dot, grad_dir_sq, grad_y
 
     @staticmethod
-    def backward(ctx, grad_out: torch.Tensor):  # type: ignore[override]
+    def backward(ctx, grad_out: torch.Tensor):
         table, centre, rows, bn_weight, bn_bias, mean, inv_std = ctx.saved_tensors
         n_points, _, width = centre.shape
         channels = width // 2
@@ -363,10 +381,10 @@ class VNEdgeConv(nn.Module):
             use_batch_stats = bn.training or bn.running_mean is None
             momentum = 0.0
             if bn.training and bn.track_running_stats:
-                bn.num_batches_tracked.add_(1)
-                momentum = (
-                    1.0 / float(bn.num_batches_tracked) if bn.momentum is None else bn.momentum
-                )
+                tracked = bn.num_batches_tracked
+                assert tracked is not None  # registered with track_running_stats
+                tracked.add_(1)
+                momentum = 1.0 / float(tracked) if bn.momentum is None else bn.momentum
             out = _EdgeConvMean.apply(
                 table,
                 centre.reshape(batch * n_points, 3, width),

@@ -15,17 +15,17 @@ Every layer up to VN-Inv is O(3)-equivariant and VN-Inv is O(3)-invariant
 removes translation and uniform scale. So ``z`` is invariant to all four by
 construction, not by training.
 
-The *fast* formulation here never builds the ``(B, 2C, 3, N, k)`` edge tensor the
-VN paper does. The edge map is linear in the edge feature,
+The *fast* formulation never builds the ``(B, 2C, 3, N, k)`` edge tensor the VN
+paper does. The edge map is linear in the edge feature,
 ``W [x_j - x_i; x_i] = W_1 x_j + (W_2 - W_1) x_i``, so both maps are applied per
 point (N rows instead of N k) and only the already projected neighbour rows are
 gathered; the batch norm and leaky ReLU, which are not linear, still run per edge
 on those gathered values, in cache-sized runs of points, with a hand-written
-backward (:class:`_EdgeConvMean`). VN-Inv's input ``[x; mean(x)]`` is never
-concatenated either: the mean's share of each linear map is computed once per
-patch. Under ``torch.compile`` the edge convolution switches to a plain autograd
-formulation that the compiler fuses. :mod:`partsym.nn.literal` is the paper's
-formulation of the same function with the same parameters.
+backward (the edge convolution, :mod:`partsym.nn.edgeconv`). VN-Inv's input
+``[x; mean(x)]`` is never concatenated either: the mean's share of each linear map
+is computed once per patch. Under ``torch.compile`` the edge convolution switches
+to a plain autograd formulation that the compiler fuses. :mod:`partsym.nn.literal`
+is the paper's formulation of the same function with the same parameters.
 """
 
 from __future__ import annotations
@@ -147,7 +147,7 @@ class EncoderConfig:
 
 
 def normalize_patches(points: torch.Tensor) -> torch.Tensor:
-    """Centre each patch at its mean and scale it into the unit ball (DESIGN §3).
+    """Centre each patch at its mean and scale it into the unit ball (docs/design.md §3).
 
     Parameters
     ----------

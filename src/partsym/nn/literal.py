@@ -19,11 +19,14 @@ formulations the same graph on the same input.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import cast
+
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from partsym.nn.edgeconv import knn_indices
+from partsym.nn.edgeconv import VNEdgeConv, knn_indices
 from partsym.nn.encoder import EncoderConfig, PatchEncoder
 from partsym.nn.vn import EPS, VNInvariant, VNLinearLeakyReLU, VNMaxPool
 
@@ -127,7 +130,9 @@ class LiteralPatchEncoder(PatchEncoder):
         feature = x.transpose(1, 2).unsqueeze(1)  # (B, 1, 3, N)
         idx = knn_indices(x, k)
         pooled_layers = []
-        for layer, conv in enumerate(self.edge_convs):
+        # nn.ModuleList is not generic; PatchEncoder fills it with VNEdgeConv layers.
+        edge_convs = cast(Iterable[VNEdgeConv], self.edge_convs)
+        for layer, conv in enumerate(edge_convs):
             if layer > 0 and self.config.dynamic_knn:
                 flat = feature.reshape(batch_size, -1, num_points).transpose(1, 2)
                 idx = knn_indices(flat, k)

@@ -1,4 +1,15 @@
-"""TODO module docstring.
+"""Encoder files: saving and loading an encoder, and the shipped pretrained weights.
+
+An encoder file (conventionally ``*.pt``) is a ``torch.save`` dict: ``format =
+"partsym.encoder"`` (:data:`FILE_FORMAT`), ``format_version`` (:data:`FILE_VERSION`),
+the :class:`~partsym.nn.encoder.EncoderConfig` as plain types, the CPU
+``state_dict``, JSON provenance under ``extra`` (training config, data
+fingerprint, ...) and the partsym and torch versions. :func:`save_encoder` writes
+it atomically; :func:`load_encoder` reads it with ``weights_only=True`` and returns
+the fast :class:`~partsym.nn.encoder.PatchEncoder` in eval mode, with
+``provenance`` set. A bare name such as ``"pretrained-symcl"`` resolves to the
+weights shipped in ``partsym/weights/`` (:func:`shipped_weights_path`).
+See ``docs/encoder.md``.
 """
 
 from __future__ import annotations

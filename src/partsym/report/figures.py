@@ -1,4 +1,11 @@
-"""TODO module docstring.
+"""Benchmark figures as PNG: threshold sweeps, group renders, growth curves.
+
+:func:`plot_sweep` plots a PSPSB threshold sweep (IoU, COV, pair F1 and #Models
+against δ_sym); :func:`plot_group_panels` renders one ``(n, 3)`` cloud once per
+panel, coloured by that panel's groups (ground truth vs SymCL vs SymML, from one
+fixed oblique view); :func:`plot_growth_curves` plots each symmetry's max pairwise
+d_ICP over the region-growing steps, with the growth bound (paper Fig. 6). All
+render with Matplotlib's Agg backend, so no display is needed, and write atomically.
 """
 
 from __future__ import annotations
@@ -10,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from partsym.constants import GROW_DELTA
 from partsym.io.store import atomic_path
 
 
@@ -44,7 +52,9 @@ def plot_sweep(
     models = ax.twinx()
     models.plot(positive["threshold"], positive["n_models"], ":", color="grey", label="#Models")
     models.set_ylabel("#Models (calibration)")
-    chosen = data.loc[data["chosen"].astype(bool), "threshold"] if "chosen" in data else []
+    chosen: pd.Series | list[float] = (
+        data.loc[data["chosen"].astype(bool), "threshold"] if "chosen" in data else []
+    )
     for threshold in chosen:
         ax.axvline(threshold, color="black", lw=0.8, ls="--")
         ax.annotate(f"chosen {threshold:.3g}", (threshold, 0.02), rotation=90, fontsize=7)
@@ -187,7 +197,7 @@ def plot_growth_curves(
     curves: Mapping[str, Sequence[float]] | Sequence[Sequence[float]],
     path: str | os.PathLike,
     *,
-    bound: float = 0.01,
+    bound: float = GROW_DELTA,
     steps: Mapping[str, Sequence[float]] | Sequence[Sequence[float]] | None = None,
     chosen: Mapping[str, float] | Sequence[float] | None = None,
     xlabel: str = "growth step",

@@ -1,10 +1,11 @@
-"""The benchmark report: tables, figures and runtimes as Markdown and HTML.
+"""The benchmark report page: ``report.md`` and ``report.html``.
 
-:func:`write_report` gathers what the benchmark stage produced (per-category
-PSPSB and PSB tables, threshold sweeps, figures, Snakemake ``benchmark:``
-runtimes) into ``report.md`` (figures linked, in ``figures/``) and a
-self-contained ``report.html`` (figures embedded). The figure helpers render
-with Matplotlib's Agg backend, so no display is needed.
+:func:`write_report` gathers what the benchmark stage produced (per-category PSPSB
+and PSB tables, threshold sweeps, figures, a per-rule runtime table) into
+``report.md`` (figures linked, copied to ``figures/``) and a self-contained
+``report.html`` (figures embedded); :func:`markdown_table` formats a DataFrame as
+Markdown. Sweep plots come from :mod:`.figures`, runtime tables from
+:mod:`.runtimes`.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import os
 import shutil
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -109,7 +111,7 @@ def write_report(
     title: str = "partsym benchmark report",
     notes: str | None = None,
     params: Mapping | None = None,
-) -> dict[str, Path]:
+) -> dict[str, Any]:
     """Write ``report.md`` and ``report.html`` into ``out_dir``.
 
     Parameters
@@ -141,6 +143,7 @@ def write_report(
     figure_dir = out_dir / "figures"
     figure_dir.mkdir(parents=True, exist_ok=True)
     sections: list[tuple[str, list]] = []  # (heading, [("table", df) | ("figure", caption, path)])
+    items: list[tuple[Any, ...]]
 
     for heading, tables in (
         ("PSPSB (pre-segmented)", pspsb_tables),
@@ -188,7 +191,7 @@ def write_report(
     if notes:
         markdown += [notes, ""]
         body.append(f"<p>{html.escape(notes)}</p>")
-    written = []
+    written: list[Path] = []
     for heading, items in sections:
         markdown += [f"## {heading}", ""]
         body.append(f"<h2>{html.escape(heading)}</h2>")

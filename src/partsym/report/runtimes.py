@@ -1,4 +1,10 @@
-"""TODO module docstring.
+"""Rule runtimes from Snakemake ``benchmark:`` files.
+
+:func:`read_benchmark_tsv` reads one file (columns :data:`BENCHMARK_COLUMNS` and
+more, numeric ones as float); :func:`runtime_table` aggregates many files, or a
+folder of them, per rule: ``rule, jobs, total_s, mean_s, max_s, max_rss_mb,
+cpu_s``, slowest total first. A file's rule is what the caller says, Snakemake's
+``rule_name`` column, or its path (``.../benchmarks/<rule>/<wildcards>.tsv``).
 """
 
 from __future__ import annotations

@@ -1,4 +1,15 @@
-"""TODO module docstring.
+"""Resume checkpoints of a training run, and the random state they carry.
+
+A checkpoint ``out_dir/checkpoints/epoch-NNNNN.pt`` is a magic line
+(:data:`CHECKPOINT_MAGIC`), the SHA-256 of the body and the body (``torch.save`` of
+the model and optimizer states, the RNG states, the epoch and the log so far),
+written atomically by :func:`write_checkpoint`, which keeps the newest
+:data:`CHECKPOINTS_KEPT`. :func:`latest_checkpoint` returns the newest one whose
+checksum verifies, that loads with ``weights_only=True`` and whose identity
+(method, parameters, data fingerprint) is the run's, logging why it passes over any
+other. :func:`rng_state` and :func:`set_rng_state` save and restore the torch, shuffle
+generator and CUDA states, so a resumed run on a CPU ends bit-identical to an
+uninterrupted one.
 """
 
 from __future__ import annotations
@@ -74,7 +85,10 @@ def latest_checkpoint(out_dir: Path, identity: str) -> dict | None:
 
 
 def rng_state(generator: torch.Generator) -> dict:
-    state = {"torch": torch.get_rng_state(), "generator": generator.get_state()}
+    state: dict[str, torch.Tensor | list[torch.Tensor]] = {
+        "torch": torch.get_rng_state(),
+        "generator": generator.get_state(),
+    }
     if torch.cuda.is_available():
         state["cuda"] = torch.cuda.get_rng_state_all()
     return state

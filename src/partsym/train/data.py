@@ -1,4 +1,15 @@
-"""TODO module docstring.
+"""The encoder's training data, and the fingerprint that identifies it.
+
+:class:`IcpShape` is one shape's SymML supervision: its patches ``(n, N, 3)``
+float32 in cloud coordinates and their ``(n, n)`` d_ICP matrix, checked on
+construction. :func:`stack_views` stacks the SymCL view pairs of many
+:class:`~partsym.train.views.ViewSet` into one ``(P, 2, N, 3)`` array and names each
+set ``name:digest``; :func:`data_fingerprint` hashes such entries, in any order,
+into the data fingerprint that a training run's checkpoints and encoder file
+carry (:func:`file_sha256` adds a file, e.g. the SymCL encoder SymML starts from).
+Reading the workflow's stores into these is done by
+:func:`partsym.io.artefacts.load_icp_shapes` and
+:func:`partsym.io.artefacts.read_view_stores`.
 """
 
 from __future__ import annotations

@@ -1,29 +1,24 @@
-"""Training the patch encoder: SymCL (contrastive) and SymML (metric learning on d_ICP).
+"""The training loop of the patch encoder: SymCL (contrastive) and SymML (metric learning on d_ICP).
 
 Two stages, one loop (paper §3.3):
 
-* **SymCL** — NT-Xent (normalised temperature-scaled cross entropy, cosine
-  similarity) over batches of SymCL view pairs, mixed across all training shapes.
-  The two views of one centre are the positive pair; every other view in the
-  batch is a negative.
-* **SymML** — the log-ratio loss (paper eq. 8, after Kim et al. 2019) between
-  latent distances and precomputed d_ICP, over every triplet of a batch of
-  ``batch_patches`` patches of one shape; optionally starting from SymCL weights.
+* **SymCL** (:func:`train_symcl`) -- NT-Xent over batches of SymCL view pairs
+  ``(B, 2, N, 3)``, mixed across all training shapes.
+* **SymML** (:func:`train_symml`) -- the log-ratio loss between latent distances
+  and precomputed d_ICP, over every triplet of a batch of ``batch_patches``
+  patches of one shape (:class:`~partsym.train.data.IcpShape`); optionally
+  starting from SymCL weights.
 
-Both use AdamW with a linear warm-up and a cosine decay of the learning rate,
-seeded shuffling (``torch.Generator``), and periodic resume checkpoints in
-``out_dir/checkpoints/`` (outside the declared outputs ``encoder.pt`` and
-``train_log.parquet``). A rerun continues from the latest valid checkpoint; on a
-CPU the final weights of an interrupted and resumed run are bit-identical to an
-uninterrupted one. See ``docs/training.md``.
-
-Latent distance is the cosine distance ``1 - cos(z_a, z_b)`` throughout. The
-paper writes eq. 8 with "sim", but uses sim as a quantity that is *small* for
-symmetric patches (``sim(z_i, z_j) <= delta_sym``, §4.1), i.e. a distance; a
-ratio of similarities could not match a ratio of distances (it would have to be
-inverted, and cosine similarity can be negative). For unit vectors the cosine
-distance is half the squared Euclidean distance Kim et al. use, so the ratio is
-the same.
+The losses are in :mod:`.losses`, the validation metrics (run on the validation
+shapes at every epoch end) in :mod:`.metrics`. Both stages use AdamW with a linear
+warm-up and a cosine decay of the learning rate (:func:`learning_rate`, a pure
+function of the step), seeded shuffling (``torch.Generator``), and periodic resume
+checkpoints in ``out_dir/checkpoints/`` (:mod:`.checkpoints`; outside the declared
+outputs ``encoder.pt`` and ``train_log.parquet``). A rerun continues from the latest
+valid checkpoint; on a CPU the final weights of an interrupted and resumed run are
+bit-identical to an uninterrupted one. :func:`save_untrained_encoder` writes the
+seeded, untrained baseline and :func:`read_train_log` reads a training log. See
+``docs/training.md``.
 """
 
 from __future__ import annotations
@@ -35,6 +30,7 @@ import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 import torch
@@ -115,8 +111,11 @@ def save_untrained_encoder(params: dict, path: str | os.PathLike) -> Path:
 
 
 # ------------------------------------------------------------------- the loop
+_BatchT = TypeVar("_BatchT")
+
+
 @dataclass
-class _Task:
+class _Task(Generic[_BatchT]):
     """What differs between SymCL and SymML inside the shared loop."""
 
     method: str
@@ -126,9 +125,9 @@ class _Task:
     weight_decay: float
     warmup_epochs: float
     #: (epoch's generator) -> the epoch's batches, drawn at the epoch's start.
-    batches: Callable[[torch.Generator], list]
+    batches: Callable[[torch.Generator], list[_BatchT]]
     #: (model, batch, device) -> scalar loss.
-    loss: Callable[[PatchEncoder, object, torch.device], torch.Tensor]
+    loss: Callable[[PatchEncoder, _BatchT, torch.device], torch.Tensor]
 
 
 def _validate(model: PatchEncoder, shapes: Sequence[IcpShape], device: torch.device) -> dict:
@@ -148,7 +147,7 @@ def _json_number(value: float) -> float | None:
 
 
 def _run(
-    task: _Task,
+    task: _Task[Any],
     model: PatchEncoder,
     out_dir: str | os.PathLike,
     *,

@@ -1,4 +1,21 @@
-"""TODO module docstring.
+"""The two training losses (paper eqs. 6-8) and the latent distance they use.
+
+* :func:`nt_xent_loss` -- SymCL's NT-Xent (normalised temperature-scaled cross
+  entropy, cosine similarity) over ``N`` view pairs, embeddings ``z1, z2`` of shape
+  ``(N, d)``: the two views of one centre are the positive pair, every other view
+  in the batch is a negative.
+* :func:`log_ratio_loss` -- SymML's log-ratio loss (paper eq. 8, after Kim et al.
+  2019) between latent distances and precomputed d_ICP, over every triplet of a
+  batch of ``m`` embeddings ``(m, d)`` and their ``(m, m)`` d_ICP;
+  :data:`LATENT_EPS` and :data:`TARGET_EPS` keep the logs finite.
+
+Latent distance is the cosine distance ``1 - cos(z_a, z_b)`` throughout
+(:func:`cosine_distance_matrix`, ``(n, d) -> (n, n)``). The paper writes eq. 8 with
+"sim", but uses sim as a quantity that is *small* for symmetric patches
+(``sim(z_i, z_j) <= delta_sym``, §4.1), i.e. a distance; a ratio of similarities
+could not match a ratio of distances (it would have to be inverted, and cosine
+similarity can be negative). For unit vectors the cosine distance is half the
+squared Euclidean distance Kim et al. use, so the ratio is the same.
 """
 
 from __future__ import annotations

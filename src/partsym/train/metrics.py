@@ -1,4 +1,12 @@
-"""TODO module docstring.
+"""Retrieval metrics: how well latent distances rank the d_ICP of a shape's patches.
+
+:func:`retrieval_metrics` takes ``(n, d)`` embeddings and the ``(n, n)`` d_ICP
+matrix of the same patches and returns, over the pairs ``i < j``, ``spearman`` (the
+rank correlation between latent cosine distance and d_ICP) and ``auroc`` (the
+negated latent distance as a score for the symmetric pairs, d_ICP <= δ_sim (``partsym.constants.DELTA_SIM``),
+against the rest; Mann-Whitney rank sum, ties count one half), NaN where
+undefined. The training loop logs both on the validation shapes at every epoch
+end; ``benchmarks/bench_retrieval.py`` reports them on held-out shapes.
 """
 
 from __future__ import annotations

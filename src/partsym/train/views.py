@@ -1,4 +1,20 @@
-"""TODO module docstring.
+"""SymCL training views: two augmented views of a patch per chosen centre (the ``views`` stage).
+
+Per size ``s`` a number of the shape's FPS centres (paper: 128, 64, 32, 16, 8 for
+the five sizes, :data:`PAPER_VIEW_COUNTS`) are drawn without replacement, and each
+gets two augmented views: re-centre at a point drawn among the ``ceil(0.1 s)``
+nearest points (centre offset), take the ``s`` nearest points of the new centre,
+scale each axis by U(0.8, 1.2), reflect one random axis with probability 1/2, FPS
+to 512 and normalise into the unit ball (mean 0, largest norm 1).
+:func:`training_views` returns them as a :class:`ViewSet`: ``views``
+``(V, 2, 512, 3)`` float32, and per pair its size, centre and the draws that made it.
+
+Each augmentation can be switched off for the ablations; the random draws do not
+depend on which are switched on, so an ablation changes only what it removes.
+Nearest points are geodesic (:class:`~partsym.geometry.geodesic.GeodesicSolver`,
+spread over worker processes) or Euclidean, with the helpers of
+:mod:`partsym.geometry.patches`. The Zarr view store is written and read by
+:mod:`partsym.io.artefacts`.
 """
 
 from __future__ import annotations
@@ -149,6 +165,7 @@ def training_views(
         if method == "euclidean":
             result = euclidean_nearest(points, unique, k)
         else:
+            assert solver is not None  # made above for the geodesic method
             result = _parallel_nearest(solver, unique, k, resolve_jobs(n_jobs))
         return Nearest(result.index[inverse], result.distance[inverse], result.count[inverse])
 

@@ -1,11 +1,17 @@
-"""TODO module docstring.
+"""Workflow jobs of the annotate stages: ``parts``, ``delta_sym`` and ``gt``.
+
+:func:`parts_job` samples every leaf part of one shape and computes the part d_ICP
+matrix (a part store, ``<sid>.npz``); :func:`delta_sym_job` chooses δ_sym of one
+category from its calibration shapes' part stores (``delta/<category>.json``; it
+raises instead of recording a failure, since every ground truth of the category
+depends on it); :func:`gt_job` writes one shape's ground-truth groups at that
+threshold (``<sid>.json``). See ``docs/annotate.md``.
 """
 
 from __future__ import annotations
 
 import logging
 import os
-from pathlib import Path
 
 from partsym.errors import InputError
 from partsym.io.store import ShapeFailed
@@ -27,7 +33,7 @@ def parts_job(
 ) -> bool:
     """Part clouds and part d_ICP matrix of one shape (first step of ``annotate``)."""
     from partsym.annotate.parts import annotate_parts
-    from partsym.io.artefacts import save_part_set, save_part_set_failure
+    from partsym.io.artefacts import save_part_set
 
     def work() -> None:
         parts = annotate_parts(
@@ -46,7 +52,7 @@ def parts_job(
             f" ({parts.skipped})" if parts.skipped else "",
         )
 
-    return run_job(output, str(shape_dir), work, record_failure=save_part_set_failure)
+    return run_job(output, str(shape_dir), work)
 
 
 def delta_sym_job(
@@ -64,8 +70,7 @@ def delta_sym_job(
     depends on it.
     """
     from partsym.annotate.groups import choose_delta_sym
-    from partsym.io.artefacts import load_part_set
-    from partsym.io.store import write_json
+    from partsym.io.artefacts import load_part_set, write_record
 
     part_sets = []
     if given is None:
@@ -75,7 +80,7 @@ def delta_sym_job(
             except (ShapeFailed, InputError) as error:
                 log.warning("calibration of %s leaves out %s: %s", category, path, error)
     choice = choose_delta_sym(category, part_sets, given=given, grid=grid)
-    write_json(output, choice)
+    write_record(output, choice)
     log.info(
         "%s: delta_sym %.5f (%s on %d shapes)",
         category,
@@ -95,18 +100,12 @@ def gt_job(
     category: str,
 ) -> bool:
     """Ground-truth groups of one shape at its category's δ_sym (``gt/{sid}.json``)."""
-    import json
-
     from partsym.annotate.groups import ground_truth
-    from partsym.io.artefacts import load_part_set
-    from partsym.io.store import write_json
+    from partsym.io.artefacts import load_part_set, read_record, write_record
 
     def work() -> None:
-        delta = json.loads(Path(delta_path).read_text())["delta_sym"]
+        delta = read_record(delta_path, "delta_sym choice")["delta_sym"]
         record = ground_truth(load_part_set(part_store), delta, sid=sid, category=category)
-        write_json(output, record)
+        write_record(output, record)
 
-    def record_failure(path: str | os.PathLike, message: str) -> None:
-        write_json(path, {"sid": sid, "category": category, "failed": message})
-
-    return run_job(output, str(part_store), work, record_failure=record_failure)
+    return run_job(output, str(part_store), work)

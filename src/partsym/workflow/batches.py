@@ -54,6 +54,50 @@ class BatchTask:
     run: Callable[[], bool]
 
 
+@dataclass(frozen=True)
+class ShapePaths:
+    """The files of one shape that a workflow job reads and writes, by name.
+
+    The rules (``workflow/rules/*.smk``) pass one per shape as ``params``
+    (``shapes=``, ``detections=``, ...), built in ``common.smk``, and the shims
+    read them by name; a stage sets only the fields it uses (the others stay
+    None). Each field is named after the stage whose artefact it is:
+
+    Attributes
+    ----------
+    sid : str
+        The shape id.
+    out : str, optional
+        The artefact this job writes for the shape.
+    shape : str
+        The shape's folder in the dataset (``<root>/data_v0/<sid>``).
+    cloud, patches, icp, parts, gt : str
+        Artefacts of the per-shape stages (``sample`` writes the ``cloud``).
+    embed, clusters, symmetries, detection : str
+        Artefacts of the detection stages (``detection``: the record the
+        benchmarks read, ``symmetries`` or ``grown`` by ``detect.grow``).
+    split : str
+        The shape's split (benchmark entries).
+    detections : dict, optional
+        Model -> detection record (the report's renders).
+    """
+
+    sid: str
+    out: str | None = None
+    shape: str | None = None
+    cloud: str | None = None
+    patches: str | None = None
+    icp: str | None = None
+    parts: str | None = None
+    gt: str | None = None
+    embed: str | None = None
+    clusters: str | None = None
+    symmetries: str | None = None
+    detection: str | None = None
+    split: str | None = None
+    detections: dict[str, str] | None = None
+
+
 def batch_name(category_slug: str, split: str, index: int) -> str:
     """``<category slug>-<split>-<index>``, e.g. ``chair-train-000``."""
     return f"{category_slug}-{split}-{index:03d}"
@@ -182,7 +226,15 @@ def run_batch(
                 futures = {pool.submit(_call, task): task for task in todo}
                 for future in as_completed(futures):
                     task = futures[future]
-                    results[task.sid] = future.result()
+                    try:
+                        results[task.sid] = future.result()
+                    except BaseException:
+                        # Not a shape's failure (run_job records those): a bug or a
+                        # kill. The job fails; the shapes journaled so far are kept
+                        # for the rerun, the ones not started yet are not started.
+                        log.exception("batch %s: shape %s raised; the job fails", name, task.sid)
+                        pool.shutdown(wait=True, cancel_futures=True)
+                        raise
                     _append(out, {"sid": task.sid, "output": task.output, "ok": results[task.sid]})
                     bar.update()
         else:

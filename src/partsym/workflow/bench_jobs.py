@@ -1,8 +1,17 @@
-"""One function per workflow job: what a Snakemake script calls, usable without Snakemake.
+"""Workflow jobs of the benchmark stages: ``pspsb``, ``psb`` and ``report``.
 
-Each job writes its declared output atomically. A shape that cannot be processed
-does not raise: its output becomes a failure record (see :mod:`partsym.io.store`)
-and the problem goes to the log, so the rest of the dataset goes on.
+:func:`pspsb_job` chooses every model's δ_sym on a category's calibration shapes
+(train + val) and evaluates it on the test shapes; :func:`psb_job` scores every
+model's detections (grown or verified regions) on the test shapes; both write a
+per-model CSV table and a per-shape Parquet file. :func:`part_distances` gives a
+model's ``(P, P)`` part distances (cosine distance of part embeddings, or the part
+d_ICP matrix for the ICP oracle). :func:`report_job` gathers the tables, sweeps,
+ground truth vs detection renders, growth curves and Snakemake runtimes into
+``report.md`` and ``report.html``.
+
+These jobs run once per category (or run) and raise when a table cannot be made;
+a shape whose part store or ground truth failed is left out, and one whose
+detection failed counts as a shape without predictions, each with a log line.
 """
 
 from __future__ import annotations
@@ -24,13 +33,12 @@ log = logging.getLogger("partsym.pipeline")
 # ------------------------------------------------------------------ benchmark
 def _read_benchmark_shape(part_store, gt_path) -> tuple | None:
     """``(PartSet, gt record)`` of a shape usable by a benchmark, or ``None`` (logged)."""
-    import json
+    from partsym.io.artefacts import load_part_set, read_ground_truth
 
-    from partsym.io.artefacts import load_part_set
-
-    record = json.loads(Path(gt_path).read_text())
-    if "failed" in record:
-        log.warning("benchmark leaves out %s: %s", gt_path, record["failed"])
+    try:
+        record = read_ground_truth(gt_path)
+    except ShapeFailed as failed:
+        log.warning("benchmark leaves out %s: %s", gt_path, failed.message)
         return None
     if record["skipped"]:
         log.info("benchmark leaves out %s: %s", gt_path, record["skipped"])
@@ -212,7 +220,7 @@ def _run_benchmarks(logs: Path, benchmarks: list[str] | None) -> pd.DataFrame | 
     from partsym.report.runtimes import runtime_table
 
     places = [logs] if benchmarks is None else [logs / b for b in benchmarks]
-    files = set()
+    files: set[Path] = set()
     for place in places:
         if place.is_dir():
             files.update(place.rglob("*.benchmark.tsv"))
@@ -254,7 +262,7 @@ def report_job(
     """
     import tempfile
 
-    from partsym.io.artefacts import load_cloud, read_symmetries
+    from partsym.io.artefacts import load_cloud, read_ground_truth, read_symmetries
     from partsym.report.figures import plot_group_panels, plot_growth_curves
     from partsym.report.page import write_report
 
@@ -273,7 +281,10 @@ def report_job(
                 sweeps[f"{model} / {category}"] = rows.drop(columns=["model"])
             for sid, cloud_path, gt_path, detection_paths in entry["renders"]:
                 cloud = load_cloud(cloud_path)
-                record = json.loads(Path(gt_path).read_text())
+                try:
+                    record = read_ground_truth(gt_path)
+                except ShapeFailed:
+                    record = {}
                 panels = {
                     "ground truth": [
                         np.flatnonzero(np.isin(cloud.part, g)) for g in record.get("groups", [])
@@ -306,7 +317,7 @@ def report_job(
                 if curves:
                     curve_png = Path(scratch) / f"growth_{sid}.png"
                     plot_growth_curves(curves, curve_png, steps=steps, chosen=chosen,
-                                       bound=params.get("grow_delta", 0.01),
+                                       bound=params["grow_delta"],
                                        title=f"Region growing, {category} {sid}")  # fmt: skip
                     figures.append((f"{category} {sid}: max pairwise d_ICP over growth", curve_png))
         runtimes = _run_benchmarks(logs, benchmarks)

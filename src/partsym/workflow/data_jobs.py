@@ -1,4 +1,11 @@
-"""TODO module docstring.
+"""Workflow jobs of the ``dataset`` and ``sample`` stages.
+
+:func:`build_dataset` generates the embedded synthetic dataset in PartNet's layout
+(or reads a PartNet root in place) and writes its index, ``index.parquet`` with
+``sid, category, split, model_id, n_parts, source, error``. :func:`sample_job`
+samples one shape into its cloud store, ``<sid>.npz`` (points ``(n, 3)`` in the
+unit ball, normals, part labels, FPS centres ``(C,)``), or, when it cannot, a
+failure record holding the one-line problem.
 """
 
 from __future__ import annotations
@@ -72,11 +79,11 @@ def sample_job(
     """
     from partsym.geometry.cloud import sample_shape
     from partsym.io import load_any
-    from partsym.io.artefacts import save_cloud, save_cloud_failure
+    from partsym.io.artefacts import save_cloud
 
     def work() -> None:
         cloud = sample_shape(load_any(shape_path), points, centres, seed=seed)
         save_cloud(cloud, output)
         log.info("sampled %s: %d points, %d centres", shape_path, len(cloud), len(cloud.centres))
 
-    return run_job(output, str(shape_path), work, record_failure=save_cloud_failure)
+    return run_job(output, str(shape_path), work)

@@ -1,11 +1,16 @@
-"""Workflow jobs of the detection stages: ``embed``, ``cluster``, ``verify``, ``grow``.
+"""Workflow jobs of detection: ``embed``, ``cluster`` or ``oracle_cluster``, ``verify``, ``grow``.
 
 Each job reads its inputs from disk, writes its declared output atomically and
 returns ``True``; a shape that cannot be processed gets a failure record in the
-output's own format instead (``.npy``: a 0-d string array starting with
-:data:`FAILED_PREFIX`; Parquet: an empty table with the message in its metadata;
-JSON: ``{"__failed__": message}``), and downstream jobs pass the message on
-(:class:`~partsym.io.store.ShapeFailed`), as :mod:`partsym.pipeline` does.
+output's own format instead (:func:`partsym.io.store.write_failure`: the message
+under ``"__failed__"`` in the ``.npy``, Parquet or JSON file), and downstream jobs
+pass the message on (:class:`~partsym.io.store.ShapeFailed`), through the same
+runner as every other job (:mod:`partsym.workflow.runner`).
+
+:data:`DETECT_MODELS` are the models the workflow detects with (the encoders, the
+descriptor baseline, the ICP oracle); :func:`detect_stage_keys` derives the cache
+key of every detection stage and model (``results/cache/<stage>/<model>/<key>/``),
+and :func:`checked_key` refuses a target whose key is not this config's.
 """
 
 from __future__ import annotations
@@ -20,12 +25,10 @@ from partsym.io.artefacts import (
     read_clusters,
     read_embedding,
     read_symmetries,
-    write_json_failure,
-    write_npy_failure,
-    write_parquet,
-    write_parquet_failure,
+    write_clusters,
+    write_record,
 )
-from partsym.io.store import write_json
+from partsym.workflow.runner import run_job
 
 #: Models the workflow detects with: encoder files, the descriptor baseline, and the
 #: ICP oracle (d_ICP between a subset of patches in place of the latent distance).
@@ -42,35 +45,19 @@ def detect_stage_keys(
     model_keys: dict[str, str],
     oracle: dict[str, Any] | None = None,
 ) -> dict[str, dict[str, str]]:
-    """Cache keys ``stage -> model -> key`` of the detection stages (for the workflow).
+    """Cache keys ``stage -> model -> key`` of the detection stages.
 
-    Each key covers the stage's own ``detect`` parameters and its upstream key
-    (the patches and the model's key for ``embed``); ``batch_size`` only bounds
-    memory and is left out. The oracle has no embedding: its clusters come from
-    the d_ICP matrix of ``oracle`` (``patches``, ``size``, ``icp``) patches.
+    Kept for callers of partsym 0.1: the workflow calls
+    :func:`partsym.workflow.keys.detect_keys`, whose parameters come from the one
+    table :data:`partsym.workflow.keys.STAGE_PARAMS`; this builds its config from
+    the ``detect`` section and ``oracle`` (``patches``, ``size``, ``icp``).
     """
-    from partsym.workflow.keys import stage_key
+    from partsym.workflow.keys import ICP_RUN, detect_keys
 
-    verify = {
-        k: detect[k]
-        for k in (
-            "neighbourhood", "refine_epsilon", "delta_sim", "max_regions", "split_rejected",
-            "split_cover_iou", "seed",
-        )
-    }
-    grow = {k: detect[k] for k in ("grow_steps", "grow_delta", "seed")}
-    keys: dict[str, dict[str, str]] = {stage: {} for stage in DETECT_STAGES}
-    for model in DETECT_MODELS:
-        if model == "oracle":
-            oracle_params = {"hdbscan": detect["hdbscan"], **(oracle or {})}
-            keys["clusters"][model] = stage_key("oracle_cluster", oracle_params, patch_key)
-        else:
-            upstream = "descriptor" if model == "descriptor" else model_keys[model]
-            keys["embed"][model] = stage_key("embed", {"model": model}, patch_key + upstream)
-            keys["clusters"][model] = stage_key("cluster", detect["hdbscan"], keys["embed"][model])
-        keys["symmetries"][model] = stage_key("verify", verify, keys["clusters"][model])
-        keys["grown"][model] = stage_key("grow", grow, keys["symmetries"][model])
-    return keys
+    oracle = oracle or {}
+    icp = {**dict.fromkeys(ICP_RUN), **oracle.get("icp", {}), "size": oracle.get("size")}
+    config = {"detect": detect, "bench": {"oracle_patches": oracle.get("patches")}, "icp": icp}
+    return detect_keys(config, patch_key, model_keys, DETECT_MODELS)
 
 
 def checked_key(keys: dict[str, dict[str, str]], stage: str, wildcards) -> str:
@@ -83,10 +70,16 @@ def checked_key(keys: dict[str, dict[str, str]], stage: str, wildcards) -> str:
     return expected
 
 
-def _run(output, what, work, record) -> bool:
-    from partsym.workflow.runner import _run_job
+def _cluster_table(labels: np.ndarray, size: np.ndarray, centre: np.ndarray):
+    """The cluster table of one shape (:func:`~partsym.io.artefacts.write_clusters`).
 
-    return _run_job(output, what, work, record_failure=record)
+    ``labels (R,)``, ``size (R,)`` and ``centre (R,)`` (cloud index) of every
+    patch row, in row order, give the columns ``row, size, centre, label``.
+    """
+    import pandas as pd
+
+    row = np.arange(len(labels), dtype=np.int64)
+    return pd.DataFrame({"row": row, "size": size, "centre": centre, "label": labels})
 
 
 def embed_job(
@@ -109,7 +102,7 @@ def embed_job(
         patches = read_patch_store(patches_path)
         save_embedding(output, embed_patches(cloud.points, patches, model, batch_size=batch_size))
 
-    return _run(output, str(cloud_path), work, write_npy_failure)
+    return run_job(output, str(cloud_path), work)
 
 
 def cluster_job(
@@ -120,8 +113,6 @@ def cluster_job(
     hdbscan: dict[str, Any],
 ) -> bool:
     """HDBSCAN label per patch row, with its size and centre (cloud index)."""
-    import pandas as pd
-
     from partsym.detect.cluster import cluster_embeddings
     from partsym.detect.embedding import patch_rows
     from partsym.io.artefacts import read_patch_store
@@ -133,17 +124,10 @@ def cluster_job(
         if len(size) != len(features):
             raise InputError(embed_path, f"{len(features)} embeddings for {len(size)} patches")
         labels = cluster_embeddings(features, **hdbscan)
-        table = pd.DataFrame(
-            {
-                "row": np.arange(len(labels), dtype=np.int64),
-                "size": size,
-                "centre": patches.centres[position],
-                "label": labels,
-            }
-        )
-        write_parquet(output, table, {"hdbscan": hdbscan, "n_clusters": int(labels.max() + 1)})
+        table = _cluster_table(labels, size, patches.centres[position])
+        write_clusters(output, table, {"hdbscan": hdbscan, "n_clusters": int(labels.max() + 1)})
 
-    return _run(output, str(embed_path), work, write_parquet_failure)
+    return run_job(output, str(embed_path), work)
 
 
 def oracle_cluster_job(
@@ -164,8 +148,6 @@ def oracle_cluster_job(
     the encoders see (documented in docs/benchmark.md); the table has the same
     ``row, size, centre, label`` columns as :func:`cluster_job`'s.
     """
-    import pandas as pd
-
     from partsym.detect.cluster import cluster_distances
     from partsym.detect.embedding import patch_rows
     from partsym.icp.align import icp_distance_matrix
@@ -187,22 +169,15 @@ def oracle_cluster_job(
         labels = np.full(len(size_of_row), -1, dtype=np.int64)
         rows = np.flatnonzero((size_of_row == size) & (position < n_patches))
         labels[rows[np.argsort(position[rows])]] = subset_labels
-        table = pd.DataFrame(
-            {
-                "row": np.arange(len(labels), dtype=np.int64),
-                "size": size_of_row,
-                "centre": patches.centres[position],
-                "label": labels,
-            }
-        )
+        table = _cluster_table(labels, size_of_row, patches.centres[position])
         metadata = {
             "hdbscan": hdbscan,
             "oracle": {"patches": n_patches, "size": size, "icp": icp},
             "n_clusters": int(labels.max() + 1),
         }
-        write_parquet(output, table, metadata)
+        write_clusters(output, table, metadata)
 
-    return _run(output, str(cloud_path), work, write_parquet_failure)
+    return run_job(output, str(cloud_path), work)
 
 
 def verify_job(
@@ -215,7 +190,12 @@ def verify_job(
     model: str,
     n_jobs: int = 1,
 ) -> bool:
-    """Regions, duplicates merged, ICP verification: ``symmetries/{sid}.json``."""
+    """Regions, duplicates merged, ICP verification: ``symmetries/{sid}.json``.
+
+    ``params``: the verify stage's parameters (``STAGE_PARAMS["verify"]`` of
+    :mod:`partsym.workflow.keys`), listed in the record; any left out take the
+    defaults (:func:`~partsym.detect.detector.detection_params`).
+    """
     from partsym.detect.detector import detection_params, find_symmetries
     from partsym.detect.records import symmetry_record
     from partsym.io.artefacts import load_cloud, read_patch_store
@@ -228,18 +208,18 @@ def verify_job(
         full = detection_params(params)
         symmetries, counts = find_symmetries(cloud.points, patches, labels, full, n_jobs=n_jobs)
         counts.pop("centre_spacing", None)
-        write_json(
+        write_record(
             output,
             {
                 "cloud": str(cloud_path),
                 "model": model,
-                "parameters": full,
+                "parameters": {key: full[key] for key in params},
                 "counts": counts,
                 "symmetries": [symmetry_record(s, i) for i, s in enumerate(symmetries)],
             },
         )
 
-    return _run(output, str(cloud_path), work, write_json_failure)
+    return run_job(output, str(cloud_path), work)
 
 
 def grow_job(
@@ -250,7 +230,11 @@ def grow_job(
     params: dict[str, Any],
     n_jobs: int = 1,
 ) -> bool:
-    """Region growing of every verified symmetry: ``grown/{sid}.json``."""
+    """Region growing of every verified symmetry: ``grown/{sid}.json``.
+
+    ``params``: the grow stage's parameters (``STAGE_PARAMS["grow"]``), as for
+    :func:`verify_job`.
+    """
     from partsym.detect.detector import detection_params
     from partsym.detect.grow import grow_regions
     from partsym.detect.records import growth_record
@@ -276,14 +260,14 @@ def grow_job(
                 n_jobs=n_jobs,
             )
             grown.append({"id": symmetry["id"], **growth_record(growth)})
-        write_json(
+        write_record(
             output,
             {
                 "cloud": str(cloud_path),
                 "symmetries": str(symmetries_path),
-                "parameters": full,
+                "parameters": {key: full[key] for key in params},
                 "grown": grown,
             },
         )
 
-    return _run(output, str(cloud_path), work, write_json_failure)
+    return run_job(output, str(cloud_path), work)

@@ -1,4 +1,11 @@
-"""TODO module docstring.
+"""Workflow job of the ``icp`` stage: the patch d_ICP matrix of one shape, resumably.
+
+:func:`icp_matrix_job` computes the ``(n, n)`` d_ICP matrix between the patches of
+the first ``n`` FPS centres at one size (``icp.patches``, ``icp.size``), one block of
+rows at a time, into ``<sid>.partial.zarr`` beside the declared output with a
+per-row done mask, so a killed job loses at most one block and its rerun ends with
+the same matrix as an uninterrupted run. Once complete, the matrix is written as
+the ICP store ``<sid>.zarr`` and the partial store is removed.
 """
 
 from __future__ import annotations
@@ -10,34 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
-from partsym.io.artefacts import icp_patch_clouds, write_icp_store
+from partsym.io.artefacts import (
+    icp_patch_clouds,
+    open_partial_icp_store,
+    partial_icp_path,
+    write_icp_store,
+    write_partial_icp_rows,
+)
 from partsym.workflow.runner import run_job
 
 log = logging.getLogger("partsym.pipeline")
-
-
-def _open_partial_icp(path: Path, n: int, params: dict):
-    """Open (or restart) the partial ICP store; returns (group, matrix, done)."""
-    import zarr
-
-    if path.exists():
-        try:
-            group = zarr.open_group(str(path), mode="r+")
-            if group.attrs.get("params") == params and group["matrix"].shape == (n, n):
-                matrix = group["matrix"][...]
-                done = group["done"][...].astype(bool)
-                # A row marked done must be complete; anything else is recomputed.
-                done &= np.isfinite(matrix).all(axis=1)
-                return group, matrix, done
-            log.warning("partial ICP store %s was made with other parameters; starting over", path)
-        except Exception as error:  # a store broken by a kill mid-write is rebuilt
-            log.warning("partial ICP store %s unreadable (%s); starting over", path, error)
-        shutil.rmtree(path)
-    group = zarr.open_group(str(path), mode="w")
-    group.create_array("matrix", data=np.full((n, n), np.nan), chunks=(1, n))
-    group.create_array("done", data=np.zeros(n, dtype=bool), chunks=(n,))
-    group.attrs["params"] = params
-    return group, np.full((n, n), np.nan), np.zeros(n, dtype=bool)
 
 
 def icp_matrix_job(
@@ -69,7 +58,7 @@ def icp_matrix_job(
     from partsym.icp.align import icp_rows, prepare
 
     output = Path(output)
-    partial_path = output.with_name(output.name.replace(".zarr", ".partial.zarr"))
+    partial_path = partial_icp_path(output)
 
     def work() -> None:
         clouds, centres = icp_patch_clouds(cloud_path, patch_path, n_patches, size)
@@ -82,7 +71,7 @@ def icp_matrix_job(
             "seed": seed,
             "cloud": str(cloud_path),
         }
-        group, matrix, done = _open_partial_icp(partial_path, n_patches, params)
+        group, matrix, done = open_partial_icp_store(partial_path, n_patches, params)
         reused = int(done.sum())
         log.info("%s: %d of %d rows reused from %s", cloud_path, reused, n_patches, partial_path)
         prepared = [prepare(c) for c in clouds]
@@ -100,10 +89,7 @@ def icp_matrix_job(
                 n_jobs=n_jobs,
             )
             matrix[block] = rows
-            # Rows first, then the mask: a kill in between only costs recomputing the block.
-            group["matrix"][block[0] : block[-1] + 1] = matrix[block[0] : block[-1] + 1]
-            done[block] = True
-            group["done"][...] = done
+            write_partial_icp_rows(group, matrix, done, block)
         write_icp_store(output, matrix, centres, dict(params, reused_rows=reused, key=key))
         shutil.rmtree(partial_path, ignore_errors=True)
         log.info("%s: ICP matrix %dx%d written to %s", cloud_path, n_patches, n_patches, output)

@@ -1,21 +1,150 @@
-"""Seeds and cache keys that make every artefact reproducible and addressable.
+"""Seeds, cache keys, and the one table of what each stage's results depend on.
 
 A stage's artefacts live under ``results/cache/<stage>/<key>/``, where the key
 hashes the stage's own parameters and the key of the stage it reads from. Two
 configs that agree on a stage and everything upstream share its artefacts; any
 change upstream gives a new key, so results of different configs never mix.
+
+:data:`STAGE_PARAMS` says, once, which config entries make up a stage's
+parameters. The same dict, :func:`stage_params`, is hashed into the stage's key
+(:func:`cache_keys`, :func:`detect_keys`) *and* given to its Snakemake rule as
+``params:``, so the rule reruns (Snakemake's ``params`` trigger) exactly when its
+key's inputs change. Entries that change how a job runs but not what it writes
+(:data:`OPERATIONAL`: ``icp.row_block``, ``detect.batch_size``, ...) are in no key
+and in no rule's params; the shims read them from ``snakemake.config``, which is
+not a rerun trigger.
 """
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import zlib
+from collections.abc import Iterable, Mapping
+from typing import Any, TypeAlias
 
 import numpy as np
 
 #: Bump a stage's entry when its artefact format or algorithm changes meaning.
 STAGE_VERSIONS = {"data": 1, "sample": 1}
+
+#: A stage's parameters: a config path ``"section.key"`` (that value, whole), or a
+#: mapping of parameter names to such specs (a dict of the resolved values).
+Spec: TypeAlias = str | Mapping[str, "Spec"]
+
+
+def _fields(section: str, *names: str) -> dict[str, Spec]:
+    """``{name: "section.name"}`` for each name: a section's keys under their own names."""
+    return {name: f"{section}.{name}" for name in names}
+
+
+#: The d_ICP settings of a matrix computed outside the icp stage (the annotate
+#: stage's part matrices, the ICP oracle's patch matrices).
+ICP_RUN = _fields("icp", "restarts", "max_iter", "method", "seed")
+
+#: What every trained encoder depends on besides its method's own section.
+TRAIN_COMMON = _fields("train", "device", "seed", "encoder", "checkpoint_every")
+
+#: Stage -> its parameters. Per-shape and per-model stages (the first block) name
+#: their cache folder with :func:`stage_key` of exactly this dict (plus the
+#: upstream key); the table stages (second block) have no cache key, and this is
+#: what their rule's params give the job. The layout of each dict is the one the
+#: keys have always hashed, so the keys of every existing config are unchanged.
+STAGE_PARAMS: dict[str, Spec] = {
+    "data": _fields("dataset", "kind", "root", "categories", "splits", "per_category", "seed"),
+    "sample": _fields("sample", "points", "centres", "seed"),
+    "patches": _fields("patches", "method", "sizes", "points_per_patch"),
+    "views": _fields("views", "counts", "offset", "anisotropic", "reflection", "seed"),
+    "icp": _fields("icp", "patches", "size", "restarts", "max_iter", "method", "seed"),
+    # Shapes with more than max_parts parts are skipped, so max_parts belongs here.
+    "parts": {**_fields("annotate", "points_per_part", "max_parts", "seed"), "icp": ICP_RUN},
+    # The thresholds (given or calibrated on this grid) decide the ground truth.
+    "gt": _fields("annotate", "delta_sym", "calibration_grid"),
+    "symcl": {**TRAIN_COMMON, "symcl": "train.symcl"},
+    "symml": {**TRAIN_COMMON, "symml": "train.symml"},
+    "untrained": _fields("train", "seed", "encoder"),
+    # embed: the model alone ({"model": name}, see detect_keys); its upstream keys
+    # cover the patches and the encoder.
+    "embed": {},
+    "cluster": "detect.hdbscan",
+    # The ICP oracle clusters the d_ICP matrix of the first bench.oracle_patches
+    # patches of size icp.size (O(n^2) ICP runs, so only a subset of the patches).
+    "oracle_cluster": {
+        "hdbscan": "detect.hdbscan",
+        "patches": "bench.oracle_patches",
+        "size": "icp.size",
+        "icp": ICP_RUN,
+    },
+    "verify": _fields(
+        "detect",
+        "neighbourhood",
+        "refine_epsilon",
+        "delta_sim",
+        "max_regions",
+        "split_rejected",
+        "split_cover_iou",
+        "seed",
+    ),
+    "grow": _fields("detect", "grow_steps", "grow_delta", "seed"),
+    # ---- table stages: no cache key (their outputs are per run)
+    "pspsb": _fields(
+        "bench",
+        "part_points",
+        "iou_points",
+        "sweep_points",
+        "sweep_criterion",
+        "min_models_fraction",
+        "thresholds",
+    ),
+    "psb": {"grown": "detect.grow"},
+    # The settings listed at the end of the report.
+    "report": {
+        "run": "run",
+        "grow_delta": "detect.grow_delta",
+        "delta_sim": "detect.delta_sim",
+        "bench": "bench",
+    },
+}
+
+#: Config entries in no stage's parameters: they decide how a job runs (how often
+#: ICP progress is saved, patches per encoder call, shapes per job), never what
+#: its artefacts hold. Everything else the schema has is in STAGE_PARAMS or decides
+#: which jobs and shapes there are (``bench.models``, ``bench.oracle_shapes``, ...:
+#: the rules' inputs); ``tests/workflow/test_keys.py`` checks that.
+OPERATIONAL = (
+    "icp.row_block",
+    "detect.batch_size",
+    "batching.shapes_per_job",
+    "batching.detect_shapes_per_job",
+)
+
+#: Cache folders of the detection stages (``results/cache/<stage>/<model>/<key>``).
+DETECT_KEY_STAGES = ("embed", "clusters", "symmetries", "grown")
+
+
+def _resolve(config: Mapping[str, Any], spec: Spec) -> Any:
+    if isinstance(spec, str):
+        value: Any = config
+        for part in spec.split("."):
+            value = value[part]
+        return copy.deepcopy(value)
+    return {name: _resolve(config, sub) for name, sub in spec.items()}
+
+
+def stage_params(config: Mapping[str, Any], stage: str) -> Any:
+    """The parameters of ``stage`` (:data:`STAGE_PARAMS`) in a config dict.
+
+    A fresh copy: the caller may change it without touching ``config``.
+    """
+    return _resolve(config, STAGE_PARAMS[stage])
+
+
+def spec_paths(spec: Spec) -> list[str]:
+    """The config paths a spec reads, in order (a path covers everything below it)."""
+    if isinstance(spec, str):
+        return [spec]
+    return [path for sub in spec.values() for path in spec_paths(sub)]
 
 
 def stage_key(stage: str, params: object, upstream: str = "", length: int = 10) -> str:
@@ -47,6 +176,65 @@ def stage_key(stage: str, params: object, upstream: str = "", length: int = 10) 
         separators=(",", ":"),
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:length]
+
+
+def cache_keys(config: Mapping[str, Any]) -> dict[str, str]:
+    """The cache key of every per-shape stage and encoder of a (defaults-filled) config.
+
+    ``data, sample, patches, views, icp, parts, gt, symcl, symml, untrained``; each
+    hashes :func:`stage_params` and the keys of the stages it reads. Validation
+    reads the val split's ICP matrices, so the icp key is upstream of both trained
+    encoders; SymML started from SymCL has SymCL's key upstream too.
+    """
+
+    def key(stage: str, upstream: str = "") -> str:
+        return stage_key(stage, stage_params(config, stage), upstream)
+
+    keys = {"data": key("data")}
+    keys["sample"] = key("sample", keys["data"])
+    keys["patches"] = key("patches", keys["sample"])
+    keys["views"] = key("views", keys["patches"])
+    keys["icp"] = key("icp", keys["patches"])
+    keys["parts"] = key("parts", keys["data"])
+    keys["gt"] = key("gt", keys["parts"])
+    keys["symcl"] = key("symcl", keys["views"] + keys["icp"])
+    from_symcl = config["train"]["symml"]["init"] == "symcl"
+    keys["symml"] = key("symml", keys["icp"] + (keys["symcl"] if from_symcl else ""))
+    keys["untrained"] = key("untrained")
+    return keys
+
+
+def detect_keys(
+    config: Mapping[str, Any],
+    patch_key: str,
+    model_keys: Mapping[str, str],
+    models: Iterable[str],
+) -> dict[str, dict[str, str]]:
+    """Cache keys ``stage -> model -> key`` of the detection stages (:data:`DETECT_KEY_STAGES`).
+
+    ``embed`` hashes the model name over the patches' key and the encoder's key
+    (``model_keys``; ``"descriptor"`` for the hand-crafted baseline); ``clusters``,
+    ``symmetries`` and ``grown`` hash the ``cluster``, ``verify`` and ``grow``
+    parameters over the stage before. The oracle (``"oracle"``) has no embedding:
+    its clusters hash ``oracle_cluster`` over the patches' key.
+    """
+    keys: dict[str, dict[str, str]] = {stage: {} for stage in DETECT_KEY_STAGES}
+    for model in models:
+        if model == "oracle":
+            clusters = stage_key(
+                "oracle_cluster", stage_params(config, "oracle_cluster"), patch_key
+            )
+        else:
+            upstream = "descriptor" if model == "descriptor" else model_keys[model]
+            embed = stage_key("embed", {"model": model}, patch_key + upstream)
+            keys["embed"][model] = embed
+            clusters = stage_key("cluster", stage_params(config, "cluster"), embed)
+        keys["clusters"][model] = clusters
+        keys["symmetries"][model] = stage_key("verify", stage_params(config, "verify"), clusters)
+        keys["grown"][model] = stage_key(
+            "grow", stage_params(config, "grow"), keys["symmetries"][model]
+        )
+    return keys
 
 
 def derive_seed(seed: int, *keys: str | int) -> int:

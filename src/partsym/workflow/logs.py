@@ -1,4 +1,9 @@
-"""TODO module docstring.
+"""Logging of workflow jobs.
+
+:func:`log_to_file` attaches handlers to the ``partsym`` logger, so the records of
+every partsym logger (``partsym.pipeline``, ``partsym.train``, ``partsym.detect``,
+...) go to stderr and to the job's Snakemake ``log:`` file, one ``time level
+logger: message`` line each. Every shim in ``workflow/scripts/`` calls it first.
 """
 
 from __future__ import annotations

@@ -1,4 +1,10 @@
-"""TODO module docstring.
+"""Workflow jobs of the ``patches`` and ``views`` stages, one shape each.
+
+:func:`patch_job` reads a cloud and writes its multi-size geodesic patches
+(:func:`partsym.geometry.patches.compute_patches`) as a Zarr patch store;
+:func:`view_job` writes the SymCL view pairs of a training shape
+(:func:`partsym.train.views.training_views`, ``(V, 2, 512, 3)``) as a Zarr view
+store. Both return ``False`` and leave a failure record when the shape fails.
 """
 
 from __future__ import annotations

@@ -1,0 +1,152 @@
+"""Cache keys and rule params from one table (partsym.workflow.keys.STAGE_PARAMS)."""
+
+from __future__ import annotations
+
+import subprocess
+
+import yaml
+
+from partsym.config import Config
+from partsym.constants import config_schema
+from partsym.workflow.detect_jobs import DETECT_MODELS, DETECT_STAGES, detect_stage_keys
+from partsym.workflow.keys import (
+    DETECT_KEY_STAGES,
+    OPERATIONAL,
+    STAGE_PARAMS,
+    cache_keys,
+    detect_keys,
+    spec_paths,
+    stage_params,
+)
+
+#: The keys of the default config (the schema's defaults), as every release so far
+#: named its cache folders. A changed key moves that stage's cache (and everything
+#: downstream) to a new folder: change these only on purpose.
+DEFAULT_KEYS = {
+    "data": "0cafa57fb5", "sample": "e7fff27a36", "patches": "c8db157df1",
+    "views": "21da9a3c2d", "icp": "ae57cb54da", "parts": "9fb0c2206d", "gt": "f96e429f48",
+    "symcl": "f7aa3c2dfd", "symml": "4f263b4254", "untrained": "7a3a17ea5e",
+}  # fmt: skip
+DEFAULT_DETECT_KEYS = {
+    "embed": {"symcl": "b56eb40473", "symml": "48ab974765", "untrained": "2c469eebce",
+              "descriptor": "70dd1152da"},
+    "clusters": {"symcl": "470d00eabc", "symml": "d288749f4c", "untrained": "cf25b28cf2",
+                 "descriptor": "9abc3f8f23", "oracle": "5d9a175e37"},
+    "symmetries": {"symcl": "400ad4a82d", "symml": "37528b779e", "untrained": "a381ce912f",
+                   "descriptor": "e9893dc552", "oracle": "def166177b"},
+    "grown": {"symcl": "146acde0e0", "symml": "c6dca977f1", "untrained": "71293a6a09",
+              "descriptor": "6be674317d", "oracle": "76c695f3fb"},
+}  # fmt: skip
+
+
+def leaves(schema: dict, prefix: str = "") -> list[str]:
+    """Every config key path of the schema down to its leaves (free-form mappings,
+    such as annotate.delta_sym, are leaves)."""
+    found = []
+    for name, sub in schema.get("properties", {}).items():
+        path = f"{prefix}{name}"
+        found += leaves(sub, path + ".") if "properties" in sub else [path]
+    return found
+
+
+def covers(path: str, leaf: str) -> bool:
+    return leaf == path or leaf.startswith(path + ".")
+
+
+def default_detect_keys(config: dict) -> dict:
+    keys = cache_keys(config)
+    models = {m: keys[m] for m in ("symcl", "symml", "untrained")}
+    return detect_keys(config, keys["patches"], models, DETECT_MODELS)
+
+
+def test_default_keys_are_unchanged():
+    config = Config.defaults().to_dict()
+    assert cache_keys(config) == DEFAULT_KEYS
+    assert default_detect_keys(config) == DEFAULT_DETECT_KEYS
+
+
+def test_operational_settings_are_in_no_key():
+    base = Config.defaults().to_dict()
+    changed = Config.from_dict(
+        {"icp": {"row_block": 1}, "detect": {"batch_size": 7}, "batching": {"shapes_per_job": 3}}
+    ).to_dict()
+    assert cache_keys(changed) == cache_keys(base)
+    assert default_detect_keys(changed) == default_detect_keys(base)
+    # ... while a result parameter moves its stage and everything downstream.
+    restarts = Config.from_dict({"icp": {"restarts": 8}}).to_dict()
+    moved = {k for k, v in cache_keys(restarts).items() if v != cache_keys(base)[k]}
+    assert moved == {"icp", "parts", "gt", "symcl", "symml"}
+
+
+def test_every_config_key_is_a_stage_parameter_or_operational():
+    """A key added to the schema must be classified: in some stage's parameters
+    (its key and rule params) or operational (neither)."""
+    schema_leaves = leaves(config_schema())
+    paths = [p for spec in STAGE_PARAMS.values() for p in spec_paths(spec)]
+    config = Config.defaults().to_dict()
+    for path in paths:  # every table path exists in the config
+        value = config
+        for part in path.split("."):
+            value = value[part]
+    unclassified = [
+        leaf for leaf in schema_leaves
+        if leaf not in OPERATIONAL and not any(covers(p, leaf) for p in paths)
+    ]  # fmt: skip
+    assert not unclassified, f"config keys in no stage's parameters: {unclassified}"
+    mixed = [op for op in OPERATIONAL if any(covers(p, op) for p in paths)]
+    assert not mixed, f"operational settings in a stage's parameters: {mixed}"
+    assert set(OPERATIONAL) <= set(schema_leaves)
+
+
+def test_stage_params_are_copies_in_the_hashed_layout():
+    config = Config.defaults().to_dict()
+    icp = stage_params(config, "icp")
+    assert "row_block" not in icp and icp["patches"] == 32
+    parts = stage_params(config, "parts")
+    assert parts["icp"] == {k: config["icp"][k] for k in ("restarts", "max_iter", "method", "seed")}
+    assert stage_params(config, "cluster") == config["detect"]["hdbscan"]
+    symcl = stage_params(config, "symcl")
+    assert set(symcl) == {"device", "seed", "encoder", "checkpoint_every", "symcl"}
+    symcl["symcl"]["epochs"] = 99
+    assert config["train"]["symcl"]["epochs"] != 99
+
+
+def test_detect_stages_and_the_old_entry_point_agree():
+    assert DETECT_KEY_STAGES == tuple(DETECT_STAGES)
+    config = Config.defaults().to_dict()
+    keys = cache_keys(config)
+    oracle = stage_params(config, "oracle_cluster")
+    models = {m: keys[m] for m in ("symcl", "symml", "untrained")}
+    old = detect_stage_keys(config["detect"], keys["patches"], models, oracle)
+    assert old == default_detect_keys(config)
+
+
+# ------------------------------------------------------------------- workflow
+def test_changing_an_operational_setting_reruns_nothing(
+    tmp_path, snakemake_command, tiny_config
+):
+    """With Snakemake's default rerun triggers (params among them) a changed
+    icp.row_block used to rerun every ICP job: it was in the icp rule's params.
+    One tiny run up to the ICP stage and a dry run: ~40 s on two cores."""
+
+    def workflow(*args: str, config: dict) -> str:
+        overlay = tmp_path / "overlay.yaml"
+        overlay.write_text(yaml.safe_dump(config))
+        command = snakemake_command(tmp_path, *args, configfile=overlay)
+        result = subprocess.run(command, capture_output=True, text=True, cwd=tmp_path)
+        assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+        return result.stdout + result.stderr
+
+    # The tiny config's chairs only, fewer ICP restarts: one ICP job (the training
+    # chair), its declared output the target (no table job after it).
+    config = dict(
+        tiny_config,
+        dataset=dict(tiny_config["dataset"], categories=["Chair"]),
+        icp=dict(tiny_config["icp"], restarts=8),
+    )
+    key = cache_keys(Config.from_dict(config).to_dict())["icp"]
+    target = f"results/cache/icp/{key}/batches/chair-train-000.json"
+    workflow(target, config=config)
+    operational = dict(config, icp=dict(config["icp"], row_block=1), detect={"batch_size": 7})
+    again = workflow("-n", target, config=operational)
+    assert "Nothing to be done" in again, again[-3000:]
