@@ -17,8 +17,6 @@ from pathlib import Path
 from partsym import __version__
 from partsym.errors import PartsymError
 
-log = logging.getLogger("partsym")
-
 EXIT_INPUT_ERROR = 2
 EXIT_INTERNAL_ERROR = 1
 

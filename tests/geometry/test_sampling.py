@@ -75,6 +75,18 @@ def test_sampling_is_area_uniform_and_on_surface():
     assert np.allclose(np.abs(cloud.normals[:, 2]), 1.0, atol=1e-6)
 
 
+def test_shape_without_face_parts_samples_as_unsegmented():
+    """A Shape built directly (no face_part) samples like shape_from_arrays's -1 labels."""
+    from partsym.io.mesh import Shape
+
+    vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=np.float64)
+    faces = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    direct = sample_shape(Shape(vertices, faces, source="tetra"), 512, 8, seed=1)
+    reference = sample_shape(shape_from_arrays(vertices, faces, source="tetra"), 512, 8, seed=1)
+    assert np.array_equal(direct.part, np.full(512, -1, dtype=np.int32))
+    assert np.array_equal(direct.points, reference.points)
+
+
 def test_sampling_deterministic_and_seeded(box_obj):
     from partsym.io import load_shape
 

@@ -7,10 +7,7 @@ snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
 psb_job(
     snakemake.params.category,
-    {
-        model: [(s.sid, s.cloud, s.parts, s.gt, s.detection) for s in shapes]
-        for model, shapes in snakemake.params.detections.items()
-    },
+    {model: list(shapes) for model, shapes in snakemake.params.detections.items()},
     grown=snakemake.params.psb["grown"],
     table=snakemake.output.table,
     per_shape=snakemake.output.per_shape,

@@ -3,19 +3,13 @@
 from partsym.workflow.bench_jobs import pspsb_job
 from partsym.workflow.logs import log_to_file
 
-
-def entries(shapes):
-    """(sid, split, part store, gt record) per shape, as pspsb_job takes them."""
-    return [(s.sid, s.split, s.parts, s.gt) for s in shapes]
-
-
 snakemake = globals()["snakemake"]
 log_to_file(snakemake.log[0])
 pspsb_job(
     snakemake.params.category,
     dict(snakemake.params.models),
-    entries(snakemake.params.calibration),
-    entries(snakemake.params.test),
+    list(snakemake.params.calibration),
+    list(snakemake.params.test),
     params=dict(snakemake.params.bench),
     table=snakemake.output.table,
     per_shape=snakemake.output.per_shape,

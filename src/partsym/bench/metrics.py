@@ -44,14 +44,6 @@ import numpy.typing as npt
 
 from partsym.geometry.sampling import farthest_point_sampling
 
-"""δ_sym values the paper studied for PSPSB (supplementary Table 4), always swept
-beside the data quantiles so that its choices (0.025 SymCL, 0.00025 SymML) are
-among the candidates."""
-
-
-"""Columns of a per-shape table (extra columns such as ``category``,
-``benchmark`` or ``threshold`` may follow)."""
-
 
 def _as_index_sets(groups: Iterable, name: str) -> list[np.ndarray]:
     sets = []

@@ -28,6 +28,9 @@ from partsym.bench.metrics import mean_finite
 from partsym.bench.pspsb import evaluate_pspsb_shape
 
 PAPER_THRESHOLDS = (0.1, 0.05, 0.025, 0.01, 0.001, 0.0005, 0.00025, 0.0001)
+"""δ_sym values the paper studied for PSPSB (supplementary Table 4), always swept
+beside the data quantiles so that its choices (0.025 SymCL, 0.00025 SymML) are
+among the candidates."""
 
 
 CRITERIA = ("iou", "iou_cov", "pair_f1")

@@ -32,6 +32,8 @@ SHAPE_COLUMNS = (
     "gt_icp",
     "n_covered",
 )
+"""Columns of a per-shape table (extra columns such as ``category``,
+``benchmark`` or ``threshold`` may follow)."""
 
 
 SUMMARY_COLUMNS = (

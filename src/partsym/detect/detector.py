@@ -52,7 +52,7 @@ from partsym.geometry.geodesic import GeodesicSolver
 from partsym.geometry.patches import PatchSet, compute_patches
 from partsym.icp.align import Alignment
 
-log = logging.getLogger("partsym.detect")
+log = logging.getLogger(__name__)
 
 
 #: The ``detect:`` section of the workflow config's defaults, read from its schema

@@ -11,7 +11,6 @@ describes one detection.
 
 from __future__ import annotations
 
-import logging
 import os
 from pathlib import Path
 
@@ -19,8 +18,6 @@ import numpy as np
 
 from partsym.detect.detector import Detection
 from partsym.detect.records import detection_record
-
-log = logging.getLogger("partsym.detect")
 
 
 def write_detection(

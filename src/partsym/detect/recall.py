@@ -10,11 +10,7 @@ cloud. See ``docs/detect.md``.
 
 from __future__ import annotations
 
-import logging
-
 import numpy as np
-
-log = logging.getLogger("partsym.detect")
 
 
 # ------------------------------------------------------------------ evaluation

@@ -14,7 +14,6 @@ is documented in ``docs/detect.md``.
 
 from __future__ import annotations
 
-import logging
 from typing import Any
 
 import numpy as np
@@ -22,9 +21,6 @@ import numpy as np
 from partsym import __version__
 from partsym.detect.detector import Detection, Symmetry
 from partsym.detect.grow import Growth
-
-log = logging.getLogger("partsym.detect")
-
 
 SYMMETRIES_FORMAT = "partsym.symmetries"
 

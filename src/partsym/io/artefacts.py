@@ -94,7 +94,7 @@ from partsym.io.store import (
 from partsym.train.data import IcpShape
 from partsym.train.views import ViewSet
 
-log = logging.getLogger("partsym.io.artefacts")
+log = logging.getLogger(__name__)
 
 __all__ = [
     "CLOUD_FORMAT",

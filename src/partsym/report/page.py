@@ -25,8 +25,6 @@ import pandas as pd
 from partsym.io.store import atomic_path
 from partsym.report.figures import plot_sweep
 
-"""Leading columns of a Snakemake ``benchmark:`` file (MB for memory and I/O)."""
-
 
 def _format_cell(value, float_format: str) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):

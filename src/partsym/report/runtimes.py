@@ -17,6 +17,7 @@ from pathlib import Path
 import pandas as pd
 
 BENCHMARK_COLUMNS = ("s", "h:m:s", "max_rss", "max_vms", "max_uss", "max_pss", "io_in", "io_out")
+"""Leading columns of a Snakemake ``benchmark:`` file (MB for memory and I/O)."""
 
 
 def read_benchmark_tsv(path: str | os.PathLike) -> pd.DataFrame:

@@ -23,7 +23,7 @@ import torch
 
 from partsym.io.store import atomic_path
 
-log = logging.getLogger("partsym.train")
+log = logging.getLogger(__name__)
 
 
 CHECKPOINT_MAGIC = b"partsym.train-checkpoint/1\n"

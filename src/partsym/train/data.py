@@ -15,7 +15,6 @@ Reading the workflow's stores into these is done by
 from __future__ import annotations
 
 import hashlib
-import logging
 import os
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -26,8 +25,6 @@ import numpy as np
 from partsym.errors import InputError
 from partsym.io.store import array_digest
 from partsym.train.views import ViewSet
-
-log = logging.getLogger("partsym.train")
 
 
 # ---------------------------------------------------------------------- ICP data

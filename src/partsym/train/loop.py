@@ -51,7 +51,7 @@ from partsym.train.losses import log_ratio_loss, nt_xent_loss
 from partsym.train.metrics import retrieval_metrics
 from partsym.train.views import ViewSet
 
-log = logging.getLogger("partsym.train")
+log = logging.getLogger(__name__)
 
 
 LOG_COLUMNS = ("step", "epoch", "loss", "lr", "val_spearman", "val_auroc")

@@ -20,14 +20,10 @@ squared Euclidean distance Kim et al. use, so the ratio is the same.
 
 from __future__ import annotations
 
-import logging
 import math
 
 import torch
 import torch.nn.functional as F
-
-log = logging.getLogger("partsym.train")
-
 
 #: Added to latent cosine distances before the log in the log-ratio loss: a pair
 #: embedded at exactly the same point must not give log(0).

@@ -11,7 +11,6 @@ end; ``benchmarks/bench_retrieval.py`` reports them on held-out shapes.
 
 from __future__ import annotations
 
-import logging
 import math
 
 import numpy as np
@@ -19,8 +18,6 @@ from scipy.stats import rankdata
 
 from partsym.errors import InputError
 from partsym.icp.align import DELTA_SIM
-
-log = logging.getLogger("partsym.train")
 
 
 # ------------------------------------------------------------------------ metrics

@@ -17,7 +17,7 @@ from partsym.errors import InputError
 from partsym.io.store import ShapeFailed
 from partsym.workflow.runner import run_job
 
-log = logging.getLogger("partsym.pipeline")
+log = logging.getLogger(__name__)
 
 
 # ------------------------------------------------------------------- annotate

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from partsym.errors import InputError
 
-log = logging.getLogger("partsym")
+log = logging.getLogger(__name__)
 
 
 BATCH_PATTERN = r"[a-z0-9_]+-[a-z]+-[0-9][0-9][0-9]+"  # no braces: Snakemake patterns
@@ -96,6 +96,13 @@ class ShapePaths:
     detection: str | None = None
     split: str | None = None
     detections: dict[str, str] | None = None
+
+    def require(self, field: str) -> str:
+        """The path in ``field``; a ``ValueError`` naming the shape if the rule did not set it."""
+        value = getattr(self, field)
+        if not isinstance(value, str):
+            raise ValueError(f"{self.sid}: no {field!r} path in this job's shape record")
+        return value
 
 
 def batch_name(category_slug: str, split: str, index: int) -> str:

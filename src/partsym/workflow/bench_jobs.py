@@ -26,8 +26,9 @@ import pandas as pd
 
 from partsym.errors import InputError
 from partsym.io.store import ShapeFailed
+from partsym.workflow.batches import ShapePaths
 
-log = logging.getLogger("partsym.pipeline")
+log = logging.getLogger(__name__)
 
 
 # ------------------------------------------------------------------ benchmark
@@ -95,8 +96,9 @@ def pspsb_job(
     ----------
     models : dict
         Model name -> what :func:`part_distances` takes (``None`` for the oracle).
-    calibration, test : list of (sid, split, part store, gt record)
-        Train+val shapes for the sweep; test shapes for the table. Kept apart:
+    calibration, test : list of ShapePaths
+        With ``sid``, ``split``, ``parts`` (part store) and ``gt`` (ground-truth
+        record): train+val shapes for the sweep; test shapes for the table. Kept apart:
         nothing of a test shape reaches the threshold choice.
     params : dict
         The ``bench`` config section.
@@ -110,12 +112,12 @@ def pspsb_job(
 
     def load(entries):
         shapes = []
-        for sid, split, part_store, gt_path in entries:
-            found = _read_benchmark_shape(part_store, gt_path)
+        for entry in entries:
+            found = _read_benchmark_shape(entry.parts, entry.gt)
             if found is not None:
                 parts, record = found
                 _, point_part = iou_points(list(parts.clouds), params["iou_points"])
-                shapes.append((sid, split, parts, record, point_part))
+                shapes.append((entry.sid, entry.split, parts, record, point_part))
         return shapes
 
     calibration_shapes, test_shapes = load(calibration), load(test)
@@ -163,7 +165,7 @@ def pspsb_job(
 
 def psb_job(
     category: str,
-    detections: dict[str, list[tuple[str, str, str, str, str]]],
+    detections: dict[str, list[ShapePaths]],
     *,
     grown: bool,
     table: str | os.PathLike,
@@ -174,8 +176,9 @@ def psb_job(
     Parameters
     ----------
     detections : dict
-        Model name -> list of (sid, cloud, part store, gt record, detection record)
-        where the record is ``grown/{sid}.json`` (``grown``) or ``symmetries/{sid}.json``.
+        Model name -> one ShapePaths per test shape, with ``sid``, ``cloud``, ``parts``,
+        ``gt`` and ``detection``: ``grown/{sid}.json`` (``grown``) or
+        ``symmetries/{sid}.json``.
     grown : bool
         Evaluate the grown regions (region growing on) or the verified ones.
     """
@@ -185,8 +188,10 @@ def psb_job(
 
     rows = []
     for model, entries in detections.items():
-        for sid, cloud_path, part_store, gt_path, detection_path in entries:
-            found = _read_benchmark_shape(part_store, gt_path)
+        for entry in entries:
+            sid, cloud_path = entry.sid, entry.require("cloud")
+            detection_path = entry.require("detection")
+            found = _read_benchmark_shape(entry.parts, entry.gt)
             if found is None:
                 continue
             parts, record = found
@@ -249,8 +254,8 @@ def report_job(
         The run folder (``results/`` or ``results/<run>/``).
     categories : dict
         Category name -> ``pspsb`` (table path), ``psb`` (table path), ``sweeps``
-        (sweep CSV path), ``renders``: list of (sid, cloud, gt record, {model:
-        detection record}) for the shapes to draw.
+        (sweep CSV path), ``renders``: one ShapePaths per shape to draw, with
+        ``sid``, ``cloud``, ``gt`` and ``detections`` ({model: detection record}).
     logs : path
         Folder of the Snakemake ``benchmark:`` files (``<rule>/.../*.tsv``).
     params : dict
@@ -279,7 +284,9 @@ def report_job(
             )
             for model, rows in sweep_table.groupby("model") if len(sweep_table) else []:
                 sweeps[f"{model} / {category}"] = rows.drop(columns=["model"])
-            for sid, cloud_path, gt_path, detection_paths in entry["renders"]:
+            for render in entry["renders"]:
+                sid, cloud_path, gt_path = render.sid, render.require("cloud"), render.gt
+                detection_paths = render.detections or {}
                 cloud = load_cloud(cloud_path)
                 try:
                     record = read_ground_truth(gt_path)

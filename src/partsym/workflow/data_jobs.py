@@ -17,7 +17,7 @@ import pandas as pd
 
 from partsym.workflow.runner import run_job
 
-log = logging.getLogger("partsym.pipeline")
+log = logging.getLogger(__name__)
 
 
 def build_dataset(

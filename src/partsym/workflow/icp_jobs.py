@@ -26,7 +26,7 @@ from partsym.io.artefacts import (
 )
 from partsym.workflow.runner import run_job
 
-log = logging.getLogger("partsym.pipeline")
+log = logging.getLogger(__name__)
 
 
 def icp_matrix_job(

@@ -12,8 +12,6 @@ import logging
 import os
 from pathlib import Path
 
-log = logging.getLogger("partsym.pipeline")
-
 
 def log_to_file(path: str | os.PathLike | None, level: int = logging.INFO) -> None:
     """Send partsym's log records to ``path`` (a job's Snakemake log) as well as stderr."""

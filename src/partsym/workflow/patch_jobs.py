@@ -14,7 +14,7 @@ import os
 
 from partsym.workflow.runner import run_job
 
-log = logging.getLogger("partsym.pipeline")
+log = logging.getLogger(__name__)
 
 
 def patch_job(

@@ -20,7 +20,7 @@ import os
 from partsym.errors import InputError
 from partsym.io.store import ShapeFailed, write_failure
 
-log = logging.getLogger("partsym.pipeline")
+log = logging.getLogger(__name__)
 
 
 def run_job(output: str | os.PathLike, what: str, work, record_failure=write_failure) -> bool:

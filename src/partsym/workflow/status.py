@@ -11,7 +11,6 @@ its ``status`` -- ``ok``, ``failed`` with the failure record's message, or
 
 from __future__ import annotations
 
-import logging
 import os
 from collections.abc import Callable
 
@@ -21,8 +20,6 @@ import pandas as pd
 from partsym.errors import InputError
 from partsym.io.artefacts import read_icp_store
 from partsym.io.store import ShapeFailed
-
-log = logging.getLogger("partsym.pipeline")
 
 
 def _message(error: ShapeFailed | InputError) -> str:
