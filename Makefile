@@ -25,8 +25,10 @@ $(STAMP): pyproject.toml constraints.txt scripts/system-deps.sh
 run: $(STAMP)
 	$(BIN)/snakemake --cores $(CORES) $(TARGET)
 
+# Two workers: most of the suite's time is single-threaded (Snakemake and Python
+# start-up); the slow tests go first (tests/conftest.py), handed out one at a time.
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(CORES) --dist load --maxschedchunk 1
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks workflow/scripts

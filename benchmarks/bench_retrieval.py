@@ -1,121 +1,182 @@
-"""Retrieval quality of the encoders and the descriptor on held-out synthetic shapes.
+"""Patch retrieval of every model on the same patches: held-out synthetic shapes or real meshes.
 
-Builds a few shapes of several categories with a dataset seed the default run
-does not use (so none of them was trained on), samples each, takes the patches of
-size 1024 around its first 32 FPS centres, computes their d_ICP matrix, and
-reports for each model the Spearman correlation between latent cosine distance
-and d_ICP, and the AUROC of latent distance for the pairs with d_ICP <= delta_sim
-(:func:`partsym.train.retrieval_metrics`), averaged over the shapes.
+For each shape, the first 32 FPS-centred patches of size 1024 (the workflow's
+default sampling, 16384 points) and a reference d_ICP matrix (both directions,
+60 restarts, the smaller kept: :mod:`partsym.bench.retrieval`). For each model,
+the latent cosine distances of the patches rank the pairs; printed per shape and
+pooled over shapes: the AUROC for the pairs with d_ICP <= δ_sim against the
+rest, the Spearman correlation with d_ICP, and the mean average precision of
+every patch querying the others (:func:`partsym.train.pooled_retrieval_metrics`).
 
-    .venv/bin/python benchmarks/bench_retrieval.py
-    .venv/bin/python benchmarks/bench_retrieval.py --symcl results/cache/models/symcl/<key>/encoder.pt \
-        --symml results/cache/models/symml/<key>/encoder.pt --cache /tmp/bench_retrieval
+Models, all in one run: the shipped ``pretrained-symcl`` and ``pretrained-symml``,
+the main job's quickly trained SymCL and SymML (the newest
+``results/cache/models/{symcl,symml}/*/encoder.pt``, or ``--quick-symcl`` /
+``--quick-symml``), the untrained encoder, and the hand-crafted descriptor
+(:mod:`partsym.detect.descriptors`). A model whose weights are absent is skipped
+with a message.
 
-``--cache`` keeps the built patches and matrices (an .npz per shape) for reruns.
-Models that are absent (e.g. no shipped weights yet) are skipped with a message.
+    .venv/bin/python benchmarks/bench_retrieval.py            # held-out synthetic shapes
+    .venv/bin/python benchmarks/bench_retrieval.py --real     # the real-mesh set
+
+``--real`` builds the real-mesh set (:mod:`partsym.datasets.real`: OpenSCAD's
+examples, assimp's test models, meshes inside installed wheels) into
+``--cache`` (default ``results/cache/real``) on first use, with its manifest;
+patches and reference matrices are cached there too (``retrieval/<mesh>.npz``),
+so a rerun only embeds. ``--csv`` writes every row.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
+import pandas as pd
 import torch
 
+from partsym.bench.retrieval import REFERENCE_RESTARTS, load_or_build, retrieval_rows
+from partsym.datasets.real import build_real_meshes
 from partsym.datasets.synthetic import generate_shape, plan, write_shape
 from partsym.detect.descriptors import describe
 from partsym.errors import InputError
-from partsym.geometry.cloud import sample_shape
-from partsym.geometry.patches import compute_patches
-from partsym.icp.align import DELTA_SIM, icp_distance_matrix
-from partsym.io import load_any
 from partsym.nn.encoder import embed
 from partsym.nn.weights import load_encoder
 from partsym.train.loop import untrained_encoder
-from partsym.train.metrics import retrieval_metrics
+
+REPO = Path(__file__).resolve().parents[1]
 
 
-def build_shapes(args) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """(sid, patches (n, 512, 3), d_ICP (n, n)) per held-out shape."""
+def newest_quick_model(method: str) -> str | None:
+    """The main job's most recently trained encoder of a method, if any."""
+    found = sorted((REPO / "results/cache/models" / method).glob("*/encoder.pt"),
+                   key=lambda p: p.stat().st_mtime)  # fmt: skip
+    return str(found[-1]) if found else None
+
+
+def build_options(args) -> dict:
+    return {"points": args.points, "centres": args.centres, "patches": args.patches,
+            "size": args.size, "restarts": args.restarts, "seed": 0, "n_jobs": args.threads}  # fmt: skip
+
+
+def real_shapes(args) -> list:
+    cache = Path(args.cache or REPO / "results/cache/real")
+    manifest = build_real_meshes(cache)
+    print(f"real-mesh set in {cache}: {len(manifest.meshes)} meshes kept, "
+          f"{len(manifest.rejected)} candidates rejected (manifest.json says why)")  # fmt: skip
+    if not manifest.meshes:
+        sys.exit("bench_retrieval: no real mesh found; install Debian openscad and "
+                 "assimp-testmodels (scripts/system-deps.sh --real)")  # fmt: skip
+    entries = manifest.meshes[: args.max_shapes] if args.max_shapes else manifest.meshes
+    shapes = []
+    for entry in entries:
+        started = time.perf_counter()
+        try:
+            shape = load_or_build(cache / "retrieval" / f"{entry['name']}.npz",
+                                  cache / entry["file"], name=entry["name"], **build_options(args))  # fmt: skip
+        except InputError as error:
+            print(f"  {entry['name']}: skipped ({error.problem})")
+            continue
+        print(f"  {entry['name']}: {shape.positives} symmetric pairs of "
+              f"{len(shape.matrix) * (len(shape.matrix) - 1) // 2} "
+              f"({time.perf_counter() - started:.0f} s)", flush=True)  # fmt: skip
+        shapes.append(shape)
+    return shapes
+
+
+def synthetic_shapes(args) -> list:
     cache = Path(args.cache) if args.cache else None
     specs = plan(args.categories, per_category=args.per_category, seed=args.seed)
     shapes = []
     with tempfile.TemporaryDirectory() as root:
         for spec in specs:
-            stored = (
-                cache / f"{spec.anno_id}-{args.seed}-{args.patches}-{args.size}.npz"
-                if cache
-                else None
-            )
-            if stored is not None and stored.exists():
-                data = np.load(stored)
-                shapes.append((spec.anno_id, data["patches"], data["matrix"]))
-                continue
-            started = time.perf_counter()
             folder = write_shape(generate_shape(spec), root)
-            cloud = sample_shape(load_any(folder), args.points, args.patches, seed=args.seed)
-            patch_set = compute_patches(
-                cloud.points, cloud.centres[: args.patches], [args.size], n_jobs=1
-            )
-            patches = cloud.points[patch_set.index[args.size]].astype(np.float32)
-            matrix = icp_distance_matrix(list(patches.astype(np.float64)), n_jobs=args.threads)
-            print(
-                f"  {spec.anno_id} ({spec.category}): {len(patches)} patches, "
-                f"{int((matrix[np.triu_indices(len(matrix), 1)] <= DELTA_SIM).sum())} pairs "
-                f"<= {DELTA_SIM}, built in {time.perf_counter() - started:.0f} s",
-                flush=True,
-            )
-            if stored is not None:
-                stored.parent.mkdir(parents=True, exist_ok=True)
-                np.savez(stored, patches=patches, matrix=matrix)
-            shapes.append((spec.anno_id, patches, matrix))
+            name = f"{spec.anno_id}-{args.seed}"
+            if cache is None:
+                stored = Path(root) / f"{name}.npz"
+            else:
+                stored = cache / "retrieval" / f"{name}.npz"
+            shape = load_or_build(stored, folder, name=f"{spec.category}/{spec.anno_id}",
+                                  **build_options(args))  # fmt: skip
+            print(f"  {shape.name}: {shape.positives} symmetric pairs", flush=True)
+            shapes.append(shape)
     return shapes
 
 
-def evaluate(name: str, describe_fn, shapes) -> None:
-    metrics = [retrieval_metrics(describe_fn(patches), matrix) for _, patches, matrix in shapes]
-    values = {}
-    for key in ("spearman", "auroc"):
-        finite = [m[key] for m in metrics if not math.isnan(m[key])]
-        values[key] = float(np.mean(finite)) if finite else math.nan
-    per_shape = " ".join(f"{m['auroc']:.2f}" for m in metrics)
-    print(f"{name:<12} {values['spearman']:>9.3f} {values['auroc']:>7.3f}   ({per_shape})")
+def models(args) -> dict:
+    found = {}
+    sources = [("pretrained-symcl", args.symcl), ("pretrained-symml", args.symml),
+               ("quick-symcl", args.quick_symcl or newest_quick_model("symcl")),
+               ("quick-symml", args.quick_symml or newest_quick_model("symml"))]  # fmt: skip
+    for name, source in sources:
+        if source is None:
+            print(f"{name}: skipped (no trained model; run `make run` first)")
+            continue
+        try:
+            model = load_encoder(source)
+        except InputError as error:
+            print(f"{name}: skipped ({error})")
+            continue
+        found[name] = lambda patches, model=model: embed(patches, model)
+    untrained = untrained_encoder({"seed": 0, "encoder": "fast"})
+    found["untrained"] = lambda patches: embed(patches, untrained)
+    found["descriptor"] = describe
+    return found
+
+
+def print_table(rows: list[dict]) -> None:
+    table = pd.DataFrame(rows)
+    pooled = table[table["shape"] == "pooled"].set_index("model")
+    print(f"\npooled over {table['shape'].nunique() - 1} shapes "
+          f"({int(pooled['pairs'].iloc[0])} pairs, {int(pooled['positives'].iloc[0])} "
+          f"with d_ICP <= delta_sim)")  # fmt: skip
+    print(f"{'model':<18} {'auroc':>7} {'spearman':>9} {'mAP':>7}")
+    for model, row in pooled.iterrows():
+        print(f"{model:<18} {row['auroc']:>7.3f} {row['spearman']:>9.3f} {row['map']:>7.3f}")
+    per_shape = table[table["shape"] != "pooled"].pivot(index="shape", columns="model",
+                                                         values="auroc")  # fmt: skip
+    per_shape = per_shape[list(pooled.index)]
+    print("\nAUROC per shape (blank: no symmetric pair)")
+    width = max(len(str(s)) for s in per_shape.index)
+    print(" " * width + "".join(f" {m[:10]:>10}" for m in per_shape.columns))
+    for shape, values in per_shape.iterrows():
+        cells = "".join(f" {'':>10}" if math.isnan(v) else f" {v:>10.3f}" for v in values)
+        print(f"{shape:<{width}}{cells}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--real", action="store_true", help="the real-mesh set, not synthetic")
     parser.add_argument("--symcl", default="pretrained-symcl", help="encoder file or shipped name")
     parser.add_argument("--symml", default="pretrained-symml", help="encoder file or shipped name")
-    parser.add_argument(
-        "--categories", nargs="+", default=["Chair", "Table", "StorageFurniture", "Lamp"]
-    )
+    parser.add_argument("--quick-symcl", default=None, help="default: newest main-job SymCL")
+    parser.add_argument("--quick-symml", default=None, help="default: newest main-job SymML")
+    parser.add_argument("--categories", nargs="+",
+                        default=["Chair", "Table", "StorageFurniture", "Lamp"])  # fmt: skip
     parser.add_argument("--per-category", type=int, default=1)
     parser.add_argument("--seed", type=int, default=20261213, help="dataset seed (default run: 0)")
     parser.add_argument("--points", type=int, default=16384)
+    parser.add_argument("--centres", type=int, default=256)
     parser.add_argument("--patches", type=int, default=32)
     parser.add_argument("--size", type=int, default=1024)
+    parser.add_argument("--restarts", type=int, default=REFERENCE_RESTARTS)
+    parser.add_argument("--max-shapes", type=int, default=None, help="first N real meshes only")
     parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--cache", default=None, help="folder keeping the built shapes")
+    parser.add_argument("--cache", default=None,
+                        help="folder of built shapes (--real default: results/cache/real)")  # fmt: skip
+    parser.add_argument("--csv", default=None, help="write every row here")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
-    print(f"building {len(args.categories) * args.per_category} held-out shapes (seed {args.seed})")
-    shapes = build_shapes(args)
-    print(f"\n{'model':<12} {'spearman':>9} {'auroc':>7}   (auroc per shape)")
-    for name, source in (("symcl", args.symcl), ("symml", args.symml)):
-        try:
-            model = load_encoder(source)
-        except InputError as error:
-            print(f"{name:<12} skipped: {error}")
-            continue
-        evaluate(name, lambda patches, model=model: embed(patches, model), shapes)
-    untrained = untrained_encoder({"seed": 0, "encoder": "fast"})
-    evaluate("untrained", lambda patches: embed(patches, untrained), shapes)
-    evaluate("descriptor", describe, shapes)
+    shapes = real_shapes(args) if args.real else synthetic_shapes(args)
+    found = models(args)
+    rows = retrieval_rows(found, shapes)
+    print_table(rows)
+    if args.csv:
+        pd.DataFrame(rows).to_csv(args.csv, index=False)
+        print(f"\nwrote {args.csv}")
 
 
 if __name__ == "__main__":

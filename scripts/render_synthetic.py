@@ -23,7 +23,7 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
-from partsym.datasets import CATEGORIES, SyntheticShape, generate_shape, plan  # noqa: E402
+from partsym.datasets import CATEGORIES, EXTRA_CATEGORIES, SyntheticShape, generate_shape, plan  # noqa: E402
 from partsym.datasets.synthetic import category_key  # noqa: E402
 
 GROUP_COLOURS = plt.get_cmap("tab10").colors[:3] + plt.get_cmap("tab10").colors[4:7] + \
@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--candidates", type=int, default=16,
                         help="shapes planned per category to choose the shown one from")
     args = parser.parse_args(argv)
-    for category in CATEGORIES:
+    for category in CATEGORIES + EXTRA_CATEGORIES:
         shape = pick_shape(category, args.seed, args.candidates)
         path = args.out / f"synthetic_{category_key(category)}.png"
         render(shape, path)

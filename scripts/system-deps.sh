@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # Installs the Debian libraries that partsym's wheels load at import time
 # (open3d needs libusb-1.0 and libgomp). Runs apt-get only when one is missing.
+# `--real` adds the sources of the real-mesh evaluation set (partsym.datasets.real):
+# OpenSCAD (its bundled examples) and assimp's test models.
 set -euo pipefail
 
 needed=(libusb-1.0-0 libgomp1)
+if [ "${1:-}" = "--real" ]; then needed+=(openscad assimp-testmodels); fi
 missing=()
 for pkg in "${needed[@]}"; do
     dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")

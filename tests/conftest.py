@@ -24,6 +24,19 @@ REPO = Path(__file__).resolve().parents[1]
 TINY_CONFIG = Path(__file__).with_name("tiny_config.yaml")
 
 
+def pytest_collection_modifyitems(config, items):
+    """Run the ``slow`` tests (whole workflow runs, minutes each) first, the last
+    collected first (the whole-DAG run is the last and the longest).
+
+    ``make test`` runs two xdist workers that take tests as they free up; started
+    first, the long tests run side by side and the short ones fill the gaps, instead
+    of one long test starting last on one worker while the other idles.
+    """
+    slow = [item for item in items if item.get_closest_marker("slow") is not None]
+    rest = [item for item in items if item.get_closest_marker("slow") is None]
+    items[:] = slow[::-1] + rest
+
+
 @pytest.fixture
 def box_obj(tmp_path: Path) -> Path:
     """A 2 x 1 x 0.5 box as OBJ."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import json
 
 import numpy as np
@@ -144,3 +145,17 @@ def test_missing_model_is_exit_2(inputs, capsys):
     )
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1 and "pretrained-nothing" in err[0]
+
+
+def test_default_model_is_the_measured_one():
+    # The default is a measured choice (constants.DEFAULT_MODEL, README's table); the
+    # CLI and the Python API share it, and it resolves without any file.
+    from partsym.cli import build_parser
+    from partsym.constants import DEFAULT_MODEL
+    from partsym.detect.detector import detect
+    from partsym.detect.embedding import resolve_embedder
+
+    args = build_parser().parse_args(["detect", "shape.obj", "-o", "out"])
+    assert args.model == DEFAULT_MODEL
+    assert inspect.signature(detect).parameters["model"].default == DEFAULT_MODEL
+    assert resolve_embedder(DEFAULT_MODEL).name == DEFAULT_MODEL

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from partsym import __version__
+from partsym.constants import DEFAULT_MODEL
 from partsym.errors import PartsymError
 
 EXIT_INPUT_ERROR = 2
@@ -25,11 +26,10 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     from partsym.datasets import synthetic
 
     categories = args.categories or list(synthetic.CATEGORIES)
-    unknown = sorted(set(categories) - set(synthetic.CATEGORIES))
+    known = synthetic.CATEGORIES + synthetic.EXTRA_CATEGORIES
+    unknown = sorted(set(categories) - set(known))
     if unknown:
-        raise PartsymError(
-            f"unknown categories {unknown}; choose from {list(synthetic.CATEGORIES)}"
-        )
+        raise PartsymError(f"unknown categories {unknown}; choose from {list(known)}")
     specs = synthetic.write_dataset(
         args.out,
         categories=categories,
@@ -222,8 +222,9 @@ def build_parser() -> argparse.ArgumentParser:
     detect_cmd.add_argument("-o", "--output", required=True, type=Path, help="output folder")
     detect_cmd.add_argument(
         "--model",
-        default="pretrained-symcl",
-        help="pretrained-symcl (default), pretrained-symml, descriptor, or an encoder .pt file",
+        default=DEFAULT_MODEL,
+        help=f"pretrained-symcl, pretrained-symml, descriptor, or an encoder .pt file "
+        f"(default {DEFAULT_MODEL}: the best on the real-mesh set)",
     )
     detect_cmd.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
     detect_cmd.add_argument(

@@ -40,6 +40,12 @@ ICP_RESTARTS = 30
 ICP_MAX_ITER = 100
 
 # ----------------------------------------------------------- detection (§3.5)
+#: The patch embedding ``partsym detect`` and :func:`partsym.detect.detect` use
+#: unless told otherwise: the model with the best retrieval on the real-mesh set
+#: (``benchmarks/bench_retrieval.py --real``; the table is in README and
+#: docs/training.md). Changing it is a measured decision, not a preference.
+DEFAULT_MODEL = "descriptor"
+
 #: δ_sim: a symmetry hypothesis is accepted when the largest d_ICP between two of
 #: its regions is at most this (paper eq. 9; config ``detect.delta_sim``). Also the
 #: retrieval metrics' "symmetric pair" threshold on d_ICP during training.

@@ -22,6 +22,7 @@ from partsym.datasets import CATEGORIES, generate_shape, plan, write_dataset, wr
 from partsym.datasets.beds import BED_STYLES
 from partsym.datasets.chairs import BACK_STYLES, BASE_STYLES
 from partsym.datasets.lamps import LAMP_STYLES
+from partsym.datasets.mechanical import MECHANICAL_STYLES
 from partsym.datasets.storage import STORAGE_STYLES
 from partsym.datasets.synthetic import MAX_PARTS, category_key
 from partsym.datasets.tables import TOP_SHAPES
@@ -101,7 +102,7 @@ def dataset(tmp_path_factory) -> tuple[Path, list]:
 def shapes() -> list:
     """In-memory shapes, enough for every style to appear."""
     specs = plan(("Chair", "Table"), per_category=36, seed=5)
-    specs += plan(("StorageFurniture", "Bed", "Lamp"), per_category=16, seed=5)
+    specs += plan(("StorageFurniture", "Bed", "Lamp", "Mechanical"), per_category=16, seed=5)
     return [generate_shape(spec) for spec in specs]
 
 
@@ -362,7 +363,7 @@ def test_transforms_map_templates_onto_parts(shapes):
 
 def test_variety(shapes):
     styles = {category: [s.style for s in shapes if s.spec.category == category]
-              for category in CATEGORIES}
+              for category in CATEGORIES + ("Mechanical",)}
     assert {s["base"] for s in styles["Chair"]} == set(BASE_STYLES)
     assert {s["back"] for s in styles["Chair"]} == set(BACK_STYLES)
     assert any(s["arms"] for s in styles["Chair"])
@@ -370,6 +371,11 @@ def test_variety(shapes):
     assert {s["style"] for s in styles["StorageFurniture"]} == set(STORAGE_STYLES)
     assert {s["style"] for s in styles["Bed"]} == set(BED_STYLES)
     assert {s["style"] for s in styles["Lamp"]} == set(LAMP_STYLES)
+    assert {s["style"] for s in styles["Mechanical"]} == set(MECHANICAL_STYLES)
+    # Every mechanical part repeats a feature 3 to 24 times about its axis.
+    for shape in (s for s in shapes if s.spec.category == "Mechanical"):
+        assert [g.kind for g in shape.groups] == ["rotation"], shape.spec.anno_id
+        assert 3 <= len(shape.groups[0].part_ids) <= 24
     kinds = {g.kind for s in shapes for g in s.groups}
     assert kinds == {"translation", "rotation", "reflection", "mixed"}
     assert sum(len(s.near_misses) > 0 for s in shapes) >= 10

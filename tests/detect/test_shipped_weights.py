@@ -30,7 +30,9 @@ def test_shipped_weights_load_with_provenance(name):
     assert {"seed", "encoder", provenance["method"]} <= set(provenance["config"])  # the train config
     # The training log: every epoch, finite losses, and the validation the provenance quotes.
     log = pd.read_csv(path.with_name(f"{name}.train_log.csv"))
-    assert list(log.columns) == ["step", "epoch", "loss", "lr", "val_spearman", "val_auroc"]
+    # val_map was added to the log after these weights were trained: optional here.
+    columns = ["step", "epoch", "loss", "lr", "val_spearman", "val_auroc"]
+    assert list(log.columns) in (columns, [*columns, "val_map"])
     assert log["step"].tolist() == list(range(len(log)))
     assert sorted(log["epoch"].unique()) == list(range(provenance["epochs"]))
     assert np.isfinite(log["loss"]).all()
@@ -83,7 +85,7 @@ def test_detect_with_shipped_weights_on_a_generated_chair(tmp_path, read_png):
 
     spec = synthetic.plan(categories=("Chair",), per_category=1, seed=5)[0]
     directory = synthetic.write_shape(synthetic.generate_shape(spec), tmp_path / "data")
-    record = _detect(directory, tmp_path / "out")
+    record = _detect(directory, tmp_path / "out", "--model", "pretrained-symcl")
     assert record["model"]["name"] == "pretrained-symcl"
     cloud = trimesh.load(tmp_path / "out" / "cloud.ply", process=False)
     points = np.asarray(cloud.vertices, dtype=np.float64)

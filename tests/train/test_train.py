@@ -23,7 +23,7 @@ from partsym.train.loop import (
     untrained_encoder,
 )
 from partsym.train.losses import LATENT_EPS, TARGET_EPS, log_ratio_loss, nt_xent_loss
-from partsym.train.metrics import retrieval_metrics
+from partsym.train.metrics import average_precision, pooled_retrieval_metrics, retrieval_metrics
 from partsym.train.views import ViewSet
 
 POINTS = 32  # points per tiny patch: keeps every training run well under a second per epoch
@@ -224,17 +224,19 @@ def test_symcl_trains_logs_and_is_deterministic(tmp_path):
     path = train_symcl([views], tmp_path / "a", params=params, validation=[shape], progress=False)
     assert path == tmp_path / "a" / "encoder.pt"
     frame = read_train_log(tmp_path / "a" / "train_log.parquet")
-    assert list(frame.columns) == ["step", "epoch", "loss", "lr", "val_spearman", "val_auroc"]
+    assert list(frame.columns) == ["step", "epoch", "loss", "lr", "val_spearman", "val_auroc", "val_map"]
     steps_per_epoch = 2  # 12 pairs / 6
     assert len(frame) == 8 * steps_per_epoch and frame["step"].tolist() == list(range(16))
     per_epoch = frame.groupby("epoch")["loss"].mean()
     assert per_epoch.iloc[-2:].mean() < 0.7 * per_epoch.iloc[:2].mean()
     epoch_ends = frame.groupby("epoch").tail(1)
     assert epoch_ends["val_auroc"].notna().all() and frame["val_auroc"].notna().sum() == 8
+    assert epoch_ends["val_map"].between(0, 1).all() and frame["val_map"].notna().sum() == 8
     meta = frame.attrs["partsym"]
     assert meta["method"] == "symcl" and meta["params"] == params and len(meta["fingerprint"]) == 64
     extra = load_encoder(path).provenance["extra"]
     assert extra["validation"]["auroc"] == pytest.approx(epoch_ends["val_auroc"].iloc[-1])
+    assert extra["validation"]["map"] == pytest.approx(epoch_ends["val_map"].iloc[-1])
     assert extra["epochs"] == 8 and extra["fingerprint"] == meta["fingerprint"]
     # Same inputs and seed: identical weights; another seed: different ones.
     train_symcl([views], tmp_path / "b", params=params, validation=[shape], progress=False)
@@ -419,3 +421,49 @@ def test_failed_upstream_shapes_are_skipped(tmp_path, caplog):
     assert caplog.text.count("upstream stage failed: bad.obj: no faces") == 2
     with pytest.raises(InputError, match="no usable SymCL view pairs"):
         train_symcl(read_view_stores([failed]), tmp_path / "cl2", params=params, progress=False)
+
+
+def test_average_precision_matches_sklearn_with_ties():
+    sk = pytest.importorskip("sklearn.metrics")
+    rng = np.random.default_rng(7)
+    for trial in range(20):
+        scores = rng.integers(0, 6, size=25).astype(float)  # many ties
+        relevant = rng.random(25) < 0.3
+        if not relevant.any():
+            continue
+        assert average_precision(scores, relevant) == pytest.approx(
+            sk.average_precision_score(relevant, scores), abs=1e-12
+        ), trial
+    assert math.isnan(average_precision(np.arange(3.0), np.zeros(3, bool)))
+    # Perfect ranking: 1; the only relevant item last of 4: precision 1/4.
+    assert average_precision(np.array([3.0, 2, 1, 0]), np.array([1, 1, 0, 0], bool)) == 1.0
+    assert average_precision(np.array([3.0, 2, 1, 0]), np.array([0, 0, 0, 1], bool)) == 0.25
+
+
+def test_pooled_retrieval_metrics_rank_pairs_of_all_shapes_together():
+    sk = pytest.importorskip("sklearn.metrics")
+    rng = np.random.default_rng(8)
+    shapes = []
+    for n in (6, 9):
+        matrix = rng.uniform(0, 0.012, size=(n, n))
+        shapes.append((rng.normal(size=(n, 4)), (matrix + matrix.T) / 2))
+    pooled = pooled_retrieval_metrics(shapes)
+    latent, target, precisions = [], [], []
+    for embeddings, matrix in shapes:
+        unit = embeddings / np.linalg.norm(embeddings, axis=1, keepdims=True)
+        distances = 1 - unit @ unit.T
+        upper = np.triu_indices(len(matrix), 1)
+        latent.append(distances[upper])
+        target.append(matrix[upper])
+        for q in range(len(matrix)):
+            others = np.arange(len(matrix)) != q
+            relevant = matrix[q, others] <= 0.005
+            if relevant.any():
+                precisions.append(sk.average_precision_score(relevant, -distances[q, others]))
+    latent, target = np.concatenate(latent), np.concatenate(target)
+    assert pooled["auroc"] == pytest.approx(sk.roc_auc_score(target <= 0.005, -latent), abs=1e-12)
+    assert pooled["spearman"] == pytest.approx(spearmanr(latent, target).statistic, abs=1e-12)
+    assert pooled["map"] == pytest.approx(np.mean(precisions), abs=1e-12)
+    assert pooled["pairs"] == 15 + 36 and pooled["positives"] == int((target <= 0.005).sum())
+    # One shape alone is retrieval_metrics.
+    assert retrieval_metrics(*shapes[0]) == pooled_retrieval_metrics(shapes[:1])

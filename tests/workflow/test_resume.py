@@ -144,7 +144,8 @@ def test_killed_training_resumes_from_its_checkpoint(tmp_path, command, resume_c
         patches={"sizes": [128, 256], "points_per_patch": 128},
         views={"counts": [16, 8]},
         icp={"patches": 4, "size": 256, "restarts": 4},
-        train={"checkpoint_every": 1, "symcl": {"epochs": 30, "batch_size": 8}},
+        # Epochs of a few seconds each: enough to kill it after its second checkpoint.
+        train={"checkpoint_every": 1, "symcl": {"epochs": 8, "batch_size": 8}},
     )
     (tmp_path / "overlay.yaml").write_text(yaml.safe_dump(train_config))
     target = "train_symcl"
@@ -155,7 +156,7 @@ def test_killed_training_resumes_from_its_checkpoint(tmp_path, command, resume_c
     try:
         while time.monotonic() < deadline and process.poll() is None:
             checkpoints = sorted((tmp_path / "results/cache/models/symcl").glob("*/checkpoints/epoch-*.pt"))
-            if checkpoints and int(checkpoints[-1].stem.split("-")[1]) >= 3:
+            if checkpoints and int(checkpoints[-1].stem.split("-")[1]) >= 2:
                 break
             time.sleep(0.05)
     finally:

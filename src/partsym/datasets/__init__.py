@@ -6,6 +6,7 @@ re-exported here.
 
 from partsym.datasets.synthetic import (
     CATEGORIES,
+    EXTRA_CATEGORIES,
     ShapeSpec,
     SyntheticShape,
     generate_shape,
@@ -16,6 +17,7 @@ from partsym.datasets.synthetic import (
 
 __all__ = [
     "CATEGORIES",
+    "EXTRA_CATEGORIES",
     "ShapeSpec",
     "SyntheticShape",
     "generate_shape",

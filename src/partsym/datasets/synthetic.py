@@ -39,12 +39,14 @@ from partsym.datasets.assembly import (
 from partsym.datasets.beds import build_bed
 from partsym.datasets.chairs import build_chair
 from partsym.datasets.lamps import build_lamp
+from partsym.datasets.mechanical import build_mechanical
 from partsym.datasets.meshes import TriMesh
 from partsym.datasets.storage import build_storage
 from partsym.datasets.tables import build_table
 
 __all__ = [
     "CATEGORIES",
+    "EXTRA_CATEGORIES",
     "GENERATOR_VERSION",
     "MAX_PARTS",
     "PERTURBATION_RANGE",
@@ -57,7 +59,10 @@ __all__ = [
     "write_shape",
 ]
 
+#: PartNet's categories that the generator builds (the benchmark's).
 CATEGORIES: tuple[str, ...] = ("Chair", "Table", "StorageFurniture", "Bed", "Lamp")
+#: Categories beyond PartNet's, for training pools (curved, CAD-like geometry).
+EXTRA_CATEGORIES: tuple[str, ...] = ("Mechanical",)
 GENERATOR_VERSION = 1
 # Relative RMS perturbation per shape (of each part's size, see assembly.perturb).
 PERTURBATION_RANGE = (0.001, 0.003)
@@ -73,6 +78,7 @@ _BUILDERS: dict[str, tuple[str, Callable[[Assembly, np.random.Generator], None]]
     "StorageFurniture": ("storage_furniture", build_storage),
     "Bed": ("bed", build_bed),
     "Lamp": ("lamp", build_lamp),
+    "Mechanical": ("mechanical", build_mechanical),
 }
 
 
@@ -231,7 +237,7 @@ def plan(
     Parameters
     ----------
     categories : iterable of str
-        Names from :data:`CATEGORIES`.
+        Names from :data:`CATEGORIES` or :data:`EXTRA_CATEGORIES`.
     per_category : int
         Shapes per category.
     seed : int
@@ -251,7 +257,8 @@ def plan(
     specs = []
     for category in categories:
         if category not in _BUILDERS:
-            raise ValueError(f"unknown category {category!r}; known: {', '.join(CATEGORIES)}")
+            known = ", ".join(CATEGORIES + EXTRA_CATEGORIES)
+            raise ValueError(f"unknown category {category!r}; known: {known}")
         key = category_key(category)
         for index in range(per_category):
             shape_seed, model_id = _shape_identity(seed, category, index)

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from partsym.constants import config_defaults
+from partsym.constants import DEFAULT_MODEL, config_defaults
 from partsym.detect.grow import Growth, grow_regions
 from partsym.detect.regions import (
     Hypothesis,
@@ -358,7 +358,7 @@ def grow_symmetries(
 def detect(
     shape_or_cloud: Any,
     *,
-    model: Any = "pretrained-symcl",
+    model: Any = DEFAULT_MODEL,
     params: dict | None = None,
     seed: int = 0,
     n_points: int = 16384,
@@ -379,6 +379,7 @@ def detect(
     model : str, path, PatchEncoder or callable
         See :func:`partsym.embedding.resolve_embedder` (``"pretrained-symcl"``,
         ``"pretrained-symml"``, an encoder file, ``"descriptor"``, a callable).
+        Default :data:`partsym.constants.DEFAULT_MODEL`.
     params : dict, optional
         Detection parameters (the config's ``detect:`` section; defaults
         :data:`DEFAULT_PARAMS`).

@@ -26,6 +26,9 @@ from partsym.train.losses import (
     nt_xent_loss,
 )
 from partsym.train.metrics import (
+    average_precision,
+    latent_distances,
+    pooled_retrieval_metrics,
     retrieval_metrics,
 )
 
@@ -33,11 +36,14 @@ __all__ = [
     "IcpShape",
     "LATENT_EPS",
     "TARGET_EPS",
+    "average_precision",
     "cosine_distance_matrix",
     "encoder_config",
+    "latent_distances",
     "learning_rate",
     "log_ratio_loss",
     "nt_xent_loss",
+    "pooled_retrieval_metrics",
     "read_train_log",
     "resolve_device",
     "retrieval_metrics",

@@ -54,7 +54,7 @@ from partsym.train.views import ViewSet
 log = logging.getLogger(__name__)
 
 
-LOG_COLUMNS = ("step", "epoch", "loss", "lr", "val_spearman", "val_auroc")
+LOG_COLUMNS = ("step", "epoch", "loss", "lr", "val_spearman", "val_auroc", "val_map")
 
 
 # ----------------------------------------------------------------- configuration
@@ -132,11 +132,11 @@ class _Task(Generic[_BatchT]):
 
 def _validate(model: PatchEncoder, shapes: Sequence[IcpShape], device: torch.device) -> dict:
     if not shapes:
-        return {"spearman": math.nan, "auroc": math.nan}
+        return {"spearman": math.nan, "auroc": math.nan, "map": math.nan}
     metrics = [retrieval_metrics(embed(s.patches, model, device=device), s.matrix) for s in shapes]
     # NaN-aware mean: a shape without symmetric pairs has no AUROC but still a Spearman.
     averaged = {}
-    for key in ("spearman", "auroc"):
+    for key in ("spearman", "auroc", "map"):
         finite = [m[key] for m in metrics if not math.isnan(m[key])]
         averaged[key] = float(np.mean(finite)) if finite else math.nan
     return averaged
@@ -186,7 +186,10 @@ def _run(
         model.load_state_dict(checkpoint["model"])
         optimizer.load_state_dict(checkpoint["optimizer"])
         set_rng_state(checkpoint["rng"], generator)
-        records = {column: list(checkpoint["log"][column]) for column in LOG_COLUMNS}
+        # A checkpoint from before a column existed has it as NaN (unmeasured).
+        steps_done = len(checkpoint["log"]["step"])
+        records = {column: list(checkpoint["log"].get(column, [math.nan] * steps_done))
+                   for column in LOG_COLUMNS}  # fmt: skip
         start_epoch = int(checkpoint["epoch"])
     elif (out_dir / CHECKPOINT_DIR).exists():
         log.info("no usable checkpoint in %s; training from the start", out_dir / CHECKPOINT_DIR)
@@ -219,22 +222,24 @@ def _run(
             optimizer.step()
             for column, value in zip(
                 LOG_COLUMNS,
-                (step, epoch, float(loss.detach()), lr, math.nan, math.nan),
+                (step, epoch, float(loss.detach()), lr, math.nan, math.nan, math.nan),
                 strict=True,
             ):
                 records[column].append(value)
         metrics = _validate(model, validation, device)
         records["val_spearman"][-1] = metrics["spearman"]
         records["val_auroc"][-1] = metrics["auroc"]
+        records["val_map"][-1] = metrics["map"]
         epoch_losses = records["loss"][-task.steps_per_epoch :]
         log.info(
-            "%s epoch %d/%d: loss %.4f, val spearman %.3f, val auroc %.3f",
+            "%s epoch %d/%d: loss %.4f, val spearman %.3f, val auroc %.3f, val map %.3f",
             task.method,
             epoch + 1,
             task.epochs,
             float(np.mean(epoch_losses)),
             metrics["spearman"],
             metrics["auroc"],
+            metrics["map"],
         )
         epochs.set_postfix(loss=f"{np.mean(epoch_losses):.4f}", auroc=f"{metrics['auroc']:.3f}")
         done = epoch + 1
@@ -257,6 +262,7 @@ def _run(
     final = {
         "spearman": _json_number(records["val_spearman"][-1]) if records["step"] else None,
         "auroc": _json_number(records["val_auroc"][-1]) if records["step"] else None,
+        "map": _json_number(records["val_map"][-1]) if records["step"] else None,
     }
     extra = {
         "method": task.method,
@@ -284,6 +290,7 @@ def _write_log(path: Path, records: dict[str, list], extra: dict) -> None:
             "lr": pa.array(records["lr"], pa.float64()),
             "val_spearman": pa.array(records["val_spearman"], pa.float64()),
             "val_auroc": pa.array(records["val_auroc"], pa.float64()),
+            "val_map": pa.array(records["val_map"], pa.float64()),
         }
     )
     table = table.replace_schema_metadata({"partsym": json.dumps(extra, sort_keys=True)})

@@ -1,0 +1,91 @@
+"""`partsym detect` on the real-mesh set: verified symmetries per mesh and model, previews kept.
+
+For every mesh of the real-mesh set (:mod:`partsym.datasets.real`, built by
+``benchmarks/bench_retrieval.py --real`` into ``results/cache/real``) and every
+model asked for, runs the detection with the CLI's defaults (16384 points, 256
+centres, sizes 512 1024 2048) and writes its outputs (``symmetries.json``, PLYs,
+``preview.png``) to ``--out/<model>/<mesh>/``, so that the previews can be
+opened. Prints per mesh the number of reference pairs within δ_sim (from the
+retrieval cache, when built) and per model the verified symmetries with at least
+two regions, and at the end for each model on how many meshes *with* reference
+pairs within δ_sim it found one.
+
+    .venv/bin/python benchmarks/bench_detect_real.py                       # the default model
+    .venv/bin/python benchmarks/bench_detect_real.py --models descriptor pretrained-symml \
+        --max-shapes 8
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from partsym.constants import DEFAULT_MODEL, DELTA_SIM
+from partsym.datasets.real import read_manifest
+from partsym.detect.detector import detect
+from partsym.detect.output import write_detection
+from partsym.errors import InputError
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def reference_pairs(cache: Path, name: str) -> int | None:
+    """Pairs within δ_sim in the mesh's cached reference matrix, None when not built."""
+    stored = cache / "retrieval" / f"{name}.npz"
+    if not stored.exists():
+        return None
+    with np.load(stored) as data:
+        matrix = data["matrix"]
+    return int((matrix[np.triu_indices(len(matrix), 1)] <= DELTA_SIM).sum())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--models", nargs="+", default=[DEFAULT_MODEL])
+    parser.add_argument("--cache", default=str(REPO / "results/cache/real"))
+    parser.add_argument("--out", default=str(REPO / "results/real_detect"))
+    parser.add_argument("--max-shapes", type=int, default=None)
+    parser.add_argument("--only", nargs="+", default=None, help="mesh names")
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    cache = Path(args.cache)
+    entries = read_manifest(cache).meshes
+    if args.only:
+        entries = [e for e in entries if e["name"] in args.only]
+    entries = entries[: args.max_shapes] if args.max_shapes else entries
+
+    found: dict[str, list[tuple[int | None, int]]] = {m: [] for m in args.models}
+    width = max(len(e["name"]) for e in entries)
+    print(f"{'mesh':<{width}} {'ref':>4} " + " ".join(f"{m[:18]:>18}" for m in args.models))
+    for entry in entries:
+        pairs = reference_pairs(cache, entry["name"])
+        cells = []
+        for model in args.models:
+            started = time.perf_counter()
+            try:
+                detection = detect(cache / entry["file"], model=model, n_jobs=args.threads)
+            except InputError as error:
+                cells.append(f"{'failed':>18}")
+                print(f"  {entry['name']} {model}: {error}")
+                continue
+            write_detection(detection, Path(args.out) / model / entry["name"])
+            kept = sum(len(s.regions) >= 2 for s in detection.symmetries)
+            found[model].append((pairs, kept))
+            cells.append(f"{kept:>8} ({time.perf_counter() - started:>5.0f} s)")
+        ref = "?" if pairs is None else str(pairs)
+        print(f"{entry['name']:<{width}} {ref:>4} " + " ".join(cells), flush=True)
+    print()
+    for model, results in found.items():
+        with_pairs = [kept for pairs, kept in results if pairs]
+        print(f"{model}: symmetries on {sum(k > 0 for k in with_pairs)} of {len(with_pairs)} "
+              f"meshes with reference pairs within delta_sim; "
+              f"{sum(k > 0 for _, k in results)} of {len(results)} meshes in all")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
