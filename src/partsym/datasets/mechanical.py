@@ -50,6 +50,12 @@ def _about_axis(count: int, phase: float = 0.0) -> list[np.ndarray]:
     return [rotation("y", phase + 2 * np.pi * k / count) for k in range(count)]
 
 
+def _circle_path(radius: float, height: float, n: int) -> np.ndarray:
+    """``(n, 3)`` closed horizontal circle about the y axis at ``y = height`` (first = last)."""
+    angle = np.linspace(0.0, 2 * np.pi, n)
+    return np.stack([radius * np.cos(angle), np.full_like(angle, height), radius * np.sin(angle)], 1)
+
+
 def _filleted_profile(r_in: float, r_out: float, y0: float, y1: float, fillet: float, n: int = 4):
     """Profile ``(radii, heights)`` of a disc with a bore and filleted outer edges.
 
@@ -117,10 +123,7 @@ def _fan(asm: Assembly, rng) -> None:
     group = asm.node(fan, "blade_group")
     asm.group(group, "blade", blade, _about_axis(blades))
     if rng.random() < 0.5:  # a shroud ring: a torus-like tube around the blade tips
-        ring_r = hub_r * 0.8 + length + 0.03
-        angle = np.linspace(0.0, 2 * np.pi, 73)
-        ring_path = np.stack([ring_r * np.cos(angle), np.full_like(angle, 0.5 * hub_h),
-                              ring_r * np.sin(angle)], 1)  # fmt: skip
+        ring_path = _circle_path(hub_r * 0.8 + length + 0.03, 0.5 * hub_h, 73)
         asm.part(fan, "fan_ring", tube(ring_path, circle_section(0.015, 10)))
 
 
@@ -131,11 +134,9 @@ def _wheel(asm: Assembly, rng) -> None:
     rim_w = float(rng.uniform(0.06, 0.14))
     tire = float(rng.uniform(0.03, 0.07))
     # The rim: a torus with an elliptic section (a tyre), swept around the axis.
-    angle = np.linspace(0.0, 2 * np.pi, 97)
-    rim_path = np.stack([radius * np.cos(angle), np.full_like(angle, 0.5 * rim_w),
-                         radius * np.sin(angle)], 1)  # fmt: skip
+    rim_path = _circle_path(radius, 0.5 * rim_w, 97)
     asm.part(wheel, "wheel_rim", tube(rim_path, circle_section(1.0, 16),
-                                      scales=np.tile([tire, 0.5 * rim_w], (len(angle), 1))))  # fmt: skip
+                                      scales=np.tile([tire, 0.5 * rim_w], (len(rim_path), 1))))  # fmt: skip
     hub_r = float(rng.uniform(0.05, 0.09))
     _hub(asm, wheel, "wheel_hub", 0.3 * hub_r, hub_r, 0.0, rim_w * 1.3, fillet=0.2 * hub_r)
     # A spoke: a tapered round bar, bent in the plane or straight.
