@@ -132,12 +132,16 @@ def print_table(rows: list[dict]) -> None:
     print(f"\npooled over {table['shape'].nunique() - 1} shapes "
           f"({int(pooled['pairs'].iloc[0])} pairs, {int(pooled['positives'].iloc[0])} "
           f"with d_ICP <= delta_sim)")  # fmt: skip
-    print(f"{'model':<18} {'auroc':>7} {'spearman':>9} {'mAP':>7}")
-    for model, row in pooled.iterrows():
-        print(f"{model:<18} {row['auroc']:>7.3f} {row['spearman']:>9.3f} {row['map']:>7.3f}")
     per_shape = table[table["shape"] != "pooled"].pivot(index="shape", columns="model",
                                                          values="auroc")  # fmt: skip
     per_shape = per_shape[list(pooled.index)]
+    defined = per_shape.dropna()
+    print(f"{'model':<18} {'auroc':>7} {'spearman':>9} {'mAP':>7}   "
+          f"shapes whose AUROC beats the descriptor's (of {len(defined)})")  # fmt: skip
+    for model, row in pooled.iterrows():
+        beats = int((defined[model] > defined["descriptor"]).sum())
+        print(f"{model:<18} {row['auroc']:>7.3f} {row['spearman']:>9.3f} {row['map']:>7.3f}   "
+              f"{beats:>3}")  # fmt: skip
     print("\nAUROC per shape (blank: no symmetric pair)")
     width = max(len(str(s)) for s in per_shape.index)
     print(" " * width + "".join(f" {m[:10]:>10}" for m in per_shape.columns))
