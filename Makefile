@@ -9,7 +9,7 @@ CORES ?= 2
 # The main job: both chair benchmark tables (results/psb_chair.csv, results/pspsb_chair.csv) and the report.
 TARGET ?= results/report.md
 
-.PHONY: setup run test lint clean-results
+.PHONY: setup run test release lint clean-results
 
 setup: $(STAMP)
 
@@ -29,6 +29,13 @@ run: $(STAMP)
 # start-up); the slow tests go first (tests/conftest.py), handed out one at a time.
 test: $(STAMP)
 	$(BIN)/python -m pytest -n $(CORES) --dist load --maxschedchunk 1
+
+# The release training (config/release.yaml): SymCL and SymML side by side, one core
+# each, ~2.5 h on 2 cores; rerun to continue from the checkpoints. Then
+# scripts/ship_weights.py --configfile config/release.yaml.
+release: $(STAMP)
+	$(BIN)/snakemake --cores $(CORES) --rerun-incomplete --configfile config/release.yaml \
+		--set-threads train_symcl=1 train_symml=1 -- train_symcl train_symml
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks workflow/scripts

@@ -10,11 +10,14 @@ to ``src/partsym/weights/pretrained-{symcl,symml}.pt`` and writes beside each
   validation metrics at each epoch end).
 
     .venv/bin/python scripts/ship_weights.py                  # the only trained models under results/
+    .venv/bin/python scripts/ship_weights.py --configfile config/release.yaml  # that config's
     .venv/bin/python scripts/ship_weights.py --symcl results/cache/models/symcl/<key>/encoder.pt \
         --symml results/cache/models/symml/<key>/encoder.pt
 
-Without a path, the single ``results/cache/models/{method}/*/encoder.pt`` of the
-work directory is used; when several configs trained one, name it explicitly.
+``--configfile`` (overlays on ``config/config.yaml``, as Snakemake's option) takes the
+encoders that config trains, at their cache keys. Without it or a path, the single
+``results/cache/models/{method}/*/encoder.pt`` of the work directory is used; when
+several configs trained one, name the config or the file.
 """
 
 from __future__ import annotations
@@ -29,9 +32,11 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "src"))
 
+from partsym.config import load_config  # noqa: E402
 from partsym.io.store import atomic_path, write_json  # noqa: E402
 from partsym.nn.weights import load_encoder  # noqa: E402
 from partsym.train.loop import read_train_log  # noqa: E402
+from partsym.workflow.keys import cache_keys  # noqa: E402
 
 WEIGHTS = REPO / "src" / "partsym" / "weights"
 
@@ -45,6 +50,17 @@ def find_encoder(workdir: Path, method: str) -> Path:
             f"{method}/, found:\n  {listed}\npass --{method} PATH"
         )
     return found[0]
+
+
+def config_encoder(workdir: Path, overlays: list[Path], method: str) -> Path:
+    """The encoder file the workflow writes for ``method`` under these config overlays."""
+    config = load_config(REPO / "config" / "config.yaml", *overlays).to_dict()
+    path = workdir / "results" / "cache" / "models" / method / cache_keys(config)[method]
+    path = path / "encoder.pt"
+    if not path.is_file():
+        names = " ".join(map(str, overlays))
+        raise SystemExit(f"{path}: {method} of --configfile {names} is not trained yet")
+    return path
 
 
 def git_commit(workdir: Path) -> str | None:
@@ -108,9 +124,19 @@ def main() -> None:
     parser.add_argument("--symcl", type=Path, help="SymCL encoder.pt (default: find it)")
     parser.add_argument("--symml", type=Path, help="SymML encoder.pt (default: find it)")
     parser.add_argument("--workdir", type=Path, default=REPO, help="the workflow's work directory")
+    parser.add_argument(
+        "--configfile",
+        type=Path,
+        nargs="+",
+        default=[],
+        help="config overlays (as snakemake --configfile): ship the encoders they train",
+    )
     args = parser.parse_args()
     for method in ("symcl", "symml"):
-        ship(method, getattr(args, method) or find_encoder(args.workdir, method), args.workdir)
+        source = getattr(args, method)
+        if source is None and args.configfile:
+            source = config_encoder(args.workdir, args.configfile, method)
+        ship(method, source or find_encoder(args.workdir, method), args.workdir)
 
 
 if __name__ == "__main__":
