@@ -223,6 +223,8 @@ class DetectConfig(_Section):
     max_regions: int
     split_rejected: bool
     split_cover_iou: float
+    merge: bool
+    merge_overlap: float
     grow: bool
     grow_steps: int
     grow_delta: float

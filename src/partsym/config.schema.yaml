@@ -322,6 +322,23 @@ properties:
         description: >-
           with split_rejected: a split group is left out when a kept symmetry with at
           least as many regions matches each of its regions at this point-set IoU
+      merge:
+        type: boolean
+        default: true
+        description: >-
+          merge accepted hypotheses that share a copy (regions overlapping by
+          merge_overlap) or whose transforms carry each other's regions, when the
+          transforms compose within delta_sim, into one symmetry holding every copy
+          (ours, docs/detect.md); false: the paper's rule, every accepted hypothesis
+          is its own symmetry
+      merge_overlap:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 0.5
+        description: >-
+          with merge, two regions are (parts of) the same copy when this fraction of
+          the smaller lies in the larger
       grow:
         type: boolean
         default: true

@@ -32,10 +32,11 @@ DEFAULT_DETECT_KEYS = {
               "descriptor": "70dd1152da"},
     "clusters": {"symcl": "470d00eabc", "symml": "d288749f4c", "untrained": "cf25b28cf2",
                  "descriptor": "9abc3f8f23", "oracle": "5d9a175e37"},
-    "symmetries": {"symcl": "400ad4a82d", "symml": "37528b779e", "untrained": "a381ce912f",
-                   "descriptor": "e9893dc552", "oracle": "def166177b"},
-    "grown": {"symcl": "146acde0e0", "symml": "c6dca977f1", "untrained": "71293a6a09",
-              "descriptor": "6be674317d", "oracle": "76c695f3fb"},
+    # Moved on purpose when verification gained the merge of whole symmetries.
+    "symmetries": {"symcl": "2cda082f65", "symml": "9b2b37dd71", "untrained": "cd8c9b9d71",
+                   "descriptor": "a87ec0cf6c", "oracle": "4421ea897e"},
+    "grown": {"symcl": "06f269bcb2", "symml": "fc4836783a", "untrained": "33e6d89625",
+              "descriptor": "1ab8fce950", "oracle": "196fcc5516"},
 }  # fmt: skip
 
 

@@ -38,6 +38,7 @@ import numpy as np
 
 from partsym.constants import DEFAULT_MODEL, config_defaults
 from partsym.detect.grow import Growth, grow_regions
+from partsym.detect.merge import merge_symmetries
 from partsym.detect.regions import (
     Hypothesis,
     Refiner,
@@ -101,6 +102,9 @@ class Symmetry:
     split_from : int or None
         The region count of the rejected hypothesis this group was split from
         (``split_rejected``); None for a hypothesis accepted whole.
+    merged_from : list of list of int or None
+        The clusters of each hypothesis merged into this one (``merge``,
+        :func:`partsym.detect.merge.merge_symmetries`); None if it was not merged.
     """
 
     regions: list[np.ndarray]
@@ -109,6 +113,7 @@ class Symmetry:
     clusters: list[int]
     growth: Growth | None = None
     split_from: int | None = None
+    merged_from: list[list[int]] | None = None
 
 
 @dataclass
@@ -252,13 +257,23 @@ def find_symmetries(
         symmetries, split["covered"] = drop_covered_groups(
             symmetries, float(params["split_cover_iou"])
         )
+    accepted = len(symmetries)
+    merged = {"merged": 0, "groups": 0, "refused": 0}
+    if params["merge"] and len(symmetries) > 1:
+        symmetries, merged = merge_symmetries(
+            points,
+            symmetries,
+            min_overlap=float(params["merge_overlap"]),
+            delta_sim=float(params["delta_sim"]),
+        )
     counts = {
         "clusters": int(len(np.unique(labels[labels >= 0]))),
         "hypotheses": len(raw),
         "duplicates_merged": len(raw) - len(hypotheses),
-        "accepted": len(symmetries),
+        "accepted": accepted,
         "rejected": {reason: int(rejected.get(reason, 0)) for reason in REASONS[1:]},
         "split": split,
+        "merge": merged,
         "centre_spacing": neighbourhood.spacing,
     }
     return symmetries, counts

@@ -21,6 +21,7 @@ import numpy as np
 from partsym import __version__
 from partsym.detect.detector import Detection, Symmetry
 from partsym.detect.grow import Growth
+from partsym.detect.merge import affine_matrix, symmetry_group
 
 SYMMETRIES_FORMAT = "partsym.symmetries"
 
@@ -61,6 +62,8 @@ def symmetry_record(symmetry: Symmetry, index: int) -> dict[str, Any]:
         "id": index,
         "clusters": [int(c) for c in symmetry.clusters],
         "split_from": symmetry.split_from,
+        "merged_from": symmetry.merged_from,
+        "group": symmetry_group(symmetry.alignments),
         "regions": [region.astype(int).tolist() for region in symmetry.regions],
         "region_sizes": [int(len(region)) for region in symmetry.regions],
         "pairwise_d_icp": _matrix(symmetry.pairwise),
@@ -73,6 +76,7 @@ def symmetry_record(symmetry: Symmetry, index: int) -> dict[str, Any]:
                 "reflection": bool(alignment.reflection),
                 "translation": alignment.translation.tolist(),
                 "scale": float(alignment.scale),
+                "matrix4": affine_matrix(alignment),
                 "d_icp": float(alignment.distance),
             }
             for j, alignment in enumerate(symmetry.alignments)

@@ -211,7 +211,16 @@ def _run(
     )
     for epoch in epochs:
         model.train()
-        for batch_index, batch in enumerate(task.batches(generator)):
+        # Steps too: an epoch of the release recipe is 10-25 minutes on one core.
+        steps = tqdm(
+            task.batches(generator),
+            desc=f"{task.method} epoch {epoch + 1}",
+            unit="step",
+            total=task.steps_per_epoch,
+            leave=False,
+            disable=not progress,
+        )
+        for batch_index, batch in enumerate(steps):
             step = epoch * task.steps_per_epoch + batch_index
             lr = learning_rate(step, total_steps, warmup_steps, task.lr)
             for group in optimizer.param_groups:

@@ -84,6 +84,8 @@ STAGE_PARAMS: dict[str, Spec] = {
         "max_regions",
         "split_rejected",
         "split_cover_iou",
+        "merge",
+        "merge_overlap",
         "seed",
     ),
     "grow": _fields("detect", "grow_steps", "grow_delta", "seed"),

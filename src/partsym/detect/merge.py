@@ -1,0 +1,546 @@
+"""Whole symmetries: accepted hypotheses that describe one symmetry, merged; its group.
+
+HDBSCAN often splits the copies of one symmetry over several clusters (the
+cube's faces come out as four hypotheses of three or four discs each), and each
+cluster that passes verification is one "symmetry". :func:`merge_symmetries`
+joins hypotheses that share a copy — at least ``min_overlap`` of the smaller of a
+region of one and a region of the other lying in the larger — or whose transforms
+carry the other's regions onto each other (disjoint parts of the same copies, see
+:func:`_correspondence`) into one symmetry holding every copy, if
+the transforms agree: every copy is reached from the merged reference copy by
+composing the verified transforms of the member hypotheses (``0 → a`` of one, then
+``a → c`` of another), and the composed transform must map the reference onto that
+copy within ``delta_sim`` (the Chamfer residual in the normalised frames, as d_ICP
+measures it; an upper bound on the copy's d_ICP, no ICP is run). A component whose
+composition fails anywhere is left as it was. Pairs of the merged copies that no
+member verified get that composed residual in ``pairwise``.
+
+:func:`describe_transform` names one affine map ``x -> s R x + t`` (rotation by an
+angle about an axis line, reflection in a plane, translation, improper rotation,
+with its scale) and :func:`symmetry_group` the structure of a symmetry's transforms:
+a cyclic rotation group of order n about one axis, a dihedral group (those
+rotations and reflections in planes through the axis), reflections, a
+translational row with its step, copies at other scales, or ``mixed``. Tolerances
+are in :data:`ANGLE_TOL` and :data:`DISTANCE_TOL`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from partsym.icp.align import DELTA_SIM, Alignment, chamfer_distance, prepare
+
+#: A :class:`partsym.detect.detector.Symmetry` (not imported: the detector imports
+#: this module).
+Symmetry = Any
+
+#: Angles (radians) below which a rotation counts as the identity, and within
+#: which two axes are parallel or an angle is a multiple of 2π/n.
+ANGLE_TOL = np.deg2rad(5.0)
+#: Distances (in the cloud's normalised units, the shape in the unit ball) within
+#: which axis lines, planes or translation steps agree.
+DISTANCE_TOL = 0.03
+#: A scale within this relative tolerance of 1 counts as 1. A transform's scale is the
+#: ratio of the two regions' extents, and detected copies differ in extent: the true
+#: copies of the real-mesh set's detections (a spider's legs) have ratios 0.86-1.16.
+SCALE_TOL = 0.25
+
+
+# ---------------------------------------------------------------- affine algebra
+def _affine(alignment: Alignment) -> np.ndarray:
+    """The 4 x 4 matrix of ``x -> scale * matrix @ x + translation``."""
+    m = np.eye(4)
+    m[:3, :3] = alignment.scale * np.asarray(alignment.matrix, dtype=np.float64)
+    m[:3, 3] = alignment.translation
+    return m
+
+
+def affine_matrix(alignment: Alignment) -> list[list[float]]:
+    """The alignment as a 4 x 4 homogeneous matrix (rows), for ``symmetries.json``."""
+    return _affine(alignment).tolist()
+
+
+def _split_affine(m: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    linear = m[:3, :3]
+    scale = float(np.cbrt(abs(np.linalg.det(linear))))
+    rotation = linear / scale
+    # Re-orthogonalise: composition accumulates rounding.
+    u, _, vt = np.linalg.svd(rotation)
+    return scale, u @ vt, m[:3, 3].copy()
+
+
+def _composed_alignment(points: np.ndarray, a: np.ndarray, b: np.ndarray, m: np.ndarray):
+    """The affine map ``m`` (region ``a`` onto region ``b``) as an Alignment with its residual."""
+    scale, rotation, translation = _split_affine(m)
+    pa, pb = prepare(points[a]), prepare(points[b])
+    # In the normalised frames: b_n ≈ k a_n R^T + t_n, k = scale * s_a / s_b (≈ 1).
+    k = scale * pa.scale / pb.scale
+    normalized = (scale * rotation @ pa.centre + translation - pb.centre) / pb.scale
+    mapped = k * pa.points @ rotation.T + normalized
+    return Alignment(
+        distance=chamfer_distance(mapped, pb.points),
+        matrix=rotation,
+        reflection=bool(np.linalg.det(rotation) < 0),
+        translation=translation,
+        scale=scale,
+        normalized_translation=normalized,
+        centre_a=pa.centre,
+        centre_b=pb.centre,
+        scale_a=pa.scale,
+        scale_b=pb.scale,
+    )
+
+
+# ------------------------------------------------------------------------ merging
+def _overlap(a: np.ndarray, b: np.ndarray) -> float:
+    """The fraction of the smaller region that lies in the larger."""
+    common = np.intersect1d(a, b, assume_unique=True).size
+    return common / max(1, min(a.size, b.size))
+
+
+class _UnionFind:
+    def __init__(self, n: int):
+        self.parent = list(range(n))
+
+    def find(self, i: int) -> int:
+        while self.parent[i] != i:
+            self.parent[i] = self.parent[self.parent[i]]
+            i = self.parent[i]
+        return i
+
+    def union(self, i: int, j: int) -> None:
+        ri, rj = self.find(i), self.find(j)
+        if ri != rj:
+            self.parent[max(ri, rj)] = min(ri, rj)
+
+
+def merge_symmetries(
+    points: np.ndarray,
+    symmetries: Sequence[Symmetry],
+    *,
+    min_overlap: float = 0.5,
+    delta_sim: float = DELTA_SIM,
+) -> tuple[list[Symmetry], dict[str, int]]:
+    """Merge hypotheses that share a copy and whose transforms compose.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        The cloud.
+    symmetries : sequence of Symmetry
+        Verified, not grown (``alignments`` map region 0 onto region j).
+    min_overlap : float
+        Two regions are (parts of) the same copy when this fraction of the smaller
+        lies in the larger.
+    delta_sim : float
+        Bound on the composed transforms' residual.
+
+    Returns
+    -------
+    symmetries : list of Symmetry
+        Merged ones replace their members, at the position of the first member;
+        their ``merged_from`` lists the members' clusters, one list per member.
+    counts : dict
+        ``merged`` (symmetries that became part of a larger one), ``groups``
+        (merged symmetries made), ``refused`` (attempts to join a linked group that
+        failed a check: a composed transform or a carried part off ``delta_sim``).
+    """
+    points = np.asarray(points, dtype=np.float64)
+    symmetries = list(symmetries)
+    nodes = [(s, r) for s, sym in enumerate(symmetries) for r in range(len(sym.regions))]
+    node_of = {node: i for i, node in enumerate(nodes)}
+    shapes = [[_RegionShape(points[r]) for r in sym.regions] for sym in symmetries]
+    # Links (i, region of i, j, region of j): the same copy (overlap), else parts of
+    # one copy carried onto each other by one hypothesis's transforms (correspondence).
+    links: dict[tuple[int, int], list[tuple[int, int]]] = {}
+    for i in range(len(symmetries)):
+        for j in range(i + 1, len(symmetries)):
+            matched = [
+                (ri, rj)
+                for ri, a in enumerate(symmetries[i].regions)
+                for rj, b in enumerate(symmetries[j].regions)
+                if _overlap(a, b) >= min_overlap
+            ]
+            if not matched:
+                matched = _correspondence(points, symmetries, shapes, i, j, delta_sim)
+            if not matched:
+                reverse = _correspondence(points, symmetries, shapes, j, i, delta_sim)
+                matched = [(ri, rj) for rj, ri in reverse]
+            if matched:
+                links[(i, j)] = matched
+    # Greedy: hypotheses with more regions first; each joins the first group it is
+    # linked to whose merge with it stays consistent, else starts its own. One bad
+    # link then costs only that hypothesis, not its whole neighbourhood.
+    order = sorted(
+        range(len(symmetries)),
+        key=lambda s: (-len(symmetries[s].regions), float(np.nanmax(symmetries[s].pairwise)), s),
+    )
+    groups: list[tuple[list[int], Symmetry]] = []
+    refused = 0
+    for s in order:
+        placed = False
+        for index, (members, _) in enumerate(groups):
+            if not any((min(s, m), max(s, m)) in links for m in members):
+                continue
+            trial = sorted([*members, s])
+            copies = _UnionFind(len(nodes))
+            for a_index, a in enumerate(trial):
+                for b in trial[a_index + 1 :]:
+                    for ra, rb in links.get((a, b), []):
+                        copies.union(node_of[(a, ra)], node_of[(b, rb)])
+            merged = _merge_component(points, symmetries, trial, nodes, node_of, copies, delta_sim)
+            if merged is not None:
+                groups[index] = (trial, merged)
+                placed = True
+                break
+            refused += 1
+        if not placed:
+            groups.append(([s], symmetries[s]))
+    groups.sort(key=lambda group: group[0][0])
+    merged_groups = [g for g in groups if len(g[0]) > 1]
+    counts = {
+        "merged": sum(len(g[0]) for g in merged_groups),
+        "groups": len(merged_groups),
+        "refused": refused,
+    }
+    return [symmetry for _, symmetry in groups], counts
+
+
+#: A member's part carried to a copy that lacks it is taken from the cloud when 90 % of
+#: the carried points have a cloud point within this many median point spacings.
+TRANSFER_SPACINGS = 2.0
+
+
+def _complete_copies(points, symmetries, component, nodes, classes, copy_ids, regions, to_copy):
+    """Carry each member's part to the copies that lack it, along the composed maps.
+
+    Copies joined from disjoint parts (tips from one hypothesis, bases from another)
+    are congruent only when every copy has every part. A part present in copy ``a``
+    and missing from copy ``b`` is mapped by ``0 -> b`` after ``a -> 0`` and the cloud
+    points within ``TRANSFER_SPACINGS`` spacings of the mapped points join copy ``b``;
+    if the mapped part does not lie on the cloud (fewer than 90 % of its points near
+    a cloud point) the symmetry does not hold there and ``(None, None)`` is returned.
+
+    Returns
+    -------
+    regions : list of (m_k,) int64, or None
+    completed : list of bool
+        Which copies gained points.
+    """
+    from scipy.spatial import cKDTree
+
+    owner = {}  # (member, copy) -> that member's region in that copy
+    for k, c in enumerate(copy_ids):
+        for node in classes[c]:
+            s, r = nodes[node]
+            owner[(s, k)] = symmetries[s].regions[r]
+    missing = [(s, k) for s in component for k in range(len(copy_ids)) if (s, k) not in owner]
+    completed = [False] * len(copy_ids)
+    if not missing:
+        return regions, completed
+    tree = cKDTree(points)
+    spacing = float(np.median(tree.query(points[:: max(1, len(points) // 4096)], k=2)[0][:, 1]))
+    radius = TRANSFER_SPACINGS * spacing
+    regions = list(regions)
+    for s, k in missing:
+        a = min(kk for (ss, kk) in owner if ss == s)
+        m = to_copy[k] @ np.linalg.inv(to_copy[a])
+        carried = points[owner[(s, a)]] @ m[:3, :3].T + m[:3, 3]
+        distance, _ = tree.query(carried)
+        if np.quantile(distance, 0.9) > radius:
+            return None, None
+        taken = np.unique(np.concatenate(tree.query_ball_point(carried, radius)).astype(np.int64))
+        regions[k] = np.union1d(regions[k], taken)
+        completed[k] = True
+    return regions, completed
+
+
+class _RegionShape:
+    """Centroid and RMS radius of a region: the cheap test before a Chamfer residual."""
+
+    def __init__(self, points: np.ndarray):
+        self.centroid = points.mean(axis=0)
+        self.radius = float(np.sqrt(((points - self.centroid) ** 2).sum(axis=1).mean()))
+
+
+#: Two regions touch when their closest points are this many of the regions' median
+#: point spacings apart, or fewer.
+TOUCH_SPACINGS = 3.0
+
+
+def _touching(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two point sets touch (closest points within TOUCH_SPACINGS spacings)."""
+    from scipy.spatial import cKDTree
+
+    spacing = max(float(np.median(cKDTree(cloud).query(cloud, k=2)[0][:, 1])) for cloud in (a, b))
+    gap = float(cKDTree(b).query(a, k=1)[0].min())
+    return gap <= TOUCH_SPACINGS * spacing
+
+
+def _correspondence(points, symmetries, shapes, i, j, delta_sim) -> list[tuple[int, int]]:
+    """Pairs (region of i, region of j) that are parts of one copy under i's transforms.
+
+    The part of copy 0 in ``j`` is ``b0``, the region of ``j`` nearest (by centroid) to
+    region 0 of ``i``, nearer to it than to any other region of ``i``, and touching
+    it (the pieces a person calls one copy are next to each other). Every transform ``0 -> k`` of
+    ``i`` must then carry ``b0`` onto a distinct region of ``j`` (its centroid within
+    half the region's RMS radius, then the Chamfer residual within ``delta_sim``):
+    that region is the part of copy ``k`` in ``j``. Empty when any of it fails.
+    """
+    a, b = symmetries[i], symmetries[j]
+    if not a.alignments:
+        return []
+    centroids_a = np.array([shape.centroid for shape in shapes[i]])
+    centroids_b = np.array([shape.centroid for shape in shapes[j]])
+    b0 = int(np.argmin(np.linalg.norm(centroids_b - centroids_a[0], axis=1)))
+    if int(np.argmin(np.linalg.norm(centroids_a - centroids_b[b0], axis=1))) != 0:
+        return []
+    if not _touching(points[a.regions[0]], points[b.regions[b0]]):
+        return []
+    pairs, used = [(0, b0)], {b0}
+    for k, alignment in enumerate(a.alignments, start=1):
+        m = _affine(alignment)
+        moved = m[:3, :3] @ centroids_b[b0] + m[:3, 3]
+        distance = np.linalg.norm(centroids_b - moved, axis=1)
+        hit = int(np.argmin(distance))
+        if hit in used or distance[hit] >= 0.5 * shapes[j][hit].radius:
+            return []
+        if _composed_alignment(points, b.regions[b0], b.regions[hit], m).distance > delta_sim:
+            return []
+        pairs.append((k, hit))
+        used.add(hit)
+    return pairs
+
+
+def _merge_component(points, symmetries, component, nodes, node_of, copies, delta_sim):
+    # The copies: classes of matched regions (the same copy, or parts of one copy).
+    classes: dict[int, list[int]] = {}
+    for s in component:
+        for r in range(len(symmetries[s].regions)):
+            classes.setdefault(copies.find(node_of[(s, r)]), []).append(node_of[(s, r)])
+    if any(len({nodes[n][0] for n in group}) < len(group) for group in classes.values()):
+        return None  # two regions of one hypothesis in one copy: not one symmetry
+    copy_ids = sorted(classes)
+    region_of = {
+        c: np.unique(np.concatenate([symmetries[s].regions[r] for s, r in map(nodes.__getitem__,
+                                                                              classes[c])]))
+        for c in copy_ids
+    }  # fmt: skip
+    # Reference: the copy with the smallest point index (as regions are ordered).
+    copy_ids.sort(key=lambda c: int(region_of[c][0]))
+    index = {c: k for k, c in enumerate(copy_ids)}
+    # Known maps between copies (from each member: 0 -> a and 0 -> b give a -> b), and
+    # the d_ICP each member verified between its regions (kept for copies that are
+    # exactly one member region).
+    edges: dict[int, list[tuple[int, np.ndarray]]] = {k: [] for k in range(len(copy_ids))}
+    known = np.full((len(copy_ids), len(copy_ids)), np.nan)
+    single = [len(classes[c]) == 1 for c in copy_ids]
+    for s in component:
+        symmetry = symmetries[s]
+        maps = [np.eye(4)] + [_affine(a) for a in symmetry.alignments]
+        ks = [index[copies.find(node_of[(s, r)])] for r in range(len(symmetry.regions))]
+        for ra, ka in enumerate(ks):
+            for rb, kb in enumerate(ks):
+                if ra != rb:
+                    edges[ka].append((kb, maps[rb] @ np.linalg.inv(maps[ra])))
+                    value = float(symmetry.pairwise[ra, rb])
+                    if single[ka] and single[kb] and np.isfinite(value):
+                        known[ka, kb] = (
+                            min(value, known[ka, kb]) if np.isfinite(known[ka, kb]) else value
+                        )
+    # Breadth-first from the reference: the map 0 -> k along the first path found.
+    to_copy: dict[int, np.ndarray] = {0: np.eye(4)}
+    queue = [0]
+    while queue:
+        k = queue.pop(0)
+        for other, m in edges[k]:
+            if other not in to_copy:
+                to_copy[other] = m @ to_copy[k]
+                queue.append(other)
+    regions = [region_of[c] for c in copy_ids]
+    regions, completed = _complete_copies(points, symmetries, component, nodes, classes,
+                                          copy_ids, regions, to_copy)  # fmt: skip
+    if regions is None:
+        return None
+    single = [one and not done for one, done in zip(single, completed, strict=True)]
+    known[~np.outer(single, single)] = np.nan
+    alignments = []
+    for k in range(1, len(regions)):
+        alignment = _composed_alignment(points, regions[0], regions[k], to_copy[k])
+        if alignment.distance > delta_sim:
+            return None
+        alignments.append(alignment)
+    pairwise = np.zeros((len(regions), len(regions)))
+    for a in range(len(regions)):
+        for b in range(a + 1, len(regions)):
+            given = [v for v in (known[a, b], known[b, a]) if np.isfinite(v)]
+            value = min(given) if given else np.nan
+            if not given:
+                m = to_copy[b] @ np.linalg.inv(to_copy[a])
+                value = _composed_alignment(points, regions[a], regions[b], m).distance
+                if value > delta_sim:
+                    return None
+            pairwise[a, b] = pairwise[b, a] = value
+    first = symmetries[component[0]]
+    return replace(
+        first,
+        regions=regions,
+        pairwise=pairwise,
+        alignments=alignments,
+        clusters=sorted({c for s in component for c in symmetries[s].clusters}),
+        growth=None,
+        merged_from=[sorted(int(c) for c in symmetries[s].clusters) for s in component],
+    )
+
+
+# ---------------------------------------------------------------------- structure
+def describe_transform(alignment: Alignment) -> dict[str, Any]:
+    """Name the map ``x -> scale * matrix @ x + translation`` of one alignment.
+
+    Returns
+    -------
+    dict
+        ``kind``: ``identity``, ``translation``, ``rotation`` (``angle_deg``,
+        ``axis`` unit vector, ``point`` on the axis line nearest the origin,
+        ``slide``: translation along the axis, 0 for a pure rotation),
+        ``reflection`` (``normal``, ``offset``: the plane ``normal . x = offset``,
+        ``slide``: the glide in the plane's direction), ``improper rotation``
+        (``angle_deg``, ``axis``); with ``scale`` and ``translation`` always.
+    """
+    rotation = np.asarray(alignment.matrix, dtype=np.float64)
+    translation = np.asarray(alignment.translation, dtype=np.float64)
+    out: dict[str, Any] = {
+        "scale": float(alignment.scale),
+        "translation": translation.tolist(),
+    }
+    if np.linalg.det(rotation) > 0:
+        angle = float(np.arccos(np.clip((np.trace(rotation) - 1) / 2, -1.0, 1.0)))
+        if angle < ANGLE_TOL:
+            out["kind"] = (
+                "identity" if np.linalg.norm(translation) < DISTANCE_TOL else "translation"
+            )
+            return out
+        values, vectors = np.linalg.eig(rotation)
+        axis = np.real(vectors[:, np.argmin(np.abs(values - 1))])
+        axis /= np.linalg.norm(axis)
+        axis = axis if axis[np.argmax(np.abs(axis))] > 0 else -axis
+        slide = float(axis @ translation)
+        # Points p with (R - I) p = -(t - slide * axis), the one nearest the origin.
+        point = np.linalg.lstsq(rotation - np.eye(3), -(translation - slide * axis), rcond=None)[0]
+        point -= (point @ axis) * axis
+        out.update(kind="rotation", angle_deg=float(np.rad2deg(angle)), axis=axis.tolist(),
+                   point=point.tolist(), slide=slide)  # fmt: skip
+        return out
+    values, vectors = np.linalg.eig(rotation)
+    normal = np.real(vectors[:, np.argmin(np.abs(values + 1))])
+    normal /= np.linalg.norm(normal)
+    normal = normal if normal[np.argmax(np.abs(normal))] > 0 else -normal
+    householder = np.eye(3) - 2 * np.outer(normal, normal)
+    # Orthogonal matrices a rotation by θ apart differ by 2√2 sin(θ/2) (Frobenius).
+    if np.linalg.norm(rotation - householder) < 2 * np.sqrt(2) * np.sin(ANGLE_TOL / 2):
+        offset = float(normal @ translation) / 2
+        glide = translation - 2 * offset * normal
+        out.update(kind="reflection", normal=normal.tolist(), offset=offset,
+                   slide=float(np.linalg.norm(glide)))  # fmt: skip
+        return out
+    proper = -rotation
+    angle = float(np.arccos(np.clip((np.trace(proper) - 1) / 2, -1.0, 1.0)))
+    out.update(kind="improper rotation", angle_deg=float(np.rad2deg(angle)), axis=normal.tolist())
+    return out
+
+
+def symmetry_group(alignments: Sequence[Alignment]) -> dict[str, Any]:
+    """The structure of one symmetry's transforms (region 0 onto every other copy).
+
+    Returns
+    -------
+    dict
+        ``kind`` one of ``rotation`` (``order`` n, ``axis``, ``point``: the copies
+        are a cyclic group C_n about that axis), ``dihedral`` (``order``, ``axis``,
+        ``point``, ``planes``: rotations of C_n and reflections in planes through
+        its axis), ``reflection`` (``planes``), ``translation`` (``step``: every
+        copy is region 0 moved by a whole multiple of it, ``count``), ``scale``
+        (copies at other sizes: ``scales``), ``mixed`` (none of these); always
+        ``copies`` and the per-transform ``transforms`` of
+        :func:`describe_transform`.
+    """
+    described = [describe_transform(a) for a in alignments]
+    result: dict[str, Any] = {"copies": len(alignments) + 1, "transforms": described}
+    scales = [d["scale"] for d in described]
+    if any(abs(s - 1) > SCALE_TOL for s in scales):
+        return {**result, "kind": "scale", "scales": scales}
+    kinds = {d["kind"] for d in described}
+    rotations = [d for d in described if d["kind"] == "rotation"]
+    reflections = [d for d in described if d["kind"] == "reflection"]
+    if kinds <= {"translation"}:
+        step = _translation_step([np.array(d["translation"]) for d in described])
+        if step is not None:
+            return {**result, "kind": "translation", "step": step.tolist(),
+                    "count": len(described) + 1}  # fmt: skip
+    if kinds <= {"rotation", "reflection"} and rotations:
+        axis = _common_axis(rotations)
+        if axis is not None:
+            order = _cyclic_order([d["angle_deg"] for d in rotations])
+            planes_ok = all(
+                abs(np.array(r["normal"]) @ axis[0]) < np.sin(ANGLE_TOL)
+                and abs(np.array(r["normal"]) @ axis[1] - r["offset"]) < DISTANCE_TOL
+                for r in reflections
+            )
+            if order is not None and planes_ok:
+                base = {"order": order, "axis": axis[0].tolist(), "point": axis[1].tolist()}
+                if reflections:
+                    return {**result, "kind": "dihedral", **base, "planes": _planes(reflections)}
+                return {**result, "kind": "rotation", **base}
+    if kinds == {"reflection"}:
+        return {**result, "kind": "reflection", "planes": _planes(reflections)}
+    return {**result, "kind": "mixed"}
+
+
+def _planes(reflections: list[dict]) -> list[dict]:
+    return [{"normal": r["normal"], "offset": r["offset"]} for r in reflections]
+
+
+def _common_axis(rotations: list[dict]) -> tuple[np.ndarray, np.ndarray] | None:
+    """The axis (direction, point) all rotations share, if they do (no slides)."""
+    axis, point = np.array(rotations[0]["axis"]), np.array(rotations[0]["point"])
+    for r in rotations:
+        other, other_point = np.array(r["axis"]), np.array(r["point"])
+        if abs(abs(axis @ other) - 1) > 1 - np.cos(ANGLE_TOL) or abs(r["slide"]) > DISTANCE_TOL:
+            return None
+        offset = other_point - point
+        if np.linalg.norm(offset - (offset @ axis) * axis) > DISTANCE_TOL:
+            return None
+    return axis, point
+
+
+def _cyclic_order(angles_deg: list[float]) -> int | None:
+    """The n whose multiples of 360/n all angles are (within ANGLE_TOL); the smallest."""
+    tolerance = np.rad2deg(ANGLE_TOL)
+    for n in range(2, 361):
+        step = 360.0 / n
+        if step < 2 * tolerance:
+            break
+        if all(abs(a / step - round(a / step)) * step < tolerance for a in angles_deg):
+            return n
+    return None
+
+
+def _translation_step(translations: list[np.ndarray]) -> np.ndarray | None:
+    """A vector of which every translation is a whole multiple, the shortest such."""
+    shortest = min(translations, key=np.linalg.norm)
+    length = float(np.linalg.norm(shortest))
+    if length < DISTANCE_TOL:
+        return None
+    direction = shortest / length
+    for t in translations:
+        along = t @ direction
+        if np.linalg.norm(t - along * direction) > DISTANCE_TOL:
+            return None
+    multiples = [float(abs(t @ direction)) / length for t in translations]
+    if all(abs(m - round(m)) * length < DISTANCE_TOL for m in multiples):
+        return shortest
+    return None
