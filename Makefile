@@ -28,7 +28,7 @@ run: $(STAMP)
 # Two workers: most of the suite's time is single-threaded (Snakemake and Python
 # start-up); the slow tests go first (tests/conftest.py), handed out one at a time.
 test: $(STAMP)
-	$(BIN)/python -m pytest -n $(CORES) --dist load --maxschedchunk 1
+	$(BIN)/python -m pytest -n $(CORES) --dist load --maxschedchunk 1 --durations=15
 
 # The release training (config/release.yaml): SymCL and SymML side by side, one core
 # each, ~2.5 h on 2 cores; rerun to continue from the checkpoints. Then

@@ -186,8 +186,7 @@ def test_commands_are_found_and_the_unchecked_list_is_current():
 
 
 # ----------------------------------------------------------------- snakemake, make
-#: ``snakemake --cores 2 [--] TARGET ...`` of the default config: one dry run for all
-#: (Snakemake's start-up is most of a dry run's time), each alone only on failure.
+#: ``snakemake --cores 2 [--] TARGET ...``: the plain form, options ``--cores 2``.
 PLAIN_SNAKEMAKE = re.compile(r"^(\.venv/bin/)?snakemake --cores 2( --)?((?: [\w.][\w./-]*)+)$")
 
 
@@ -205,27 +204,41 @@ def _snakemake_arguments(command: DocCommand) -> str:
     return words[1] if len(words) > 1 else "--help"  # the program named in prose
 
 
+def _options_and_targets(command: DocCommand) -> tuple[str, str]:
+    """``(options, targets)`` when the command names its targets after ``--`` (or is
+    the plain form), else ``(all its arguments, "")``."""
+    arguments = _snakemake_arguments(command)
+    plain = PLAIN_SNAKEMAKE.match(command.text)
+    if plain:
+        return "--cores 2", plain.group(3).strip()
+    if " -- " in f" {arguments} ":
+        options, targets = f" {arguments} ".split(" -- ", 1)
+        return options.strip(), targets.strip()
+    return arguments, ""
+
+
+def _snakemake_groups() -> dict[str, list[DocCommand]]:
+    """Commands with the same options, for one dry run of all their targets
+    (Snakemake's start-up is most of a dry run's time)."""
+    groups: dict[str, list[DocCommand]] = {}
+    for command in _distinct(_by_kind("snakemake")):
+        options, targets = _options_and_targets(command)
+        groups.setdefault(options if targets else command.text, []).append(command)
+    return groups
+
+
 @pytest.mark.slow
-def test_plain_snakemake_commands_dry_run(tmp_path):
-    plain = [c for c in _distinct(_by_kind("snakemake")) if PLAIN_SNAKEMAKE.match(c.text)]
-    assert len(plain) >= 3
-    targets = {t for c in plain for t in PLAIN_SNAKEMAKE.match(c.text).group(3).split()}
-    if _dry_run("--cores 2 -- " + " ".join(sorted(targets)), tmp_path).returncode == 0:
-        return
-    for command in plain:
+@pytest.mark.parametrize("options", sorted(_snakemake_groups()), ids=str)
+def test_snakemake_commands_dry_run(options, tmp_path):
+    commands = _snakemake_groups()[options]
+    pieces = [_options_and_targets(c) for c in commands]
+    if all(targets for _, targets in pieces):
+        targets = " ".join(dict.fromkeys(t for _, t in pieces))
+        if _dry_run(f"{options} -- {targets}", tmp_path).returncode == 0:
+            return
+    for command in commands:  # each alone, to name the one that fails
         result = _dry_run(_snakemake_arguments(command), tmp_path)
         assert result.returncode == 0, _failure(command, result)
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize(
-    "command",
-    [c for c in _distinct(_by_kind("snakemake")) if not PLAIN_SNAKEMAKE.match(c.text)],
-    ids=str,
-)
-def test_snakemake_command_dry_runs(command, tmp_path):
-    result = _dry_run(_snakemake_arguments(command), tmp_path)
-    assert result.returncode == 0, _failure(command, result)
 
 
 @pytest.mark.parametrize("command", _distinct(_by_kind("make")), ids=str)
@@ -254,11 +267,26 @@ def doc_files(tmp_path_factory) -> Path:
     return root
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("command", _distinct(_by_kind("partsym")), ids=str)
-def test_partsym_command_runs(command, doc_files, tmp_path):
+def _partsym_words(command: DocCommand) -> list[str]:
     words = shlex.split(_optional_dropped(command.text))[1:]
-    words = [PLACEHOLDER_WORDS.get(w, w) for w in words]
+    return [PLACEHOLDER_WORDS.get(w, w) for w in words]
+
+
+def _distinct_partsym() -> list[DocCommand]:
+    """One per distinct command after the placeholders are filled in."""
+    seen, unique = set(), []
+    for command in _by_kind("partsym"):
+        key = tuple(_partsym_words(command))
+        if key not in seen:
+            seen.add(key)
+            unique.append(command)
+    return unique
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", _distinct_partsym(), ids=str)
+def test_partsym_command_runs(command, doc_files, tmp_path):
+    words = _partsym_words(command)
     # Every command in a folder of its own, with links to the shared inputs.
     for name in ("chair.obj", "leg_a.obj", "leg_b.ply", "data"):
         (tmp_path / name).symlink_to(doc_files / name)

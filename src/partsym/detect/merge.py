@@ -1,19 +1,21 @@
 """Whole symmetries: accepted hypotheses that describe one symmetry, merged; its group.
 
-HDBSCAN often splits the copies of one symmetry over several clusters (the
-cube's faces come out as four hypotheses of three or four discs each), and each
-cluster that passes verification is one "symmetry". :func:`merge_symmetries`
-joins hypotheses that share a copy — at least ``min_overlap`` of the smaller of a
-region of one and a region of the other lying in the larger — or whose transforms
-carry the other's regions onto each other (disjoint parts of the same copies, see
-:func:`_correspondence`) into one symmetry holding every copy, if
-the transforms agree: every copy is reached from the merged reference copy by
-composing the verified transforms of the member hypotheses (``0 → a`` of one, then
-``a → c`` of another), and the composed transform must map the reference onto that
-copy within ``delta_sim`` (the Chamfer residual in the normalised frames, as d_ICP
-measures it; an upper bound on the copy's d_ICP, no ICP is run). A component whose
-composition fails anywhere is left as it was. Pairs of the merged copies that no
-member verified get that composed residual in ``pairwise``.
+HDBSCAN often splits the copies of one symmetry over several clusters (a cow's
+flank, legs and neck come out as separate reflection pairs), and each cluster that
+passes verification is one "symmetry". :func:`merge_symmetries` links hypotheses
+that share a copy — at least ``min_overlap`` of the smaller of a region of one and
+a region of the other lying in the larger — or that are disjoint, touching parts
+of the same copies, one's transforms carrying the other's regions onto each other
+(:func:`_correspondence`). Greedily, hypotheses with more regions first, each
+joins the first linked group whose merge holds, else starts its own: the copies
+are the unions of linked regions, every copy is reached from the reference copy
+by composing the members' verified transforms (``0 → a`` of one, then ``a → c``
+of another), a member's part missing from a copy is carried there along them
+(:func:`_complete_copies`), and each composed transform must map the reference
+onto its copy within ``delta_sim`` (the Chamfer residual in the normalised
+frames, as d_ICP measures it; an upper bound on the copy's d_ICP, no ICP is run).
+Pairs of the merged copies that no member verified get that composed residual in
+``pairwise``.
 
 :func:`describe_transform` names one affine map ``x -> s R x + t`` (rotation by an
 angle about an axis line, reflection in a plane, translation, improper rotation,
@@ -21,7 +23,7 @@ with its scale) and :func:`symmetry_group` the structure of a symmetry's transfo
 a cyclic rotation group of order n about one axis, a dihedral group (those
 rotations and reflections in planes through the axis), reflections, a
 translational row with its step, copies at other scales, or ``mixed``. Tolerances
-are in :data:`ANGLE_TOL` and :data:`DISTANCE_TOL`.
+are in :data:`ANGLE_TOL`, :data:`DISTANCE_TOL` and :data:`SCALE_TOL`.
 """
 
 from __future__ import annotations
