@@ -160,8 +160,8 @@ def test_hypotheses_sharing_copies_merge_into_the_whole_group():
     assert group["kind"] == "rotation" and group["order"] == 6
 
 
-def test_disjoint_parts_moved_by_the_same_transforms_merge_copy_by_copy():
-    """Tips of five rotated blobs in one hypothesis, their bases in another."""
+def _tips_and_bases():
+    """Five rotated blobs; one hypothesis over their tips, one over three of their bases."""
     maps = [_affine(_rotation([0, 0, 1], 72 * k), np.zeros(3)) for k in range(5)]
     points, regions = _copies(maps, seed=3)
     radial = np.linalg.norm(points[:, :2], axis=1)
@@ -169,6 +169,12 @@ def test_disjoint_parts_moved_by_the_same_transforms_merge_copy_by_copy():
     bases = [r[radial[r] <= 0.43] for r in regions]
     tip_symmetry = _verified(points, tips, [0, 1, 2, 3, 4])
     base_symmetry = _verified(points, [bases[k] for k in (0, 2, 3)], [0, 1, 2])
+    return points, regions, bases, tip_symmetry, base_symmetry
+
+
+def test_disjoint_parts_moved_by_the_same_transforms_merge_copy_by_copy():
+    """Tips of five rotated blobs in one hypothesis, their bases in another."""
+    points, regions, bases, tip_symmetry, base_symmetry = _tips_and_bases()
     base_symmetry.clusters = [1]
     merged, counts = merge_symmetries(points, [tip_symmetry, base_symmetry])
     assert counts["groups"] == 1 and len(merged) == 1
@@ -181,13 +187,7 @@ def test_disjoint_parts_moved_by_the_same_transforms_merge_copy_by_copy():
 
 
 def test_a_part_that_is_not_there_in_another_copy_refuses_the_merge():
-    maps = [_affine(_rotation([0, 0, 1], 72 * k), np.zeros(3)) for k in range(5)]
-    points, regions = _copies(maps, seed=3)
-    radial = np.linalg.norm(points[:, :2], axis=1)
-    tips = [r[radial[r] > 0.43] for r in regions]
-    bases = [r[radial[r] <= 0.43] for r in regions]
-    tip_symmetry = _verified(points, tips, [0, 1, 2, 3, 4])
-    base_symmetry = _verified(points, [bases[k] for k in (0, 2, 3)], [0, 1, 2])
+    points, regions, bases, tip_symmetry, base_symmetry = _tips_and_bases()
     keep = np.setdiff1d(np.arange(len(points)), bases[1])  # copy 1 has no base
     renumber = np.full(len(points), -1)
     renumber[keep] = np.arange(len(keep))
