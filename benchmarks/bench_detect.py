@@ -10,11 +10,21 @@ embedding, HDBSCAN, regions + ICP verification, growing -- with one shared
 The embedder is an untrained ``PatchEncoder`` (the trained ones cost the same per
 patch), or ``--model descriptor`` / a ``.pt`` file.
 
+``--known`` runs the known-answer cases instead (:mod:`partsym.datasets.known`: a
+cube, a table, a gear, a U bracket, a scaled pair, a fence; exact symmetries built
+in code) at the chosen scale with ``--model`` (default
+:data:`partsym.constants.DEFAULT_MODEL`), scores each detection against its
+expected pieces (:func:`partsym.bench.known.score_detection`) and prints one row
+per case: expected pieces, regions found, per-piece IoU and coverage, pass, and
+seconds per stage. It exits 0 whatever passes: it measures, the CI test
+(``tests/detect/test_known.py``) asserts.
+
 Usage::
 
     python benchmarks/bench_detect.py --scale default
     python benchmarks/bench_detect.py --scale paper
     python benchmarks/bench_detect.py --scale both --json out.json
+    python benchmarks/bench_detect.py --known --model descriptor [--case cube] [--json known.json]
 """
 
 from __future__ import annotations
@@ -59,15 +69,96 @@ def run(scale: str, model, shape_path: Path, n_jobs: int) -> dict:
     }
 
 
+def run_known(scale: str, model, name: str, n_jobs: int) -> dict:
+    """Detect one known case and score it (a row of ``--known``)."""
+    from partsym.bench.known import score_detection
+    from partsym.datasets.known import known_case
+    from partsym.detect.detector import detect
+
+    case = known_case(name)
+    started = time.perf_counter()
+    detection = detect(case.shape, model=model, n_jobs=n_jobs, seed=0, **SCALES[scale])
+    total = time.perf_counter() - started
+    score = score_detection(detection, case)
+    return {
+        "scale": scale,
+        "model": detection.model.get("name"),
+        **score.as_dict(),
+        "seconds": {stage: round(detection.timings.get(stage, 0.0), 2) for stage in STAGES},
+        "total_s": round(total, 2),
+        "clusters": detection.counts["clusters"],
+        "accepted": detection.counts["accepted"],
+    }
+
+
+KNOWN_HEAD = (
+    f"{'case':<12} {'expected':>8} {'found':>6} {'sym':>4} {'IoU mean/min':>13} "
+    f"{'cov mean/min':>13} {'pass':>4}  {'kind':<11}"
+    + "".join(f" {stage:>7}" for stage in (*STAGES, "total"))
+)
+
+
+def known_lines(row: dict) -> list[str]:
+    """A ``--known`` row as table lines: one per expected symmetry."""
+    lines = []
+    for expected in row["symmetries"]:
+        iou, cov = expected["iou"], expected["coverage"]
+        lines.append(
+            f"{row['case']:<12} {expected['expected']:>8} {expected['found']:>6} "
+            f"{row['detected']:>4} {sum(iou) / len(iou):>6.2f}/{min(iou):<6.2f} "
+            f"{sum(cov) / len(cov):>6.2f}/{min(cov):<6.2f} "
+            f"{'yes' if expected['passed'] else 'no':>4}  {expected['detected_kind'] or '-':<11}"
+            + "".join(f" {row['seconds'][s]:7.1f}" for s in STAGES)
+            + f" {row['total_s']:7.1f}"
+        )
+    return lines
+
+
 def main() -> None:
+    from partsym.datasets.known import CASES
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scale", choices=["default", "paper", "both"], default="default")
     parser.add_argument(
-        "--model", default=None, help="encoder .pt, 'descriptor' (default: untrained)"
+        "--model",
+        default=None,
+        help="encoder .pt, 'descriptor' (default: untrained; with --known the "
+        "product default, partsym.constants.DEFAULT_MODEL)",
     )
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--json", type=Path, help="also write the rows as JSON")
+    parser.add_argument(
+        "--known", action="store_true", help="run the known-answer cases and score them"
+    )
+    parser.add_argument(
+        "--case",
+        choices=list(CASES),
+        action="append",
+        help="with --known: only this case (repeatable)",
+    )
     args = parser.parse_args()
+    scales = ["default", "paper"] if args.scale == "both" else [args.scale]
+    if args.case and not args.known:
+        parser.error("--case needs --known")
+    if args.known:
+        from partsym.constants import DEFAULT_MODEL
+
+        model = args.model or DEFAULT_MODEL
+        rows = []
+        for scale in scales:
+            print(f"{scale}: {SCALES[scale]}, model {model}")
+            print(KNOWN_HEAD, flush=True)
+            for name in args.case or CASES:
+                rows.append(run_known(scale, model, name, args.jobs))
+                print("\n".join(known_lines(rows[-1])), flush=True)
+        print(
+            f"{sum(row['passed'] for row in rows)} of {len(rows)} pass. expected: pieces; "
+            "found: regions of the best-matching symmetry; sym: symmetries detected; "
+            "kind: that symmetry's group; IoU, cov(erage) per piece, 0 where unmatched"
+        )
+        if args.json:
+            args.json.write_text(json.dumps(rows, indent=2))
+        return
     model = args.model
     if model is None:
         import torch
@@ -76,7 +167,6 @@ def main() -> None:
 
         torch.manual_seed(0)
         model = PatchEncoder(EncoderConfig())
-    scales = ["default", "paper"] if args.scale == "both" else [args.scale]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         shape_path = chair_folder(Path(tmp))

@@ -2,11 +2,19 @@
 # Installs the Debian libraries that partsym's wheels load at import time
 # (open3d needs libusb-1.0 and libgomp). Runs apt-get only when one is missing.
 # `--real` adds the sources of the real-mesh evaluation set (partsym.datasets.real):
-# OpenSCAD (its bundled examples) and assimp's test models.
+# OpenSCAD (its bundled examples) and assimp's test models. `--viewer` adds
+# Chromium, in which tests/report/test_mesh_views.py opens the index.html viewer
+# of `partsym detect` headless (the test is skipped without it). Flags combine.
 set -euo pipefail
 
 needed=(libusb-1.0-0 libgomp1)
-if [ "${1:-}" = "--real" ]; then needed+=(openscad assimp-testmodels); fi
+for flag in "$@"; do
+    case "$flag" in
+        --real) needed+=(openscad assimp-testmodels) ;;
+        --viewer) needed+=(chromium) ;;
+        *) echo "system-deps: unknown option $flag (known: --real --viewer)" >&2; exit 2 ;;
+    esac
+done
 missing=()
 for pkg in "${needed[@]}"; do
     dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")

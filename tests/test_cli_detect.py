@@ -72,15 +72,34 @@ def test_detect_writes_all_files_reproducibly(inputs, capsys, read_png):
         assert len(cloud.vertices) == 2048
         for k in range(len(symmetries)):
             assert len(trimesh.load(out / f"symmetry_{k}.ply", process=False).vertices) == 2048
-        written = sorted(p.name for p in out.glob("symmetry_*.ply"))
-        assert written == [f"symmetry_{k}.ply" for k in range(len(symmetries))]
-        # One 320 x 320 panel per symmetry (up to 4 a row): grey cloud, region 0 blue,
-        # region 1 red (measured ~1000 blue-ish and ~900 red-ish pixels).
+            mesh = trimesh.load(out / f"symmetry_{k}_mesh.ply", process=False)
+            assert len(mesh.faces) == 24  # the input's two boxes, coloured per face
+        per_symmetry = sorted(p.name for p in out.glob("symmetry_*"))
+        assert per_symmetry == sorted(
+            f"symmetry_{k}{end}"
+            for k in range(len(symmetries))
+            for end in (".ply", "_mesh.ply", ".glb")
+        )
+        # The shaded mesh from three views, one row per symmetry: the boxes grey,
+        # region 0 blue and region 1 red (measured: some 10,000 pixels each).
         preview = read_png(out / "preview.png")
-        columns = min(4, len(symmetries))
-        assert preview.size == (320 * columns, 320 * -(-len(symmetries) // columns))
+        assert preview.size[0] == 3 * 300 + 250 and preview.size[1] >= 326 * min(len(symmetries), 6)
         red, green, blue = (preview.rgb[..., c].astype(int) for c in range(3))
-        assert ((blue - red) > 40).sum() > 200 and ((red - blue) > 40).sum() > 200
+        assert ((blue - red) > 40).sum() > 2000 and ((red - blue) > 40).sum() > 2000
+    assert summary["written"] == [str(outputs[1] / name) for name in (
+        "symmetries.json", "cloud.ply", "face_labels.npz",
+        *(f"symmetry_{k}{end}" for k in range(len(symmetries)) for end in (".ply", "_mesh.ply", ".glb")),
+        "preview.png", "index.html",
+    )]  # fmt: skip
+    # Per-face labels of the input mesh: each box's faces carry its region.
+    with np.load(outputs[0] / "face_labels.npz", allow_pickle=False) as archive:
+        labels, vertices, faces = archive["labels"], archive["vertices"], archive["faces"]
+    assert labels.shape == (len(symmetries), 24)
+    box = (vertices[faces].mean(axis=1)[:, 0] > 1.0).astype(int)  # the box at x = 2, in input units
+    for k in range(len(symmetries)):
+        region_of_box = [np.unique(labels[k][box == b]) for b in (0, 1)]
+        assert all(len(r) == 1 and r[0] >= 0 for r in region_of_box), region_of_box
+        assert region_of_box[0][0] != region_of_box[1][0]
     points = np.asarray(cloud.vertices)  # normalised: the boxes lie either side of x = 0
     for symmetry in symmetries:
         assert np.max(symmetry["pairwise_d_icp"]) <= record["parameters"]["delta_sim"]

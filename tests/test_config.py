@@ -72,7 +72,7 @@ def test_the_config_the_schema_and_detection_agree():
         "neighbourhood": 1.5, "refine_epsilon": 2.0, "delta_sim": 0.005, "max_regions": 30,
         "split_rejected": False, "split_cover_iou": 0.5, "merge": True, "merge_overlap": 0.5,
         "grow": True, "grow_steps": 100,
-        "grow_delta": 0.01, "seed": 0,
+        "grow_delta": 0.01, "grow_method": "consistent", "select": True, "seed": 0,
     }  # fmt: skip
     # config/config.yaml restates no default: it holds only the default run's choices.
     run = yaml.safe_load((REPO / "config" / "config.yaml").read_text())

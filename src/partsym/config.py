@@ -228,6 +228,8 @@ class DetectConfig(_Section):
     grow: bool
     grow_steps: int
     grow_delta: float
+    grow_method: str
+    select: bool
     seed: int
 
 

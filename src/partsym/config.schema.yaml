@@ -353,6 +353,23 @@ properties:
         exclusiveMinimum: 0
         default: 0.01
         description: bound on the grown regions' max pairwise d_ICP (paper; partsym.constants.GROW_DELTA)
+      grow_method:
+        type: string
+        enum: [consistent, paper]
+        default: consistent
+        description: >-
+          consistent (ours): grow each region only over the points of its geodesic
+          Voronoi cell whose images under the symmetry's transforms land in the other
+          regions' cells, and try the largest step first; paper: the whole cells,
+          largest step within grow_delta
+      select:
+        type: boolean
+        default: true
+        description: >-
+          partsym detect: after growing, leave out the symmetries that a higher-ranked
+          one explains (inside its grown regions and mapping them onto themselves;
+          partsym.detect.select); false = every grown symmetry. The workflow's
+          benchmarks score every grown symmetry and do not use it
       seed:
         type: integer
         minimum: 0

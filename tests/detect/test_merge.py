@@ -14,7 +14,7 @@ import pytest
 
 from partsym.detect.detector import Symmetry
 from partsym.detect.merge import (
-    _composed_alignment,
+    composed_alignment,
     describe_transform,
     merge_symmetries,
     symmetry_group,
@@ -64,7 +64,7 @@ def test_describe_rotation_about_an_offset_axis():
     translation = point - rotation @ point  # x -> R (x - p) + p
     m = _affine(rotation, translation + [0, 0, 0])
     points, regions = _copies([np.eye(4), m])
-    described = describe_transform(_composed_alignment(points, regions[0], regions[1], m))
+    described = describe_transform(composed_alignment(points, regions[0], regions[1], m))
     assert described["kind"] == "rotation"
     assert described["angle_deg"] == pytest.approx(72, abs=1e-6)
     np.testing.assert_allclose(described["axis"], [0, 0, 1], atol=1e-9)
@@ -78,7 +78,7 @@ def test_describe_reflection_translation_and_scale():
     shift = _affine(np.eye(3), [0.0, 0.4, 0.0])
     grown = _affine(1.5 * np.eye(3), [0.0, 0.0, 0.3])
     points, regions = _copies([np.eye(4), mirror, shift, grown])
-    pieces = [describe_transform(_composed_alignment(points, regions[0], regions[k], m))
+    pieces = [describe_transform(composed_alignment(points, regions[0], regions[k], m))
               for k, m in ((1, mirror), (2, shift), (3, grown))]  # fmt: skip
     assert pieces[0]["kind"] == "reflection"
     np.testing.assert_allclose(pieces[0]["normal"], normal, atol=1e-9)
@@ -91,7 +91,7 @@ def test_describe_reflection_translation_and_scale():
 # ------------------------------------------------------------------ the groups
 def _group_of(maps):
     points, regions = _copies(maps)
-    alignments = [_composed_alignment(points, regions[0], regions[k], maps[k])
+    alignments = [composed_alignment(points, regions[0], regions[k], maps[k])
                   for k in range(1, len(maps))]  # fmt: skip
     assert max(a.distance for a in alignments) < 1e-12  # exact copies
     return symmetry_group(alignments)

@@ -62,18 +62,19 @@ def _detect(shape, out, *extra: str) -> dict:
 
 
 def _check_preview(read_png, path, n_symmetries: int) -> None:
-    """One 320 x 320 panel per symmetry (4 a row): the grey cloud with region 0 in blue
-    and region 1 in red, dark where detected and light where grown. Measured per panel:
-    ~1100-1500 blue-ish, 570-980 red-ish and 1190-1780 grey pixels; bounds at 100."""
+    """The shaded mesh from three 300 x 300 views, one row (under a 26-pixel title
+    line) per symmetry, up to 6: region 0 blue-ish, region 1 red-ish (dark where
+    detected, light where grown), the rest grey; bounds at 100 pixels a row."""
     preview = read_png(path)
-    columns = min(4, n_symmetries)
-    assert preview.size == (320 * columns, 320 * -(-n_symmetries // columns))
-    for k in range(n_symmetries):
-        row, column = divmod(k, columns)
-        panel = preview.rgb[320 * row : 320 * (row + 1), 320 * column : 320 * (column + 1)]
-        red, blue = panel[..., 0].astype(int), panel[..., 2].astype(int)
+    rows = min(n_symmetries, 6)
+    assert preview.size[0] == 3 * 300 + 250 and preview.size[1] >= 326 * rows
+    for k in range(rows):
+        views = preview.rgb[326 * k : 326 * (k + 1), : 3 * 300].astype(int)
+        red, blue = views[..., 0], views[..., 2]
         assert ((blue - red) > 40).sum() > 100 and ((red - blue) > 40).sum() > 100, k
-        assert (np.abs(panel.astype(int) - 205).max(axis=-1) <= 12).sum() > 100, k
+        # shaded grey: neutral, darker than the white background
+        neutral = (views.max(axis=-1) - views.min(axis=-1) <= 6) & (views.max(axis=-1) < 230)
+        assert neutral.sum() > 100, k
 
 
 @pytest.mark.slow

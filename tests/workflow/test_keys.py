@@ -35,8 +35,8 @@ DEFAULT_DETECT_KEYS = {
     # Moved on purpose when verification gained the merge of whole symmetries.
     "symmetries": {"symcl": "2cda082f65", "symml": "9b2b37dd71", "untrained": "cd8c9b9d71",
                    "descriptor": "a87ec0cf6c", "oracle": "4421ea897e"},
-    "grown": {"symcl": "06f269bcb2", "symml": "fc4836783a", "untrained": "33e6d89625",
-              "descriptor": "1ab8fce950", "oracle": "196fcc5516"},
+    "grown": {"symcl": "0e39d66395", "symml": "f5e3990084", "untrained": "5d1a76d18f",
+              "descriptor": "11e3aeb640", "oracle": "d2434154be"},
 }  # fmt: skip
 
 

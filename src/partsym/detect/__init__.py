@@ -42,6 +42,8 @@ from partsym.detect.grow import (
     growth_field,
 )
 from partsym.detect.output import (
+    FaceLabels,
+    face_labels,
     write_detection,
 )
 from partsym.detect.recall import (
@@ -78,6 +80,7 @@ __all__ = [
     "DESCRIPTOR_DIM",
     "Detection",
     "Embedder",
+    "FaceLabels",
     "Growth",
     "GrowthField",
     "Hypothesis",
@@ -96,6 +99,7 @@ __all__ = [
     "detection_record",
     "drop_covered_groups",
     "embed_patches",
+    "face_labels",
     "find_symmetries",
     "gather_patches",
     "group_recall",

@@ -38,14 +38,16 @@ import numpy as np
 
 from partsym.constants import DEFAULT_MODEL, config_defaults
 from partsym.detect.grow import Growth, grow_regions
-from partsym.detect.merge import merge_symmetries
+from partsym.detect.merge import merge_symmetries, region_transforms
 from partsym.detect.regions import (
     Hypothesis,
     Refiner,
     centre_neighbourhood,
     hypotheses_from_labels,
+    join_overlapping_regions,
     merge_duplicates,
 )
+from partsym.detect.select import select_symmetries
 from partsym.detect.verify import REASONS, split_regions, verify_regions
 from partsym.errors import InputError
 from partsym.geometry.cloud import Cloud, sample_shape
@@ -138,6 +140,10 @@ class Detection:
     timings : dict
         Wall-clock seconds per stage (not written to ``symmetries.json``, which
         must be reproducible byte for byte).
+    shape : Shape or None
+        The loaded input (:class:`partsym.io.mesh.Shape`, input units), whose
+        faces ``cloud.face`` indexes: :mod:`partsym.detect.output` labels and
+        colours its faces. None when :func:`detect` was given a :class:`Cloud`.
     """
 
     cloud: Cloud
@@ -149,6 +155,8 @@ class Detection:
     params: dict[str, Any]
     model: dict[str, Any]
     timings: dict[str, float] = field(default_factory=dict)
+    # Any, not Shape: this module does not import partsym.io.mesh at module level.
+    shape: Any = None
 
 
 def _progress_bar(total: int, desc: str, enabled: bool):
@@ -201,7 +209,8 @@ def find_symmetries(
     neighbourhood = centre_neighbourhood(solver, patches.centres, float(params["neighbourhood"]))
     refiner = Refiner(solver, float(params["refine_epsilon"]), patches.n_fps)
     raw = hypotheses_from_labels(labels, patches, neighbourhood, refiner)
-    hypotheses: list[Hypothesis] = merge_duplicates(raw)
+    joined = [join_overlapping_regions(h, float(params["merge_overlap"])) for h in raw]
+    hypotheses: list[Hypothesis] = merge_duplicates(joined)
     rejected: Counter[str] = Counter()
     split = {"hypotheses": 0, "groups": 0, "covered": 0}
     symmetries = []
@@ -270,6 +279,7 @@ def find_symmetries(
         "clusters": int(len(np.unique(labels[labels >= 0]))),
         "hypotheses": len(raw),
         "duplicates_merged": len(raw) - len(hypotheses),
+        "regions_joined": sum(h is not j for h, j in zip(raw, joined, strict=True)),
         "accepted": accepted,
         "rejected": {reason: int(rejected.get(reason, 0)) for reason in REASONS[1:]},
         "split": split,
@@ -364,6 +374,8 @@ def grow_symmetries(
                 initial_pairwise=symmetry.pairwise,
                 seed=int(params["seed"]),
                 pool=pool,
+                method=str(params["grow_method"]),
+                transforms=region_transforms(symmetry.alignments),
             )
             bar.update(1)
     bar.close()
@@ -437,7 +449,7 @@ def detect(
 
     embedder = resolve_embedder(model, batch_size=int(params["batch_size"]))
     if isinstance(shape_or_cloud, Cloud):
-        cloud = shape_or_cloud
+        cloud, shape = shape_or_cloud, None
     else:
         from partsym.io import load_any
         from partsym.io.mesh import Shape
@@ -474,8 +486,12 @@ def detect(
     lap("verify", f"{len(symmetries)} accepted")
     if params["grow"]:
         grow_symmetries(solver, symmetries, params, n_jobs=n_jobs, progress=progress)
-    lap("grow")
+    explained = 0
+    if params["select"]:
+        symmetries, explained = select_symmetries(cloud.points, cloud.normals, symmetries)
+    counts["explained"] = explained
+    lap("grow", f"{len(symmetries)} kept, {explained} explained by another")
     model_info = {"name": embedder.name, **embedder.info}
     return Detection(
-        cloud, patches, features, labels, symmetries, counts, params, model_info, timings
+        cloud, patches, features, labels, symmetries, counts, params, model_info, timings, shape
     )

@@ -40,11 +40,31 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import cKDTree
 
 from partsym.constants import GROW_DELTA, GROW_STEPS, ICP_RESTARTS
+from partsym.detect.merge import SCALE_TOL, composed_alignment
 from partsym.errors import InputError
 from partsym.geometry.geodesic import GeodesicSolver
 from partsym.icp.align import icp_distance, prepare
+
+#: The ways to grow: ``"consistent"`` (ours, default) keeps only the points whose
+#: images under the symmetry's transforms land in the other regions;
+#: ``"paper"`` grows every region over its whole geodesic Voronoi cell.
+GROW_METHODS = ("consistent", "paper")
+#: A point's image counts as landing on the surface when a cloud point lies within
+#: this many median point spacings of it. The nearest of an area-uniform sample to
+#: an arbitrary surface point is farther than 3 spacings with probability ~0.2 %,
+#: so a true copy loses few points to sampling; a transform error of a spacing or
+#: two near a region's far end is tolerated too.
+MATCH_SPACINGS = 3.0
+#: Points that no image reached join region ``j`` when their preimage lies within
+#: this many median spacings of region 0 (the holes that sampling leaves in a copy).
+FILL_SPACINGS = 3.0
+#: Rounds of re-estimating the transforms on the consistent regions (the seed
+#: regions' alignments come from a few hundred points; over a whole face their
+#: small rotation errors move the far points by several spacings).
+REFINE_ROUNDS = 2
 
 
 @dataclass(frozen=True)
@@ -91,6 +111,11 @@ class Growth:
         (``curve`` is then a lower bound).
     pairwise : (R, R) float64
         d_ICP between the grown regions at ``step``.
+    method : str
+        One of :data:`GROW_METHODS`.
+    transforms : (R, 4, 4) float64 or None
+        With ``method="consistent"``: region 0 onto each region (the first the
+        identity), re-estimated on the consistent regions.
     """
 
     regions: list[np.ndarray]
@@ -102,6 +127,8 @@ class Growth:
     curve: np.ndarray
     complete: np.ndarray
     pairwise: np.ndarray
+    method: str = "paper"
+    transforms: np.ndarray | None = None
 
 
 def growth_field(solver: GeodesicSolver, regions: list[np.ndarray]) -> GrowthField:
@@ -130,10 +157,196 @@ def growth_field(solver: GeodesicSolver, regions: list[np.ndarray]) -> GrowthFie
     return GrowthField(distance, owner, float(finite.max()) if len(finite) else 0.0)
 
 
+def _similarity(
+    source: np.ndarray, target: np.ndarray, reflection: bool, scale: float | None
+) -> np.ndarray:
+    """Least-squares ``target ≈ s R source + t`` (Umeyama), ``det R`` of the given sign.
+
+    Parameters
+    ----------
+    source, target : (m, 3) float
+        Corresponding points.
+    reflection : bool
+        Whether ``R`` is a reflection (kept from the transform being refined).
+    scale : float or None
+        Fixed ``s``; None estimates it.
+
+    Returns
+    -------
+    (4, 4) float64
+    """
+    mu_s, mu_t = source.mean(axis=0), target.mean(axis=0)
+    a, b = source - mu_s, target - mu_t
+    u, sigma, vt = np.linalg.svd(b.T @ a / len(a))
+    signs = np.ones(3)
+    if (np.linalg.det(u @ vt) < 0) != reflection:
+        signs[2] = -1.0
+    rotation = u @ np.diag(signs) @ vt
+    if scale is None:
+        variance = float(np.mean(np.sum(a * a, axis=1)))
+        scale = float(np.sum(sigma * signs) / variance) if variance > 0 else 1.0
+    m = np.eye(4)
+    m[:3, :3] = scale * rotation
+    m[:3, 3] = mu_t - scale * rotation @ mu_s
+    return m
+
+
+def _apply(m: np.ndarray, points: np.ndarray) -> np.ndarray:
+    return points @ m[:3, :3].T + m[:3, 3]
+
+
+def _images(nodes: np.ndarray, tree: cKDTree, transforms: np.ndarray, tolerance: float):
+    """(R-1, n) int64: nearest node to each node's image under ``transforms[1:]``, -1 off the surface."""
+    images = np.full((len(transforms) - 1, len(nodes)), -1, dtype=np.int64)
+    for j in range(1, len(transforms)):
+        distance, index = tree.query(_apply(transforms[j], nodes), distance_upper_bound=tolerance)
+        hit = np.isfinite(distance)
+        images[j - 1, hit] = index[hit]
+    return images
+
+
+def _claim(
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    order: np.ndarray,
+    images: np.ndarray,
+    label: np.ndarray,
+) -> np.ndarray:
+    """One pass of claiming (see :func:`consistent_points`); returns the node labels."""
+    n_copies = images.shape[0]
+    claimed = label.tolist()
+    columns = images.T.tolist()
+    wanted = list(range(1, n_copies + 1))
+    indptr_list, indices_list = indptr.tolist(), indices.tolist()
+    for node in order.tolist():
+        if claimed[node] != -1:
+            continue
+        if not any(
+            claimed[v] == 0 for v in indices_list[indptr_list[node] : indptr_list[node + 1]]
+        ):
+            continue  # only next to region 0: the regions stay connected
+        targets = columns[node]
+        if -1 in targets or node in targets or len(set(targets)) < n_copies:
+            continue  # an image off the surface, or two copies landing on one point
+        if any(claimed[t] not in (-1, k) for t, k in zip(targets, wanted, strict=True)):
+            continue  # an image inside another region
+        claimed[node] = 0
+        for t, k in zip(targets, wanted, strict=True):
+            claimed[t] = k
+    return np.asarray(claimed, dtype=np.int64)
+
+
+def consistent_points(
+    solver: GeodesicSolver,
+    regions: list[np.ndarray],
+    transforms: np.ndarray,
+    *,
+    match_spacings: float = MATCH_SPACINGS,
+    refine_rounds: int = REFINE_ROUNDS,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Grow region 0 and its images together, as far as the images stay copies.
+
+    Points are visited in order of geodesic (graph) distance from region 0. A point
+    next to region 0 joins it when its image under every transform ``T_j`` (region
+    0 onto region ``j``) lies within ``match_spacings`` median point spacings of a
+    cloud point, those image points are distinct, and none of them belongs to a
+    region other than its own ``j``; the image points then join their regions. So
+    the regions stay disjoint, congruent under the transforms and connected, and
+    grow until the copies stop being copies (an image falls off the shape, or two
+    copies meet). On a cube with a disc at each face centre they grow to the six
+    faces; a table's leg regions stop at the top's corners. Points that no image
+    hit (the samples of two copies are not images of each other) join region ``j``
+    when their preimage under ``T_j`` lies within :data:`FILL_SPACINGS` spacings of
+    region 0. After each of
+    ``refine_rounds`` passes the transforms are re-estimated on the grown regions
+    (least squares over the point/image pairs, :func:`_similarity`), which the next
+    pass uses: over a whole face, the seed alignments' small rotation errors move
+    the far points by several spacings.
+
+    Parameters
+    ----------
+    solver : GeodesicSolver
+    regions : list of (m_i,) int
+        The seed regions (always kept; a point in several belongs to the first).
+    transforms : (R, 4, 4) float
+        Region 0 onto region ``i`` (``transforms[0]`` the identity).
+    match_spacings : float
+    refine_rounds : int
+
+    Returns
+    -------
+    label : (n,) int64
+        Region of every cloud point, ``-1`` for none.
+    transforms : (R, 4, 4) float64
+        The re-estimated transforms.
+    """
+    transforms = np.array(transforms, dtype=np.float64)
+    n_regions = len(regions)
+    if transforms.shape != (n_regions, 4, 4):
+        raise ValueError(f"need {n_regions} transforms of shape (4, 4), got {transforms.shape}")
+    nodes = np.asarray(solver.distinct, dtype=np.float64)
+    seed_label = np.full(len(nodes), -1, dtype=np.int64)
+    for index in range(n_regions - 1, -1, -1):  # reversed: the first region wins
+        seed_label[solver.inverse[np.asarray(regions[index], dtype=np.int64)]] = index
+    tree = cKDTree(nodes)
+    nearest, _ = tree.query(nodes, 2)
+    tolerance = match_spacings * float(np.median(nearest[:, 1]))
+    distance = dijkstra(
+        solver.graph, directed=False, indices=np.flatnonzero(seed_label == 0), min_only=True
+    )
+    order = np.argsort(distance, kind="stable")
+    order = order[np.isfinite(distance[order]) & (seed_label[order] == -1)]
+    graph = solver.graph.maximum(solver.graph.T).tocsr()
+    for round_ in range(refine_rounds + 1):
+        images = _images(nodes, tree, transforms, tolerance)
+        label = _claim(graph.indptr, graph.indices, order, images, seed_label)
+        if round_ == refine_rounds:
+            break
+        base = np.flatnonzero(label == 0)
+        for j in range(1, n_regions):
+            image = images[j - 1, base]
+            matched = image >= 0
+            matched[matched] = label[image[matched]] == j
+            pairs = base[matched]
+            if len(pairs) < 4:
+                continue
+            determinant = float(np.linalg.det(transforms[j][:3, :3]))
+            scale = float(np.cbrt(abs(determinant)))
+            # copies whose extents differ by less than SCALE_TOL are copies at scale 1
+            # (the alignment's scale is the ratio of the regions' extents); nearest-point
+            # pairs would shrink a free scale estimate
+            fixed = 1.0 if abs(scale - 1.0) < SCALE_TOL else scale
+            transforms[j] = _similarity(
+                nodes[pairs], nodes[images[j - 1, pairs]], determinant < 0, fixed
+            )
+    # fill: a point that no image hit joins region j when its preimage under T_j lies
+    # within FILL_SPACINGS of region 0 (the images of region 0's surface, not only of
+    # its sample points: a nearest-point map between two samples hits ~2/3 of them)
+    spacing = tolerance / match_spacings
+    region0 = cKDTree(nodes[label == 0])
+    for j in range(1, n_regions):
+        free = np.flatnonzero(label == -1)
+        if not len(free):
+            break
+        preimage = _apply(np.linalg.inv(transforms[j]), nodes[free])
+        gap, _ = region0.query(preimage, distance_upper_bound=FILL_SPACINGS * spacing)
+        label[free[np.isfinite(gap)]] = j
+    return label[solver.inverse], transforms
+
+
 def _regions_at(
-    field: GrowthField, regions: list[np.ndarray], threshold: float
+    field: GrowthField,
+    regions: list[np.ndarray],
+    threshold: float,
+    label: np.ndarray | None = None,
 ) -> list[np.ndarray]:
     reached = field.distance <= threshold
+    if label is not None:
+        # the grown regions of "consistent" growth, up to the threshold
+        return [
+            np.union1d(np.asarray(region, dtype=np.int64), np.flatnonzero(reached & (label == i)))
+            for i, region in enumerate(regions)
+        ]
     return [
         np.union1d(np.asarray(region, dtype=np.int64), np.flatnonzero(reached & (field.owner == i)))
         for i, region in enumerate(regions)
@@ -162,6 +375,22 @@ def _max_pairwise(points, regions, bound, pool, workers, restarts, seed, abandon
     return pairwise, True
 
 
+def _bound(points: np.ndarray, regions: list[np.ndarray], transforms: np.ndarray) -> np.ndarray:
+    """(R, R): d_ICP's definition evaluated at ``T_j T_i^-1`` (an upper bound of d_ICP)."""
+    n = len(regions)
+    bound = np.zeros((n, n))
+    inverses = [np.linalg.inv(m) for m in transforms]
+    prepared = [prepare(points[region]) for region in regions]
+    for i in range(n):
+        for j in range(i + 1, n):
+            m = transforms[j] @ inverses[i]
+            pair = (prepared[i], prepared[j])
+            bound[i, j] = bound[j, i] = composed_alignment(
+                points, regions[i], regions[j], m, prepared=pair
+            ).distance
+    return bound
+
+
 def grow_regions(
     solver: GeodesicSolver,
     regions: list[np.ndarray],
@@ -175,6 +404,8 @@ def grow_regions(
     seed: int = 0,
     n_jobs: int = 2,
     pool: ThreadPoolExecutor | None = None,
+    method: str = "paper",
+    transforms: np.ndarray | None = None,
 ) -> Growth:
     """Grow a hypothesis's regions as far as their d_ICP stays within ``grow_delta``.
 
@@ -199,6 +430,14 @@ def grow_regions(
     n_jobs : int
         ICP threads when no ``pool`` is given.
     pool : ThreadPoolExecutor, optional
+    method : {"consistent", "paper"}
+        ``"consistent"``: grow only over the points :func:`consistent_points`
+        keeps, and try the last step first (where the kept regions pass, it is
+        the largest good step and the only one evaluated). ``"paper"``: every
+        point of each geodesic Voronoi cell.
+    transforms : (R, 4, 4) float, optional
+        Region 0 onto each region (the first the identity); needed for
+        ``"consistent"``.
 
     Returns
     -------
@@ -206,12 +445,19 @@ def grow_regions(
     """
     if search not in ("coarse", "full"):
         raise ValueError(f"search must be 'coarse' or 'full', got {search!r}")
+    if method not in GROW_METHODS:
+        raise ValueError(f"method must be one of {GROW_METHODS}, got {method!r}")
+    if method == "consistent" and transforms is None:
+        raise ValueError("method='consistent' needs the transforms between the regions")
     if len(regions) < 2:
         raise ValueError("growing needs at least two regions")
     if steps < 1 or stride < 1:
         raise ValueError("steps and stride must be positive")
     points = np.asarray(solver.points, dtype=np.float64)
     field = growth_field(solver, regions)
+    label = None
+    if method == "consistent":
+        label, transforms = consistent_points(solver, regions, np.asarray(transforms))
     thresholds = field.d_geo_max * (np.arange(steps) / max(steps - 1, 1))
     own_pool = pool is None
     pool = pool or ThreadPoolExecutor(max_workers=max(1, n_jobs))
@@ -222,7 +468,7 @@ def grow_regions(
 
     def evaluate(step: int) -> bool:
         if step not in results:
-            grown = _regions_at(field, regions, thresholds[step])
+            grown = _regions_at(field, regions, thresholds[step], label)
             key = tuple(len(r) for r in grown)
             if step == 0 and initial_pairwise is not None:
                 pairwise = np.asarray(initial_pairwise, dtype=np.float64)
@@ -230,6 +476,13 @@ def grow_regions(
             elif key in by_content:
                 # a region only ever gains points, so equal sizes mean equal regions
                 value = by_content[key]
+            elif (
+                label is not None
+                and (bound := _bound(points, grown, transforms)).max() <= grow_delta
+            ):
+                # d_ICP is a minimum over alignments: the distance under the
+                # symmetry's own transforms bounds it, no restarts needed
+                value = (float(bound.max()), True, bound)
             else:
                 pairwise, complete = _max_pairwise(
                     points, grown, grow_delta, pool, workers, restarts, seed, abandon
@@ -240,7 +493,9 @@ def grow_regions(
         return results[step][0] <= grow_delta
 
     try:
-        if search == "full":
+        if method == "consistent" and search == "coarse" and evaluate(steps - 1):
+            chosen = steps - 1
+        elif search == "full":
             good = [evaluate(step) for step in range(steps)]
             chosen = max(step for step in range(steps) if good[step] or step == 0)
         else:
@@ -274,4 +529,6 @@ def grow_regions(
         curve=np.array([results[int(s)][0] for s in evaluated]),
         complete=np.array([results[int(s)][1] for s in evaluated], dtype=bool),
         pairwise=pairwise,
+        method=method,
+        transforms=None if label is None else transforms,
     )

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from partsym.icp.align import DELTA_SIM, Alignment, chamfer_distance, prepare
+from partsym.icp.align import DELTA_SIM, Alignment, PreparedCloud, chamfer_distance, prepare
 
 #: A :class:`partsym.detect.detector.Symmetry` (not imported: the detector imports
 #: this module).
@@ -61,6 +61,11 @@ def _affine(alignment: Alignment) -> np.ndarray:
     return m
 
 
+def region_transforms(alignments: list[Alignment]) -> np.ndarray:
+    """(R, 4, 4): the identity, then each alignment of region 0 onto region ``j``."""
+    return np.stack([np.eye(4)] + [_affine(alignment) for alignment in alignments])
+
+
 def affine_matrix(alignment: Alignment) -> list[list[float]]:
     """The alignment as a 4 x 4 homogeneous matrix (rows), for ``symmetries.json``."""
     return _affine(alignment).tolist()
@@ -75,10 +80,20 @@ def _split_affine(m: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
     return scale, u @ vt, m[:3, 3].copy()
 
 
-def _composed_alignment(points: np.ndarray, a: np.ndarray, b: np.ndarray, m: np.ndarray):
-    """The affine map ``m`` (region ``a`` onto region ``b``) as an Alignment with its residual."""
+def composed_alignment(
+    points: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    m: np.ndarray,
+    prepared: tuple[PreparedCloud, PreparedCloud] | None = None,
+):
+    """The affine map ``m`` (region ``a`` onto region ``b``) as an Alignment with its residual.
+
+    ``prepared``: the two regions' :func:`~partsym.icp.align.prepare` results, when
+    the caller has them (preparing costs more than the residual).
+    """
     scale, rotation, translation = _split_affine(m)
-    pa, pb = prepare(points[a]), prepare(points[b])
+    pa, pb = prepared if prepared is not None else (prepare(points[a]), prepare(points[b]))
     # In the normalised frames: b_n ≈ k a_n R^T + t_n, k = scale * s_a / s_b (≈ 1).
     k = scale * pa.scale / pb.scale
     normalized = (scale * rotation @ pa.centre + translation - pb.centre) / pb.scale
@@ -311,7 +326,7 @@ def _correspondence(points, symmetries, shapes, i, j, delta_sim) -> list[tuple[i
         hit = int(np.argmin(distance))
         if hit in used or distance[hit] >= 0.5 * shapes[j][hit].radius:
             return []
-        if _composed_alignment(points, b.regions[b0], b.regions[hit], m).distance > delta_sim:
+        if composed_alignment(points, b.regions[b0], b.regions[hit], m).distance > delta_sim:
             return []
         pairs.append((k, hit))
         used.add(hit)
@@ -372,7 +387,7 @@ def _merge_component(points, symmetries, component, nodes, node_of, copies, delt
     known[~np.outer(single, single)] = np.nan
     alignments = []
     for k in range(1, len(regions)):
-        alignment = _composed_alignment(points, regions[0], regions[k], to_copy[k])
+        alignment = composed_alignment(points, regions[0], regions[k], to_copy[k])
         if alignment.distance > delta_sim:
             return None
         alignments.append(alignment)
@@ -383,7 +398,7 @@ def _merge_component(points, symmetries, component, nodes, node_of, copies, delt
             value = min(given) if given else np.nan
             if not given:
                 m = to_copy[b] @ np.linalg.inv(to_copy[a])
-                value = _composed_alignment(points, regions[a], regions[b], m).distance
+                value = composed_alignment(points, regions[a], regions[b], m).distance
                 if value > delta_sim:
                     return None
             pairwise[a, b] = pairwise[b, a] = value

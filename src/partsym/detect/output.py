@@ -1,17 +1,33 @@
 """The files of ``partsym detect``: :func:`write_detection`.
 
 Writes one :class:`~partsym.detect.detector.Detection` into a folder:
-``symmetries.json`` (:func:`partsym.detect.records.detection_record`), ``cloud.ply``
-(the normalised cloud with normals and part labels), one ``symmetry_K.ply`` per
-symmetry (the cloud coloured by region, with an ``int label``: region index, -1
-outside) and ``preview.png`` (one panel per symmetry, :mod:`partsym.report.preview`).
-``symmetry_K.ply`` files left by an earlier run are removed, so the folder always
-describes one detection.
+
+* ``symmetries.json`` (:func:`partsym.detect.records.detection_record`);
+* ``cloud.ply``: the normalised cloud with normals and part labels;
+* ``symmetry_K.ply`` per symmetry: the cloud coloured by region, with an
+  ``int label`` (region index, -1 outside);
+* for mesh input, ``face_labels.npz`` (:func:`face_labels`: the region of every
+  input face per symmetry, with the mesh), and per symmetry
+  ``symmetry_K_mesh.ply`` (the input mesh in its own coordinates, face colours
+  and an ``int label`` per face) and ``symmetry_K.glb`` (the same mesh as one
+  node per region, each with its colour as a material);
+* ``preview.png``: the shaded mesh from three views, one row per symmetry
+  (:func:`partsym.report.preview.write_mesh_preview`; point input: the cloud as
+  a scatter, one panel per symmetry);
+* ``index.html``: a self-contained WebGL viewer of the mesh (or cloud) with one
+  toggle per symmetry (:func:`partsym.report.viewer.write_viewer`).
+
+Colours are those of :mod:`partsym.report.preview`: a hue per region, dark where
+detected, light where growing added, grey outside. Per-symmetry files left by an
+earlier run (and ``face_labels.npz`` when the input has no faces) are removed, so
+the folder always describes one detection.
 """
 
 from __future__ import annotations
 
+import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -19,14 +35,247 @@ import numpy as np
 from partsym.detect.detector import Detection
 from partsym.detect.records import detection_record
 
+__all__ = ["FACE_LABELS_FORMAT", "FaceLabels", "face_labels", "vote_face_labels", "write_detection"]
+
+FACE_LABELS_FORMAT = "partsym.face_labels"
+
+
+#: Symmetries drawn in ``preview.png`` for mesh input (one row each).
+PREVIEW_ROWS = 6
+#: Marks a face without sampled points in :func:`vote_face_labels`.
+NO_VOTE = -2
+
+
+@dataclass
+class FaceLabels:
+    """The region of every input face, per symmetry.
+
+    Attributes
+    ----------
+    labels : (K, f) int16
+        Region index of each face for symmetry ``k``, ``-1`` outside every
+        region; from the grown regions where the symmetry was grown.
+    detected : (K, f) bool
+        Whether the face lies in its region as detected (True), or only in what
+        growing added (False); False outside.
+    voted : (f,) bool
+        Faces on which the cloud has points (labelled by their majority); the
+        others took the label of the cloud point nearest their centroid.
+    """
+
+    labels: np.ndarray
+    detected: np.ndarray
+    voted: np.ndarray
+
+
+def vote_face_labels(point_face: np.ndarray, point_labels: np.ndarray, n_faces: int) -> np.ndarray:
+    """Majority label of the points on each face.
+
+    Parameters
+    ----------
+    point_face : (n,) int
+        Source face of each point, ``-1`` for none.
+    point_labels : (n,) int
+        Label of each point, ``>= -1``.
+    n_faces : int
+
+    Returns
+    -------
+    (n_faces,) int64
+        The most frequent label on each face; on a tie a region (``>= 0``) wins
+        over ``-1`` (a face half inside a region belongs to it) and the lower
+        region over the higher; :data:`NO_VOTE` for faces without points.
+    """
+    point_face = np.asarray(point_face, dtype=np.int64)
+    point_labels = np.asarray(point_labels, dtype=np.int64)
+    if point_face.shape != point_labels.shape or point_face.ndim != 1:
+        raise ValueError(f"point_face {point_face.shape} and point_labels {point_labels.shape}")
+    out = np.full(n_faces, NO_VOTE, dtype=np.int64)
+    valid = point_face >= 0
+    if not valid.any():
+        return out
+    face, label = point_face[valid], point_labels[valid]
+    if face.max() >= n_faces or label.min() < -1:
+        raise ValueError("point faces must be < n_faces and labels >= -1")
+    span = int(label.max()) + 2
+    keys, counts = np.unique(face * span + (label + 1), return_counts=True)
+    face, label = keys // span, keys % span - 1
+    priority = np.where(label >= 0, label, span)  # outside loses ties
+    order = np.lexsort((priority, -counts, face))
+    face, label = face[order], label[order]
+    first = np.ones(len(face), dtype=bool)
+    first[1:] = face[1:] != face[:-1]
+    out[face[first]] = label[first]
+    return out
+
+
+def face_labels(detection: Detection) -> FaceLabels:
+    """Label every face of the input mesh with its region, per symmetry.
+
+    A face's label is the majority label of the cloud points sampled on it
+    (:func:`vote_face_labels`); a face with no point (most faces of a mesh finer
+    than the cloud) takes the label of the cloud point nearest its centroid, in
+    the cloud's normalised frame. Point labels are those of ``symmetry_K.ply``
+    (:func:`partsym.report.preview.region_colours`: the grown regions where
+    growth exists, a point in several regions keeps the first).
+
+    Parameters
+    ----------
+    detection : Detection
+        With the input mesh (``detection.shape``, as :func:`detect` sets it).
+
+    Returns
+    -------
+    FaceLabels
+
+    Raises
+    ------
+    ValueError
+        The detection has no mesh, or its cloud was not sampled from it.
+    """
+    from scipy.spatial import cKDTree
+
+    from partsym.report.preview import region_colours
+
+    shape, cloud = detection.shape, detection.cloud
+    if shape is None or shape.faces is None:
+        raise ValueError("face labels need the input mesh (detection.shape with faces)")
+    faces = np.asarray(shape.faces, dtype=np.int64)
+    n_faces, n_points = len(faces), len(cloud)
+    point_face = np.asarray(cloud.face, dtype=np.int64)
+    if point_face.shape != (n_points,) or point_face.min() < 0 or point_face.max() >= n_faces:
+        raise ValueError(f"the cloud was not sampled from this mesh of {n_faces} faces")
+    voted = np.zeros(n_faces, dtype=bool)
+    voted[point_face] = True
+    missing = np.flatnonzero(~voted)
+    nearest = np.empty(0, dtype=np.int64)
+    if missing.size:
+        centroids = np.asarray(shape.vertices, dtype=np.float64)[faces[missing]].mean(axis=1)
+        local = (centroids - cloud.centre) / cloud.scale
+        nearest = cKDTree(np.asarray(cloud.points, dtype=np.float64)).query(local)[1]
+    symmetries = detection.symmetries
+    labels = np.full((len(symmetries), n_faces), -1, dtype=np.int16)
+    detected = np.zeros((len(symmetries), n_faces), dtype=bool)
+    for k, symmetry in enumerate(symmetries):
+        if len(symmetry.regions) > np.iinfo(np.int16).max:
+            raise ValueError(f"symmetry {k} has too many regions for int16 labels")
+        grown = symmetry.growth.regions if symmetry.growth is not None else None
+        point_label = region_colours(n_points, symmetry.regions, grown)[1].astype(np.int64)
+        point_detected = region_colours(n_points, symmetry.regions)[1].astype(np.int64)
+        label = vote_face_labels(point_face, point_label, n_faces)
+        # the face is dark when the detected region alone also wins its vote
+        inside = vote_face_labels(point_face, point_detected, n_faces)
+        label[missing] = point_label[nearest]
+        inside[missing] = point_detected[nearest]
+        labels[k] = label
+        detected[k] = (label >= 0) & (inside == label)
+    return FaceLabels(labels=labels, detected=detected, voted=voted)
+
+
+def _write_face_labels(path: Path, found: FaceLabels, detection: Detection) -> None:
+    """``face_labels.npz``: the labels with the mesh they index (docs/detect.md)."""
+    from partsym.io.store import atomic_path
+
+    shape = detection.shape
+    meta = {
+        "format": FACE_LABELS_FORMAT,
+        "version": 1,
+        "source": shape.source,
+        "n_vertices": int(len(shape.vertices)),
+        "n_faces": int(len(shape.faces)),
+        "n_symmetries": int(len(found.labels)),
+    }
+    arrays = {
+        "labels": found.labels,
+        "detected": found.detected,
+        "voted": found.voted,
+        "symmetry": np.arange(len(found.labels), dtype=np.int32),
+        "vertices": np.asarray(shape.vertices, dtype=np.float64),
+        "faces": np.asarray(shape.faces, dtype=np.int64),
+        # a 0-d unicode array: readable with allow_pickle=False
+        "meta": np.array(json.dumps(meta, sort_keys=True)),
+    }
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as handle:
+            np.savez_compressed(handle, allow_pickle=False, **arrays)
+
+
+def _srgb_to_linear(colours: np.ndarray) -> np.ndarray:
+    """sRGB uint8 to linear uint8: glTF's baseColorFactor is linear, so viewers
+    show the palette's own colours only when it is converted."""
+    c = np.asarray(colours, dtype=np.float64) / 255.0
+    linear = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return np.round(linear * 255.0).astype(np.uint8)
+
+
+def _write_mesh_files(
+    stem: Path,
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    classes: np.ndarray,
+    palette: np.ndarray,
+    labels: np.ndarray,
+) -> list[Path]:
+    """``{stem}_mesh.ply`` (face colours and labels) and ``{stem}.glb`` (a node per class)."""
+    import trimesh
+    from trimesh.visual.material import PBRMaterial
+
+    from partsym.io.store import atomic_path
+
+    rgba = np.column_stack([palette[classes], np.full(len(faces), 255, dtype=np.uint8)])
+    mesh = trimesh.Trimesh(vertices, faces, face_colors=rgba, process=False, validate=False)
+    mesh.face_attributes["label"] = np.asarray(labels, dtype=np.int32)
+    ply = stem.with_name(f"{stem.name}_mesh.ply")
+    with atomic_path(ply) as tmp:
+        tmp.write_bytes(mesh.export(file_type="ply", encoding="binary"))
+    plain = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    scene = trimesh.Scene()
+    for value in np.unique(classes):
+        # node names: region_K (detected), region_K_grown (added by growing), outside
+        name = "outside" if value == 0 else f"region_{(value - 1) // 2}"
+        name += "_grown" if value and value % 2 == 0 else ""
+        part = plain.submesh([np.flatnonzero(classes == value)], append=True)
+        part.visual = trimesh.visual.TextureVisuals(
+            material=PBRMaterial(
+                name=name,
+                baseColorFactor=[*_srgb_to_linear(palette[value]), 255],
+                metallicFactor=0.0,
+                roughnessFactor=0.9,
+                doubleSided=True,
+            )
+        )
+        scene.add_geometry(part, geom_name=name, node_name=name)
+    glb = stem.with_suffix(".glb")
+    with atomic_path(glb) as tmp:
+        tmp.write_bytes(scene.export(file_type="glb"))
+    return [ply, glb]
+
+
+def _title(record: dict) -> str:
+    return (
+        f"symmetry {record['id']}: {len(record['regions'])} regions, {record['group']['kind']}, "
+        f"max d_ICP {record['max_d_icp']:.4f}"
+    )
+
 
 def write_detection(
-    detection: Detection, out: str | os.PathLike, *, preview: bool = True
+    detection: Detection,
+    out: str | os.PathLike,
+    *,
+    preview: bool = True,
+    viewer: bool = True,
 ) -> list[Path]:
-    """Write ``symmetries.json``, ``cloud.ply``, ``symmetry_K.ply`` and ``preview.png``.
+    """Write the files of a detection (module docstring, ``docs/detect.md``).
 
-    Files ``symmetry_K.ply`` left from an earlier run in ``out`` are removed, so
-    the folder always describes one detection.
+    Parameters
+    ----------
+    detection : Detection
+    out : path
+        Folder, created if needed.
+    preview : bool
+        Write ``preview.png``.
+    viewer : bool
+        Write ``index.html``.
 
     Returns
     -------
@@ -35,31 +284,105 @@ def write_detection(
     """
     from partsym.io.ply import write_points_ply
     from partsym.io.store import write_json
-    from partsym.report.preview import region_colours, write_preview
+    from partsym.report.preview import (
+        class_palette,
+        colour_classes,
+        region_colours,
+        write_mesh_preview,
+        write_preview,
+    )
+    from partsym.report.viewer import write_viewer
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    for stale in out.glob("symmetry_*.ply"):
-        stale.unlink()
-    cloud = detection.cloud
-    written = [out / "cloud.ply"]
-    write_points_ply(written[0], cloud.points, normals=cloud.normals, labels=cloud.part)
-    panels, titles = [], []
+    for pattern in ("symmetry_*.ply", "symmetry_*.glb", "face_labels.npz"):
+        for stale in out.glob(pattern):
+            stale.unlink()
+    cloud, shape = detection.cloud, detection.shape
+    record = detection_record(detection)
+    titles = [_title(s) for s in record["symmetries"]]
+    n_regions = [len(s.regions) for s in detection.symmetries]
+    json_path = out / "symmetries.json"
+    write_json(json_path, record)
+    written = [json_path, out / "cloud.ply"]
+    write_points_ply(written[1], cloud.points, normals=cloud.normals, labels=cloud.part)
+    is_mesh = shape is not None and shape.faces is not None
+    found = None
+    if is_mesh:
+        found = face_labels(detection)
+        _write_face_labels(out / "face_labels.npz", found, detection)
+        written.append(out / "face_labels.npz")
+    point_labels, point_detected = [], []
     for index, symmetry in enumerate(detection.symmetries):
         grown = symmetry.growth.regions if symmetry.growth is not None else None
         colours, labels = region_colours(len(cloud), symmetry.regions, grown)
+        point_labels.append(labels)
+        point_detected.append(region_colours(len(cloud), symmetry.regions)[1] >= 0)
         path = out / f"symmetry_{index}.ply"
         write_points_ply(path, cloud.points, normals=cloud.normals, colors=colours, labels=labels)
         written.append(path)
-        panels.append((symmetry.regions, grown))
-        titles.append(
-            f"symmetry {index}: {len(symmetry.regions)} regions, "
-            f"d_ICP {np.nanmax(symmetry.pairwise):.4f}"
-        )
-    json_path = out / "symmetries.json"
-    write_json(json_path, detection_record(detection))
-    written.insert(0, json_path)
+        if found is not None:
+            classes = colour_classes(found.labels[index], found.detected[index])
+            written += _write_mesh_files(
+                out / f"symmetry_{index}",
+                shape.vertices,
+                shape.faces,
+                classes,
+                class_palette(n_regions[index]),
+                found.labels[index],
+            )
     if preview:
-        write_preview(out / "preview.png", cloud.points, panels, titles=titles)
-        written.append(out / "preview.png")
+        path = out / "preview.png"
+        note = None
+        if len(titles) > PREVIEW_ROWS:
+            note = (
+                f"showing the first {PREVIEW_ROWS} of {len(titles)} symmetries; "
+                "index.html, symmetries.json and face_labels.npz hold all of them"
+            )
+        if found is not None:
+            write_mesh_preview(
+                path,
+                shape.vertices,
+                shape.faces,
+                found.labels,
+                found.detected,
+                n_regions=n_regions,
+                titles=titles,
+                max_rows=PREVIEW_ROWS,
+                note=note,
+            )
+        else:
+            panels = [
+                (s.regions, s.growth.regions if s.growth is not None else None)
+                for s in detection.symmetries
+            ]
+            write_preview(path, cloud.points, panels, titles=titles)
+        written.append(path)
+    if viewer:
+        path = out / "index.html"
+        title = Path(str(cloud.meta.get("source") or "shape")).name
+        if found is not None:
+            write_viewer(
+                path,
+                shape.vertices,
+                shape.faces,
+                found.labels,
+                found.detected,
+                n_regions=n_regions,
+                titles=titles,
+                title=title,
+            )
+        else:
+            n = len(cloud)
+            write_viewer(
+                path,
+                cloud.points,
+                None,
+                np.array(point_labels).reshape(-1, n),
+                np.array(point_detected).reshape(-1, n),
+                n_regions=n_regions,
+                titles=titles,
+                title=title,
+            )
+        written.append(path)
     return written

@@ -49,6 +49,8 @@ def growth_record(growth: Growth) -> dict[str, Any]:
         "delta_d": growth.delta_d,
         "d_geo_max": growth.d_geo_max,
         "pairwise_d_icp": _matrix(growth.pairwise),
+        "method": growth.method,
+        "transforms4": None if growth.transforms is None else growth.transforms.tolist(),
         "curve": [
             {"step": int(s), "delta_d": float(s * scale), "d_icp": float(v), "complete": bool(c)}
             for s, v, c in zip(growth.evaluated, growth.curve, growth.complete, strict=True)
@@ -85,6 +87,17 @@ def symmetry_record(symmetry: Symmetry, index: int) -> dict[str, Any]:
     }
 
 
+def _mesh_record(shape) -> dict[str, Any] | None:
+    """The input mesh that ``face_labels.npz`` labels; None for points or a bare cloud."""
+    if shape is None or shape.faces is None:
+        return None
+    return {
+        "n_vertices": int(len(shape.vertices)),
+        "n_faces": int(len(shape.faces)),
+        "face_labels": "face_labels.npz",
+    }
+
+
 def detection_record(detection: Detection) -> dict[str, Any]:
     """The ``symmetries.json`` content of a detection (deterministic, no timings)."""
     cloud, patches = detection.cloud, detection.patches
@@ -103,6 +116,7 @@ def detection_record(detection: Detection) -> dict[str, Any]:
             "patch_method": patches.method,
             "normalisation": {"centre": cloud.centre.tolist(), "scale": float(cloud.scale)},
             "cloud": "cloud.ply",
+            "mesh": _mesh_record(detection.shape),
         },
         "model": detection.model,
         "parameters": detection.params,

@@ -245,7 +245,9 @@ def hypotheses_from_labels(
         centre_positions = np.unique(positions[rows])
         sub = neighbourhood.adjacency[centre_positions][:, centre_positions]
         _, component = connected_components(sub, directed=False)
-        component_of_position = dict(zip(centre_positions.tolist(), component.tolist(), strict=True))
+        component_of_position = dict(
+            zip(centre_positions.tolist(), component.tolist(), strict=True)
+        )
         row_component = np.array([component_of_position[p] for p in positions[rows].tolist()])
         regions, region_rows = [], []
         for k in range(int(component.max()) + 1):
@@ -264,6 +266,64 @@ def hypotheses_from_labels(
             )
         )
     return out
+
+
+def join_overlapping_regions(hypothesis: Hypothesis, min_overlap: float) -> Hypothesis:
+    """Join the regions of a hypothesis that share ``min_overlap`` of the smaller.
+
+    Two separate groups of centres can still give overlapping point sets once
+    their patches are unioned and refined: on a cube, the discs of one face and a
+    ring of patches just inside it. They are one region, not two copies (a copy
+    that overlaps another would let growing and verification count the same
+    surface twice), so they are joined (transitively) and reordered by smallest
+    index.
+
+    Parameters
+    ----------
+    hypothesis : Hypothesis
+    min_overlap : float
+        Fraction of the smaller region's points in the larger, in ``(0, 1]``.
+
+    Returns
+    -------
+    Hypothesis
+        The same object when nothing overlaps.
+    """
+    regions = hypothesis.regions
+    n = len(regions)
+    parent = list(range(n))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    joined = False
+    for i in range(n):
+        for j in range(i + 1, n):
+            common = np.intersect1d(regions[i], regions[j], assume_unique=True).size
+            if common >= min_overlap * min(len(regions[i]), len(regions[j])):
+                parent[root(j)] = root(i)
+                joined = True
+    if not joined:
+        return hypothesis
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(root(i), []).append(i)
+    new_regions, new_rows = [], []
+    for members in groups.values():
+        new_regions.append(np.unique(np.concatenate([regions[i] for i in members])))
+        if hypothesis.patch_rows:
+            new_rows.append(np.unique(np.concatenate([hypothesis.patch_rows[i] for i in members])))
+    order = sorted(
+        range(len(new_regions)), key=lambda i: (int(new_regions[i][0]), len(new_regions[i]))
+    )
+    return Hypothesis(
+        clusters=list(hypothesis.clusters),
+        regions=[new_regions[i] for i in order],
+        patch_rows=[new_rows[i] for i in order] if new_rows else [],
+    )
 
 
 def merge_duplicates(hypotheses: list[Hypothesis]) -> list[Hypothesis]:

@@ -258,6 +258,10 @@ def grow_job(
                 initial_pairwise=pairwise,
                 seed=int(full["seed"]),
                 n_jobs=n_jobs,
+                method=str(full["grow_method"]),
+                transforms=np.stack(
+                    [np.eye(4)] + [np.asarray(t["matrix4"]) for t in symmetry["transforms"]]
+                ),
             )
             grown.append({"id": symmetry["id"], **growth_record(growth)})
         write_record(

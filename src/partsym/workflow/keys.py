@@ -88,7 +88,7 @@ STAGE_PARAMS: dict[str, Spec] = {
         "merge_overlap",
         "seed",
     ),
-    "grow": _fields("detect", "grow_steps", "grow_delta", "seed"),
+    "grow": _fields("detect", "grow_steps", "grow_delta", "grow_method", "seed"),
     # ---- table stages: no cache key (their outputs are per run)
     "pspsb": _fields(
         "bench",
@@ -119,6 +119,8 @@ OPERATIONAL = (
     "detect.batch_size",
     "batching.shapes_per_job",
     "batching.detect_shapes_per_job",
+    # partsym detect's choice of what to report; the workflow scores every grown symmetry
+    "detect.select",
 )
 
 #: Cache folders of the detection stages (``results/cache/<stage>/<model>/<key>``).

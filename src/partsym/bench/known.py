@@ -1,0 +1,301 @@
+"""Score a detection against a known case (:mod:`partsym.datasets.known`).
+
+The detection's regions are cloud point indices; ``cloud.face`` gives each
+point's source face, so the case's per-face piece labels label the points. For
+every expected symmetry, every detected symmetry is a candidate: its regions
+(grown ones by default) are matched one to one to the pieces by the Hungarian
+method (:func:`scipy.optimize.linear_sum_assignment`) on IoU, and a piece left
+without a region gets IoU and coverage 0. The candidate reported is the first
+that passes the case's :class:`~partsym.datasets.known.Criterion`, else the one
+with the highest mean IoU (ties: the region count closest to the piece count,
+then the lower index). The detection passes when every expected symmetry does.
+
+**Measured by points**: IoU and coverage count cloud points. The cloud is an
+area-uniform sample of the mesh, so a point count is an unbiased estimate of
+area, independent of the tessellation (a face-area measure would have to decide
+when a face counts as covered); the standard error of a fraction ``p`` of a piece
+of ``m`` points is ``sqrt(p (1 - p) / m)``, 0.6 % for a cube face (2700 of 16384
+points) at ``p = 0.9``.
+
+:func:`score_detection` takes a :class:`~partsym.detect.detector.Detection`, or
+any object with ``cloud.face`` and ``symmetries`` whose items have ``regions``
+and ``growth`` (``None`` or with ``regions``); ``alignments``, when present and
+not empty, name the detected group (:func:`partsym.detect.merge.symmetry_group`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from partsym.datasets.known import Criterion, ExpectedSymmetry, KnownCase
+from partsym.errors import InputError
+
+__all__ = ["CaseScore", "SymmetryScore", "match_pieces", "piece_overlap", "score_detection"]
+
+
+@dataclass
+class SymmetryScore:
+    """How well one expected symmetry was found.
+
+    Attributes
+    ----------
+    name : str
+        The expected symmetry's name ("faces", "legs", ...).
+    kind : str
+        The group it is expected to be.
+    expected : int
+        Its pieces ``P``.
+    found : int
+        Regions of the reported detected symmetry (0 when there is none).
+    symmetry : int or None
+        Index of that symmetry in ``detection.symmetries``.
+    detected_kind : str or None
+        Its group as :func:`partsym.detect.merge.symmetry_group` names it.
+    iou : (P,) float64
+        Per piece, with its matched region; 0 when unmatched.
+    coverage : (P,) float64
+        Fraction of each piece's points inside its matched region; 0 when unmatched.
+    region : (P,) int64
+        The region matched to each piece, ``-1`` for none.
+    passed : bool
+    """
+
+    name: str
+    kind: str
+    expected: int
+    found: int
+    symmetry: int | None
+    detected_kind: str | None
+    iou: np.ndarray
+    coverage: np.ndarray
+    region: np.ndarray
+    passed: bool
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready."""
+        return {
+            "name": self.name,
+            "kind": self.kind,
+            "expected": self.expected,
+            "found": self.found,
+            "symmetry": self.symmetry,
+            "detected_kind": self.detected_kind,
+            "iou": [round(float(x), 4) for x in self.iou],
+            "coverage": [round(float(x), 4) for x in self.coverage],
+            "region": [int(x) for x in self.region],
+            "passed": self.passed,
+        }
+
+
+@dataclass
+class CaseScore:
+    """A detection of one known case, scored.
+
+    Attributes
+    ----------
+    case : str
+    criterion : str
+        The criterion in words, per expected symmetry.
+    detected : int
+        Symmetries the detection reported.
+    regions : list of int
+        Region count of each detected symmetry.
+    symmetries : list of SymmetryScore
+        One per expected symmetry.
+    grown : bool
+        Whether grown regions were scored.
+    passed : bool
+        Every expected symmetry passed.
+    """
+
+    case: str
+    criterion: str
+    detected: int
+    regions: list[int]
+    symmetries: list[SymmetryScore]
+    grown: bool
+    passed: bool
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready."""
+        return {
+            "case": self.case,
+            "criterion": self.criterion,
+            "detected": self.detected,
+            "regions": self.regions,
+            "grown": self.grown,
+            "passed": self.passed,
+            "symmetries": [s.as_dict() for s in self.symmetries],
+        }
+
+
+def piece_overlap(
+    regions: list[np.ndarray], piece_of_point: np.ndarray, n_pieces: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points shared by every region and every piece.
+
+    Parameters
+    ----------
+    regions : list of (m_i,) int
+        Cloud indices (unique within a region).
+    piece_of_point : (n,) int
+        Piece of every cloud point, ``-1`` for none.
+    n_pieces : int
+
+    Returns
+    -------
+    shared : (R, P) int64
+        Points of region ``i`` in piece ``j``.
+    region_size : (R,) int64
+    piece_size : (P,) int64
+    """
+    piece_of_point = np.asarray(piece_of_point, dtype=np.int64)
+    shared = np.zeros((len(regions), n_pieces), dtype=np.int64)
+    sizes = np.zeros(len(regions), dtype=np.int64)
+    for i, region in enumerate(regions):
+        region = np.asarray(region, dtype=np.int64)
+        if region.size and (region.min() < 0 or region.max() >= len(piece_of_point)):
+            raise InputError(
+                None, f"region {i} indexes points outside the cloud of {len(piece_of_point)}"
+            )
+        labels = piece_of_point[region]
+        shared[i] = np.bincount(labels[labels >= 0], minlength=n_pieces)[:n_pieces]
+        sizes[i] = region.size
+    pieces = np.bincount(piece_of_point[piece_of_point >= 0], minlength=n_pieces)[:n_pieces]
+    return shared, sizes, pieces.astype(np.int64)
+
+
+def match_pieces(
+    shared: np.ndarray, region_size: np.ndarray, piece_size: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One-to-one matching of regions to pieces that maximises the total IoU.
+
+    Parameters
+    ----------
+    shared : (R, P) int
+    region_size : (R,) int
+    piece_size : (P,) int
+
+    Returns
+    -------
+    iou : (P,) float64
+        Each piece's IoU with its region, 0 when unmatched (``R < P``, or a
+        region sharing nothing with it).
+    coverage : (P,) float64
+        Each piece's fraction inside its region, 0 when unmatched.
+    region : (P,) int64
+        The matched region, ``-1`` for none.
+    """
+    shared = np.asarray(shared, dtype=np.float64)
+    n_regions, n_pieces = shared.shape
+    union = (
+        np.asarray(region_size, dtype=np.float64)[:, None] + np.asarray(piece_size)[None] - shared
+    )
+    iou_matrix = np.divide(shared, union, out=np.zeros_like(shared), where=union > 0)
+    iou, coverage = np.zeros(n_pieces), np.zeros(n_pieces)
+    region = np.full(n_pieces, -1, dtype=np.int64)
+    if n_regions == 0:
+        return iou, coverage, region
+    rows, cols = linear_sum_assignment(iou_matrix, maximize=True)
+    for i, j in zip(rows, cols, strict=True):
+        if shared[i, j] > 0:  # an assignment of nothing to nothing is no match
+            iou[j] = iou_matrix[i, j]
+            coverage[j] = shared[i, j] / max(1, piece_size[j])
+            region[j] = i
+    return iou, coverage, region
+
+
+def _regions(symmetry: Any, grown: bool) -> list[np.ndarray]:
+    growth = getattr(symmetry, "growth", None)
+    if grown and growth is not None:
+        return list(growth.regions)
+    return list(symmetry.regions)
+
+
+def _kind(symmetry: Any) -> str | None:
+    alignments = getattr(symmetry, "alignments", None)
+    if not alignments:
+        return None
+    from partsym.detect.merge import symmetry_group
+
+    return str(symmetry_group(alignments)["kind"])
+
+
+def _score_expected(
+    detection: Any, expected: ExpectedSymmetry, criterion: Criterion, piece_of_point, grown: bool
+) -> SymmetryScore:
+    best: tuple | None = None
+    for index, symmetry in enumerate(detection.symmetries):
+        regions = _regions(symmetry, grown)
+        iou, coverage, region = match_pieces(
+            *piece_overlap(regions, piece_of_point, expected.n_pieces)
+        )
+        passed = criterion.check(len(regions), iou, coverage)
+        key = (passed, float(iou.mean()), -abs(len(regions) - expected.n_pieces), -index)
+        if best is None or key > best[0]:
+            best = (key, index, len(regions), iou, coverage, region, passed)
+    if best is None:
+        zeros = np.zeros(expected.n_pieces)
+        return SymmetryScore(expected.name, expected.kind, expected.n_pieces, 0, None, None,
+                             zeros, zeros.copy(), np.full(expected.n_pieces, -1), False)  # fmt: skip
+    _, index, found, iou, coverage, region, passed = best
+    return SymmetryScore(
+        expected.name,
+        expected.kind,
+        expected.n_pieces,
+        found,
+        index,
+        _kind(detection.symmetries[index]),
+        iou,
+        coverage,
+        region,
+        passed,
+    )
+
+
+def score_detection(detection: Any, case: KnownCase, *, grown: bool = True) -> CaseScore:
+    """Score a detection of ``case.shape`` against the case's expected symmetries.
+
+    Parameters
+    ----------
+    detection : Detection
+        Of ``case.shape`` (a mesh input: every point has a source face).
+    case : KnownCase
+    grown : bool
+        Score the grown regions where a symmetry has them (else its seed regions).
+
+    Returns
+    -------
+    CaseScore
+
+    Raises
+    ------
+    InputError
+        Points without a source face, or faces the case's shape does not have:
+        the detection is not of this shape.
+    """
+    face = np.asarray(detection.cloud.face, dtype=np.int64)
+    n_faces = len(case.faces)
+    if face.ndim != 1 or not len(face) or face.min() < 0 or face.max() >= n_faces:
+        raise InputError(
+            case.shape.source,
+            f"the detection's points must come from the case's {n_faces} faces "
+            "(a detection of this shape, sampled from the mesh)",
+        )
+    scores = [
+        _score_expected(detection, expected, case.criterion, expected.labels[face], grown)
+        for expected in case.symmetries
+    ]
+    return CaseScore(
+        case=case.name,
+        criterion="; ".join(case.criterion.describe(e.n_pieces) for e in case.symmetries),
+        detected=len(detection.symmetries),
+        regions=[len(_regions(s, grown)) for s in detection.symmetries],
+        symmetries=scores,
+        grown=grown,
+        passed=all(s.passed for s in scores),
+    )

@@ -1,0 +1,637 @@
+"""Known answers: meshes whose partial symmetries are exact by construction.
+
+Six builders, each returning a :class:`KnownCase` -- a cleaned
+:class:`~partsym.io.mesh.Shape`, the symmetries a perfect detector should report
+(:class:`ExpectedSymmetry`: a per-face piece label and the transform of piece 0
+onto every piece) and the :class:`Criterion` a detection must meet
+(:mod:`partsym.bench.known` scores a detection against it;
+``benchmarks/bench_detect.py --known`` runs them all):
+
+============  ==========================================  ==========================
+case          expected symmetry                           pass when (best symmetry)
+============  ==========================================  ==========================
+cube          6 faces (the rotations of a cube)           6 regions, each >= 90 % of its face
+table         4 legs (the top meets each differently)     4 regions, mean IoU >= 0.5
+gear          n sectors: tooth + 1/n of the body (C_n)    n regions, mean IoU >= 0.5
+bracket       2 mirror halves of a U bracket              2 regions, mean IoU >= 0.5
+scaled_pair   a turned leg and a copy 1.6 times larger    2 regions, mean IoU >= 0.5
+fence         k bays: a picket and its stretch of rail    k regions, mean IoU >= 0.5
+============  ==========================================  ==========================
+
+**Pieces are maximal copies**, what region growing should reach, not only the
+salient part. Where the whole shape is symmetric, growing from the copies keeps
+them copies until they meet, at the bisector between neighbours (each point goes
+to the nearest region), so the pieces are those cells: the cube's faces, the
+gear's sectors cut half-way between teeth, the fence's bays cut half-way between
+pickets and the bracket's halves cut at its mirror plane. Scoring the gear's
+teeth alone would fail a detector that grows correctly. Where something breaks
+the symmetry -- the table top overhangs the legs by different amounts on each
+side, the scaled pair are two separate components -- the pieces are the parts.
+
+**Construction**: every case builds piece 0 once and places the other pieces by
+the transforms it records, so the pieces are congruent to rounding; faces are
+grid-subdivided to about ``cell`` (in the mesh's units; every shape is about 2
+across) so that a piece is many triangles and sampling covers it evenly. All
+builders are deterministic. Faces never straddle two pieces, and cleaning
+(:func:`~partsym.io.mesh.shape_from_arrays`) must keep every face in order, or the
+labels would no longer index the shape's faces: a builder raises if it does not.
+``face_part`` holds the semantic part of every face (``part_names``), so
+``cloud.part`` is meaningful too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import trimesh
+
+from partsym.datasets.meshes import compose, reflection, rotation, translation
+from partsym.io.mesh import Shape, shape_from_arrays
+
+__all__ = [
+    "CASES",
+    "Criterion",
+    "ExpectedSymmetry",
+    "KnownCase",
+    "bracket",
+    "cube",
+    "fence",
+    "gear",
+    "known_case",
+    "known_cases",
+    "scaled_pair",
+    "table",
+]
+
+#: A piece must be covered this much (cube: the issue's "each covering >= 90 % of its face").
+CUBE_COVERAGE = 0.9
+#: Mean IoU of the matched pieces for the other cases. 0.5 is the usual matching bar
+#: (PASCAL VOC; ``split_cover_iou`` and the recall's purity here): above it a region
+#: overlaps one piece more than everything else together, so the one-to-one matching
+#: is unambiguous, while a region may still run a little past its piece (a table leg
+#: that grows onto the underside of the top, a coarse growing step).
+MEAN_IOU = 0.5
+
+
+# --------------------------------------------------------------------- the records
+@dataclass(frozen=True)
+class Criterion:
+    """When the best-matching detected symmetry counts as finding an expected one.
+
+    Attributes
+    ----------
+    exact_count : bool
+        The symmetry must have exactly as many regions as there are pieces.
+    min_coverage : float
+        Every piece's coverage (fraction of it inside its matched region) at least this.
+    min_mean_iou : float
+        The mean over pieces of the matched IoU (0 for an unmatched piece) at least this.
+    """
+
+    exact_count: bool = True
+    min_coverage: float = 0.0
+    min_mean_iou: float = 0.0
+
+    def check(self, n_regions: int, iou: np.ndarray, coverage: np.ndarray) -> bool:
+        """Whether a match passes.
+
+        Parameters
+        ----------
+        n_regions : int
+            Regions of the detected symmetry.
+        iou, coverage : (P,) float
+            Per piece, 0 where no region was matched to it.
+        """
+        iou = np.asarray(iou, dtype=np.float64)
+        coverage = np.asarray(coverage, dtype=np.float64)
+        if iou.shape != coverage.shape or iou.ndim != 1 or not len(iou):
+            raise ValueError(
+                f"iou and coverage must be (P,) with P > 0, got {iou.shape}, {coverage.shape}"
+            )
+        if self.exact_count and n_regions != len(iou):
+            return False
+        return bool(coverage.min() >= self.min_coverage and iou.mean() >= self.min_mean_iou)
+
+    def describe(self, n_pieces: int) -> str:
+        """One line, e.g. ``6 regions, each coverage >= 0.90``."""
+        words = [
+            f"{n_pieces} regions"
+            if self.exact_count
+            else f"any number of regions for {n_pieces} pieces"
+        ]
+        if self.min_coverage > 0:
+            words.append(f"each coverage >= {self.min_coverage:.2f}")
+        if self.min_mean_iou > 0:
+            words.append(f"mean IoU >= {self.min_mean_iou:.2f}")
+        return ", ".join(words)
+
+
+@dataclass(frozen=True)
+class ExpectedSymmetry:
+    """One symmetry a perfect detection reports, as pieces of the shape's faces.
+
+    Attributes
+    ----------
+    name : str
+        What the pieces are ("faces", "legs", ...).
+    kind : str
+        The group :func:`partsym.detect.merge.symmetry_group` should name for it
+        (reported, not scored: pieces that are symmetric themselves, like a square
+        leg, admit several transforms, so a detector may rightly name another).
+    labels : (f,) int64
+        Piece of every face of the case's shape, ``-1`` for faces in no piece.
+    transforms : (P, 4, 4) float64
+        Piece 0 onto piece ``j`` in mesh coordinates (``x_j = T_j @ [x_0, 1]``);
+        ``transforms[0]`` is the identity.
+    """
+
+    name: str
+    kind: str
+    labels: np.ndarray
+    transforms: np.ndarray
+
+    def __post_init__(self) -> None:
+        labels = np.asarray(self.labels, dtype=np.int64)
+        transforms = np.asarray(self.transforms, dtype=np.float64)
+        if labels.ndim != 1 or labels.min() < -1:
+            raise ValueError("labels must be (f,) integers >= -1")
+        n = int(labels.max()) + 1
+        if n < 2 or set(np.unique(labels[labels >= 0])) != set(range(n)):
+            raise ValueError(
+                f"pieces must be numbered 0 .. P-1 with P >= 2, got {np.unique(labels)}"
+            )
+        if transforms.shape != (n, 4, 4):
+            raise ValueError(f"transforms must be ({n}, 4, 4), got {transforms.shape}")
+        object.__setattr__(self, "labels", labels)
+        object.__setattr__(self, "transforms", transforms)
+
+    @property
+    def n_pieces(self) -> int:
+        return int(self.labels.max()) + 1
+
+    @property
+    def pieces(self) -> list[np.ndarray]:
+        """Sorted face indices of each piece."""
+        return [np.flatnonzero(self.labels == j) for j in range(self.n_pieces)]
+
+
+@dataclass
+class KnownCase:
+    """A mesh with exact symmetries, what a detection should find, and when it passes.
+
+    Attributes
+    ----------
+    name : str
+    description : str
+        One line.
+    shape : Shape
+        Cleaned; ``face_part`` holds the semantic part per face.
+    symmetries : list of ExpectedSymmetry
+        Each with labels over ``shape.faces``.
+    criterion : Criterion
+        Applied to every expected symmetry.
+    """
+
+    name: str
+    description: str
+    shape: Shape
+    symmetries: list[ExpectedSymmetry]
+    criterion: Criterion = field(default_factory=Criterion)
+
+    @property
+    def mesh(self) -> trimesh.Trimesh:
+        """The shape as a trimesh (not processed: faces keep their order)."""
+        return trimesh.Trimesh(self.shape.vertices, self.faces, process=False)
+
+    @property
+    def faces(self) -> np.ndarray:
+        """``(f, 3)`` the shape's triangles (a known case is always a mesh)."""
+        if self.shape.faces is None:
+            raise ValueError(f"known case {self.name} has no faces")
+        return self.shape.faces
+
+    @property
+    def face_areas(self) -> np.ndarray:
+        """``(f,)`` area of every face."""
+        tri = self.shape.vertices[self.faces]
+        return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+
+
+# ------------------------------------------------------------------ mesh helpers
+def _cells(length: float, cell: float) -> int:
+    return max(1, int(np.ceil(length / cell - 1e-9)))
+
+
+def _grid(origin, u, v, nu: int, nv: int) -> trimesh.Trimesh:
+    """A parallelogram ``origin + a u + b v`` (a, b in [0, 1]) as ``nu x nv`` cells, normal ``u x v``."""
+    origin, u, v = (np.asarray(x, dtype=np.float64) for x in (origin, u, v))
+    a, b = np.meshgrid(np.linspace(0, 1, nu + 1), np.linspace(0, 1, nv + 1), indexing="ij")
+    vertices = origin + a.reshape(-1, 1) * u + b.reshape(-1, 1) * v
+    index = np.arange((nu + 1) * (nv + 1)).reshape(nu + 1, nv + 1)
+    p, q = index[:-1, :-1].ravel(), index[1:, :-1].ravel()
+    r, s = index[1:, 1:].ravel(), index[:-1, 1:].ravel()
+    faces = np.concatenate([np.stack([p, q, r], 1), np.stack([p, r, s], 1)])
+    return trimesh.Trimesh(vertices, faces, process=False)
+
+
+def _rectangle(axis: int, value: float, outward: int, lo, hi, cell: float) -> trimesh.Trimesh:
+    """An axis-aligned rectangle in the plane ``x[axis] = value``, normal ``outward * e_axis``.
+
+    ``lo``, ``hi``: its ranges on the two other axes, in cyclic order (``axis + 1``,
+    ``axis + 2``), so that ``e_{axis+1} x e_{axis+2} = e_axis``.
+    """
+    b, c = (axis + 1) % 3, (axis + 2) % 3
+    origin = np.zeros(3)
+    origin[axis], origin[b], origin[c] = value, lo[0], lo[1]
+    u, v = np.zeros(3), np.zeros(3)
+    u[b], v[c] = hi[0] - lo[0], hi[1] - lo[1]
+    nu, nv = _cells(hi[0] - lo[0], cell), _cells(hi[1] - lo[1], cell)
+    return _grid(origin, u, v, nu, nv) if outward > 0 else _grid(origin, v, u, nv, nu)
+
+
+def _box(lo, hi, cell: float, *, open_sides: Sequence[str] = ()) -> trimesh.Trimesh:
+    """An axis-aligned box, outward, with the sides named in ``open_sides`` ("+z", ...) left out."""
+    lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    sides = []
+    for axis in range(3):
+        b, c = (axis + 1) % 3, (axis + 2) % 3
+        span = ((lo[b], lo[c]), (hi[b], hi[c]))
+        for sign, value in ((-1, lo[axis]), (1, hi[axis])):
+            if f"{'-+'[sign > 0]}{'xyz'[axis]}" not in open_sides:
+                sides.append(_rectangle(axis, value, sign, *span, cell))
+    return _join(sides)
+
+
+def _join(meshes: Sequence[trimesh.Trimesh]) -> trimesh.Trimesh:
+    """Concatenate, keeping every face in order (no merging: that is the Shape's cleaning)."""
+    offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
+    vertices = np.concatenate([m.vertices for m in meshes])
+    faces = np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=True)])
+    return trimesh.Trimesh(vertices, faces, process=False)
+
+
+def _moved(mesh: trimesh.Trimesh, matrix: np.ndarray) -> trimesh.Trimesh:
+    """A copy moved by a 4 x 4 transform; a reflection flips the winding, keeping normals outward."""
+    moved = trimesh.Trimesh(mesh.vertices.copy(), mesh.faces.copy(), process=False)
+    moved.apply_transform(matrix)
+    return moved
+
+
+def _scaling(factor: float) -> np.ndarray:
+    matrix = np.eye(4)
+    matrix[:3, :3] *= factor
+    return matrix
+
+
+class _Assembly:
+    """Faces of a case as they are added: the mesh, a semantic part and a piece per face."""
+
+    def __init__(self) -> None:
+        self.meshes: list[trimesh.Trimesh] = []
+        self.part: list[np.ndarray] = []
+        self.piece: list[np.ndarray] = []
+        self.part_names: list[str] = []
+
+    def add(self, mesh: trimesh.Trimesh, part: str, piece: int = -1) -> None:
+        if part not in self.part_names:
+            self.part_names.append(part)
+        self.meshes.append(mesh)
+        self.part.append(np.full(len(mesh.faces), self.part_names.index(part), dtype=np.int32))
+        self.piece.append(np.full(len(mesh.faces), piece, dtype=np.int64))
+
+    def case(self, name: str, description: str, symmetry: str, kind: str,
+             transforms: Sequence[np.ndarray], criterion: Criterion) -> KnownCase:  # fmt: skip
+        mesh = _join(self.meshes)
+        faces = np.asarray(mesh.faces)
+        shape = shape_from_arrays(
+            mesh.vertices,
+            faces,
+            face_part=np.concatenate(self.part),
+            part_names=list(self.part_names),
+            part_ids=list(range(len(self.part_names))),
+            source=f"known:{name}",
+        )
+        # Cleaning merges vertices (which joins the pieces' seams) and drops degenerate
+        # faces; the labels index faces, so every face must survive, in order.
+        kept = 0 if shape.faces is None else len(shape.faces)
+        if kept != len(faces):
+            raise RuntimeError(f"known case {name}: cleaning dropped {len(faces) - kept} faces")
+        expected = ExpectedSymmetry(
+            symmetry, kind, np.concatenate(self.piece), np.stack(transforms)
+        )
+        return KnownCase(name, description, shape, [expected], criterion)
+
+
+# ------------------------------------------------------------------------ the cases
+def cube(size: float = 2.0, cells: int = 16) -> KnownCase:
+    """A cube; its six faces are one symmetry of 6 copies (the cube's rotations).
+
+    Parameters
+    ----------
+    size : float
+        Edge length.
+    cells : int
+        Grid cells along a face's edge: a face is ``2 * cells**2`` triangles.
+    """
+    if cells < 1 or not size > 0:
+        raise ValueError("cube needs size > 0 and cells >= 1")
+    h = size / 2
+    top = _grid((-h, -h, h), (size, 0, 0), (0, size, 0), cells, cells)  # +z, outward
+    # The rotations carrying the top face onto +x, -x, +y, -y and -z.
+    transforms = [
+        np.eye(4),
+        rotation("y", np.pi / 2),
+        rotation("y", -np.pi / 2),
+        rotation("x", -np.pi / 2),
+        rotation("x", np.pi / 2),
+        rotation("x", np.pi),
+    ]
+    asm = _Assembly()
+    for j, matrix in enumerate(transforms):
+        asm.add(_moved(top, matrix), f"face_{j}", j)
+    return asm.case("cube", f"a cube of edge {size:g}, {2 * cells**2} triangles per face",
+                    "faces", "mixed", transforms, Criterion(min_coverage=CUBE_COVERAGE))  # fmt: skip
+
+
+def table(cell: float = 0.05) -> KnownCase:
+    """A table: a top and four legs; the legs are one symmetry of 4 copies.
+
+    The legs (0.1 square, 0.9 tall) stand at the corners of a 1.2 x 0.7 rectangle.
+    The top (1.65 x 1.0, 0.08 thick) overhangs them by 0.35 on +x and 0.2 on +y
+    and is flush with their outer faces on -x and -y, so the table as a whole has
+    no symmetry and no two legs meet the top alike. What stays symmetric is the
+    underside above the legs' rectangle (the reflections between legs map it onto
+    itself), so a leg grown as far as the symmetry holds takes its quarter of it:
+    0.25 of area next to the leg's 0.37. The pieces are the legs; with these
+    proportions a leg grown to that quarter still has IoU 0.6 with its leg, so a
+    detection that stops at the leg and one that grows to the exact copy both
+    meet the criterion, and one that grows over the top does not. Legs are open at
+    the top: they stand against the underside.
+
+    Parameters
+    ----------
+    cell : float
+        Target triangle edge.
+    """
+    leg_height, leg_width, top_thickness = 0.9, 0.1, 0.08
+    corners = [(-0.6, -0.35), (0.6, -0.35), (-0.6, 0.35), (0.6, 0.35)]
+    w = leg_width / 2
+    leg = _box((-w, -w, 0.0), (w, w, leg_height), cell, open_sides=("+z",))
+    asm = _Assembly()
+    asm.add(_box((-0.65, -0.4, leg_height), (1.0, 0.6, leg_height + top_thickness), cell), "top")
+    transforms = [translation(x - corners[0][0], y - corners[0][1], 0.0) for x, y in corners]
+    for j, matrix in enumerate(transforms):
+        asm.add(_moved(leg, compose(matrix, translation(*corners[0], 0.0))), f"leg_{j}", j)
+    return asm.case("table", "a top on four legs, flush on two sides", "legs", "dihedral",
+                    transforms, Criterion(min_mean_iou=MEAN_IOU))  # fmt: skip
+
+
+def _gear_outline(teeth: int, r_root: float, r_tip: float, cell: float) -> np.ndarray:
+    """``(m, 2)`` outline of one sector, counter-clockwise from angle ``-pi/n`` to ``pi/n``.
+
+    Root arc, straight flank up to the tip, tip arc, flank down, root arc: the
+    tooth's base spans 55 % of the sector's angle, its tip 30 %; symmetric about
+    angle 0, so the gear is dihedral (D_n).
+    """
+    half = np.pi / teeth
+    base, tip = 0.55 * half, 0.30 * half
+
+    def arc(radius: float, a0: float, a1: float) -> np.ndarray:
+        angles = np.linspace(a0, a1, _cells(radius * (a1 - a0), cell) + 1)
+        return radius * np.stack([np.cos(angles), np.sin(angles)], 1)
+
+    def line(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        t = np.linspace(0, 1, _cells(float(np.linalg.norm(q - p)), cell) + 1)[:, None]
+        return p + t * (q - p)
+
+    root = arc(r_root, -half, -base)
+    tip_arc = arc(r_tip, -tip, 0.0)
+    first = np.concatenate([root, line(root[-1], tip_arc[0])[1:-1], tip_arc])
+    # The half above angle 0 is the one below, mirrored in the x axis and reversed,
+    # so the outline is exactly symmetric.
+    second = (first[::-1] * np.array([1.0, -1.0]))[1:]
+    return np.concatenate([first, second])
+
+
+def _sector_prism(
+    outline: np.ndarray, r_bore: float, height: float, cell: float
+) -> trimesh.Trimesh:
+    """The solid between a bore circle and ``outline``, ``0 <= z <= height``, without radial sides.
+
+    Each cap is a strip of quads between the spokes from the bore to every outline
+    point (outline angles increase, so spokes never cross); the outer and bore
+    walls are extruded along z. The two radial cut faces are left out: the next
+    sectors close them.
+    """
+    angles = np.arctan2(outline[:, 1], outline[:, 0])
+    if np.any(np.diff(angles) <= 0):
+        raise ValueError("outline angles must increase")
+    bore = r_bore * np.stack([np.cos(angles), np.sin(angles)], 1)
+    n_radial = _cells(float(np.linalg.norm(outline - bore, axis=1).max()), cell)
+    n_height = _cells(height, cell)
+    t = np.linspace(0, 1, n_radial + 1)
+    flat = bore[:, None] + t[None, :, None] * (outline - bore)[:, None]  # (m, n_radial + 1, 2)
+    m = len(outline)
+    index = np.arange(m * (n_radial + 1)).reshape(m, n_radial + 1)
+    p, q = index[:-1, :-1].ravel(), index[1:, :-1].ravel()
+    r, s = index[1:, 1:].ravel(), index[:-1, 1:].ravel()
+    # (p, q, r): counter-clockwise then outward, a normal along -z: the bottom cap.
+    bottom = np.concatenate([np.stack([p, q, r], 1), np.stack([p, r, s], 1)])
+    parts = []
+    for z, faces in ((0.0, bottom), (height, bottom[:, ::-1])):
+        vertices = np.column_stack([flat.reshape(-1, 2), np.full(flat.shape[0] * flat.shape[1], z)])
+        parts.append(trimesh.Trimesh(vertices, faces, process=False))
+    up = (0.0, 0.0, height)
+    for a, b in zip(outline[:-1], outline[1:], strict=True):
+        # Tangent (counter-clockwise) x up points away from the axis: outward.
+        parts.append(_grid((*a, 0.0), (*(b - a), 0.0), up, 1, n_height))
+    for a, b in zip(bore[:-1], bore[1:], strict=True):
+        # Up x tangent points to the axis: out of the solid, into the bore.
+        parts.append(_grid((*a, 0.0), up, (*(b - a), 0.0), n_height, 1))
+    return _join(parts)
+
+
+def gear(teeth: int = 8, cell: float = 0.05) -> KnownCase:
+    """A spur gear with ``teeth`` teeth; its ``teeth`` sectors are one rotation symmetry.
+
+    Bore radius 0.25, root 0.8, tip 1.0, thickness 0.3, about the z axis. The
+    whole gear is symmetric, so growing a tooth keeps it a copy until it meets
+    its neighbours' half-way between teeth: a piece is a tooth with its 1/n of
+    the body (the sector of angles within ``pi/n`` of the tooth's centre line).
+
+    Parameters
+    ----------
+    teeth : int
+        At least 3.
+    cell : float
+        Target triangle edge.
+    """
+    if teeth < 3:
+        raise ValueError(f"a gear needs at least 3 teeth, got {teeth}")
+    sector = _sector_prism(_gear_outline(teeth, 0.8, 1.0, cell), 0.25, 0.3, cell)
+    transforms = [rotation("z", 2 * np.pi * j / teeth) for j in range(teeth)]
+    asm = _Assembly()
+    for j, matrix in enumerate(transforms):
+        asm.add(_moved(sector, matrix), f"sector_{j}", j)
+    return asm.case("gear", f"a spur gear with {teeth} teeth", "sectors", "rotation",
+                    transforms, Criterion(min_mean_iou=MEAN_IOU))  # fmt: skip
+
+
+def bracket(cell: float = 0.05) -> KnownCase:
+    """A U bracket with sloped arms; its two mirror halves (x < 0, x > 0) are one symmetry.
+
+    The base is 1.2 wide (x), 1.0 long (y) and 0.1 thick; the arms, 0.1 thick, rise
+    to 0.7 at ``y = 0`` and 1.0 at ``y = 1``. A straight channel would also be
+    mirror-symmetric in ``y`` (four quarters); the slope leaves the plane ``x = 0``
+    as its only symmetry. Each half is an arm and half of the base.
+
+    Parameters
+    ----------
+    cell : float
+        Target triangle edge.
+    """
+    w, t, length, h0, h1 = 0.6, 0.1, 1.0, 0.7, 1.0
+    # The half x >= 0 as axis-aligned rectangles (heights at y = 0), outward, without
+    # the face on the mirror plane; the outer wall is split at z = t so no triangle
+    # straddles the kink of the slope map below.
+    faces = [
+        _rectangle(2, 0.0, -1, (0, 0), (w, length), cell),  # bottom
+        _rectangle(2, t, 1, (0, 0), (w - t, length), cell),  # base top
+        _rectangle(0, w, 1, (0, 0), (length, t), cell),  # outer wall, base
+        _rectangle(0, w, 1, (0, t), (length, h0), cell),  # outer wall, arm
+        _rectangle(0, w - t, -1, (0, t), (length, h0), cell),  # inner wall
+        _rectangle(2, h0, 1, (w - t, 0), (w, length), cell),  # arm top
+    ]
+    for y, sign in ((0.0, -1), (length, 1)):  # end caps: the base's and the arm's profile
+        faces.append(_rectangle(1, y, sign, (0, 0), (t, w), cell))
+        faces.append(_rectangle(1, y, sign, (t, w - t), (h0, w), cell))
+    half = _join(faces)
+    vertices = half.vertices.copy()
+    above = vertices[:, 2] > t
+    # Arms rise linearly along y: z -> t + (z - t) * (1 + k y / length), above the
+    # base only. Faces stay flat: the walls lie in planes x = const, which the map
+    # keeps, and on the tops (z const) and the caps (y const) it is affine.
+    k = (h1 - t) / (h0 - t) - 1.0
+    vertices[above, 2] = t + (vertices[above, 2] - t) * (1 + k * vertices[above, 1] / length)
+    half = trimesh.Trimesh(vertices, half.faces, process=False)
+    transforms = [np.eye(4), reflection("x")]
+    asm = _Assembly()
+    for j, matrix in enumerate(transforms):
+        asm.add(_moved(half, matrix), f"half_{j}", j)
+    return asm.case("bracket", "a U bracket with sloped arms, one mirror plane", "halves",
+                    "reflection", transforms, Criterion(min_mean_iou=MEAN_IOU))  # fmt: skip
+
+
+def _turned_leg(sections: int, rings: int) -> trimesh.Trimesh:
+    """A lathe-turned leg about z, 1 long: a foot, a bead, a shaft widening to a collar."""
+    z = np.linspace(0.0, 1.0, rings)
+    radius = (
+        0.045
+        + 0.02 * z
+        + 0.018 * np.exp(-(((z - 0.22) / 0.04) ** 2))
+        + 0.03 * np.exp(-(((z - 0.85) / 0.07) ** 2))
+    )
+    profile = np.concatenate([[[0.0, 0.0]], np.column_stack([radius, z]), [[0.0, 1.0]]])
+    leg = trimesh.creation.revolve(profile, sections=sections)
+    if leg.volume < 0:  # revolve's winding follows the profile's direction
+        leg.invert()
+    return trimesh.Trimesh(leg.vertices, leg.faces, process=False)
+
+
+def scaled_pair(scale: float = 1.6, sections: int = 48, rings: int = 64) -> KnownCase:
+    """Two turned legs, one ``scale`` times the other, 0.6 apart; one symmetry of 2 copies.
+
+    The legs are separate components, so growing cannot leave them: the pieces are
+    the two legs whole.
+
+    Parameters
+    ----------
+    scale : float
+        Size of the second copy; at least 1.1, so it is a different scale.
+    sections, rings : int
+        Segments around and along a leg.
+    """
+    if not scale >= 1.1:
+        raise ValueError(f"scale must be at least 1.1, got {scale}")
+    small = _turned_leg(sections, rings)
+    transforms = [np.eye(4), compose(translation(0.6, 0.0, 0.0), _scaling(scale))]
+    asm = _Assembly()
+    for j, matrix in enumerate(transforms):
+        asm.add(_moved(small, matrix), f"leg_{j}", j)
+    return asm.case("scaled_pair", f"two turned legs, one {scale:g} times larger", "legs",
+                    "scale", transforms, Criterion(min_mean_iou=MEAN_IOU))  # fmt: skip
+
+
+def fence(pickets: int = 6, cell: float = 0.04) -> KnownCase:
+    """A fence: ``pickets`` pickets on a rail; its bays are one translational symmetry.
+
+    Pickets 0.12 wide, 0.03 thick and 1.2 tall stand 0.3 apart in front of a rail
+    (0.05 deep, 0.12 tall, at height 0.3 -- off the pickets' middle). A bay is a
+    picket and the stretch of rail within half a spacing of it; the rail runs 0.05
+    past the outer bays (in no piece), so every bay is an exact translated copy.
+
+    Parameters
+    ----------
+    pickets : int
+        At least 2.
+    cell : float
+        Target triangle edge.
+    """
+    if pickets < 2:
+        raise ValueError(f"a fence needs at least 2 pickets, got {pickets}")
+    spacing, width, thickness, height = 0.3, 0.12, 0.03, 1.2
+    rail_y, rail_z = (thickness, thickness + 0.05), (0.3, 0.42)
+    x0 = -spacing * (pickets - 1) / 2
+    w, s = width / 2, spacing / 2
+    bay = _join(
+        [
+            _box((x0 - w, 0.0, 0.0), (x0 + w, thickness, height), cell),
+            _box(
+                (x0 - s, rail_y[0], rail_z[0]),
+                (x0 + s, rail_y[1], rail_z[1]),
+                cell,
+                open_sides=("-x", "+x"),
+            ),
+        ]
+    )
+    transforms = [translation(spacing * j, 0.0, 0.0) for j in range(pickets)]
+    asm = _Assembly()
+    for j, matrix in enumerate(transforms):
+        asm.add(_moved(bay, matrix), f"bay_{j}", j)
+    end = 0.05
+    for lo, hi, open_side in ((x0 - s - end, x0 - s, "+x"), (-x0 + s, -x0 + s + end, "-x")):
+        asm.add(_box((lo, rail_y[0], rail_z[0]), (hi, rail_y[1], rail_z[1]), cell,
+                     open_sides=(open_side,)), "rail_end")  # fmt: skip
+    return asm.case("fence", f"{pickets} pickets on a rail", "bays", "translation",
+                    transforms, Criterion(min_mean_iou=MEAN_IOU))  # fmt: skip
+
+
+#: Every case by name, built with its defaults by :func:`known_case`.
+CASES: dict[str, Callable[[], KnownCase]] = {
+    "cube": cube,
+    "table": table,
+    "gear": gear,
+    "bracket": bracket,
+    "scaled_pair": scaled_pair,
+    "fence": fence,
+}
+
+
+def known_case(name: str) -> KnownCase:
+    """Build one case with its defaults.
+
+    Raises
+    ------
+    KeyError
+        An unknown name (the message lists the known ones).
+    """
+    if name not in CASES:
+        raise KeyError(f"unknown known case {name!r}; known: {', '.join(CASES)}")
+    return CASES[name]()
+
+
+def known_cases(names: Sequence[str] | None = None) -> list[KnownCase]:
+    """Build the named cases (all of :data:`CASES` by default), in that order."""
+    return [known_case(name) for name in (names or list(CASES))]

@@ -1,0 +1,180 @@
+"""Which grown symmetries to report (``detect.select``, after growing).
+
+A highly symmetric shape gives many accepted symmetries that are one symmetry
+seen from different seeds: on a cube, the discs at the face centres, the discs
+across the edges and those at the corners are each a verified hypothesis, and
+each grows to a partition of the cube (six faces, twelve edge cells, eight
+corner cells) under the same rotations. A user asks for one answer there, and
+for both where two symmetries are different (a chair's four legs under
+translations and its two mirror halves).
+
+**Rule.** Symmetries are ranked by the share of the shape their grown regions
+cover, times ``1 +`` the share of their region boundaries that lie on creases
+(normals turning by more than :data:`CREASE_ANGLE` across the boundary; parts
+are delimited by creases, so on the cube the faces rank above the edge cells).
+In that order a symmetry is left out when a kept one *explains* it: at least
+:data:`INSIDE` of its grown points lie in the kept symmetry's grown points, and
+either its detected copies cut across the kept grown copies (on average less
+than :data:`PURE` of a region inside one kept region: another tiling of the same surface, such as
+the cube's edge cells across its faces, or the similar pieces of different sizes
+that a scale-invariant d_ICP also accepts there), or its isometries (transforms
+between its copies of equal size, scale within ``SCALE_TOL`` of 1) each map at
+least :data:`INSIDE` of the kept grown points onto themselves, within
+:data:`MATCH_SPACINGS` spacings (its copies are moved by the kept symmetry's own
+group). A chair's legs are not 80 % inside its mirror halves once grown, and
+their translations do not map the chair onto itself, so the legs stay next to
+the halves; copies at different scales only are kept unless they cut across.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from partsym.detect.grow import MATCH_SPACINGS
+from partsym.detect.merge import SCALE_TOL, region_transforms
+
+#: Normals turning by more than this across a region boundary make it a crease.
+CREASE_ANGLE = np.deg2rad(30.0)
+#: Share of a symmetry's grown points inside another's, and of those mapped onto
+#: themselves by each of its transforms, above which the other explains it.
+INSIDE = 0.8
+#: Mean share of a candidate's region in one region of the kept symmetry below
+#: which its copies cut across the kept copies.
+PURE = 0.9
+#: Neighbours per point for region boundaries.
+BOUNDARY_NEIGHBOURS = 8
+
+Symmetry = Any
+
+
+def _labels(n: int, symmetry: Symmetry, *, grown: bool = True) -> np.ndarray:
+    use_growth = grown and symmetry.growth is not None
+    regions = symmetry.growth.regions if use_growth else symmetry.regions
+    label = np.full(n, -1, dtype=np.int64)
+    for index in range(len(regions) - 1, -1, -1):
+        label[regions[index]] = index
+    return label
+
+
+def _transforms(symmetry: Symmetry) -> np.ndarray:
+    growth = symmetry.growth
+    if growth is not None and growth.transforms is not None:
+        return growth.transforms
+    return region_transforms(symmetry.alignments)
+
+
+def crease_share(label: np.ndarray, normals: np.ndarray, neighbours: np.ndarray) -> float:
+    """Share of region boundary edges (k-NN pairs across labels) that are creases.
+
+    Parameters
+    ----------
+    label : (n,) int
+        Region per point, ``-1`` outside.
+    normals : (n, 3) float
+        Unit normals (their sign is not used).
+    neighbours : (n, k) int
+        k nearest neighbours of each point (the first column the point itself).
+    """
+    u = np.repeat(np.arange(len(label)), neighbours.shape[1] - 1)
+    v = neighbours[:, 1:].ravel()
+    boundary = (label[u] != label[v]) & ((label[u] >= 0) | (label[v] >= 0))
+    if not boundary.any():
+        return 0.0
+    cosine = np.abs(np.sum(normals[u[boundary]] * normals[v[boundary]], axis=1))
+    return float(np.mean(cosine < np.cos(CREASE_ANGLE)))
+
+
+def select_symmetries(
+    points: np.ndarray, normals: np.ndarray, symmetries: list[Symmetry]
+) -> tuple[list[Symmetry], int]:
+    """Leave out the symmetries that a higher-ranked one explains (module notes).
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        The cloud.
+    normals : (n, 3) float
+    symmetries : list of Symmetry
+        Grown (the detected regions stand in where ``growth`` is None).
+
+    Returns
+    -------
+    kept : list of Symmetry
+        In rank order.
+    explained : int
+        How many were left out.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64)
+    if len(symmetries) < 2:
+        return list(symmetries), 0
+    tree = cKDTree(points)
+    _, neighbours = tree.query(points, BOUNDARY_NEIGHBOURS + 1)
+    spacing = float(np.median(np.linalg.norm(points[neighbours[:, 1]] - points, axis=1)))
+    tolerance = MATCH_SPACINGS * spacing
+    labels = [_labels(len(points), s) for s in symmetries]
+    seeds = [_labels(len(points), s, grown=False) for s in symmetries]
+    grown = [label >= 0 for label in labels]
+    score = [
+        float(mask.mean()) * (1.0 + crease_share(label, normals, neighbours))
+        for mask, label in zip(grown, labels, strict=True)
+    ]
+    order = sorted(range(len(symmetries)), key=lambda i: (-score[i], i))
+    kept: list[int] = []
+    for i in order:
+        transforms = _transforms(symmetries[i])
+        if not any(
+            _explains(points, labels[k], labels[i], seeds[i], transforms, tolerance) for k in kept
+        ):
+            kept.append(i)
+    return [symmetries[i] for i in kept], len(symmetries) - len(kept)
+
+
+def _purity(kept: np.ndarray, candidate: np.ndarray) -> float:
+    """Mean share of a candidate region's points in its main region of the kept symmetry."""
+    shares = []
+    for index in range(int(candidate.max()) + 1):
+        owners = kept[candidate == index]
+        owners = owners[owners >= 0]
+        size = max(int(np.count_nonzero(candidate == index)), 1)
+        shares.append(np.bincount(owners).max() / size if len(owners) else 0.0)
+    return float(np.mean(shares))
+
+
+def _explains(
+    points: np.ndarray,
+    kept: np.ndarray,
+    candidate: np.ndarray,
+    candidate_seeds: np.ndarray,
+    transforms: np.ndarray,
+    tolerance: float,
+) -> bool:
+    """Whether the kept symmetry (labels ``kept``) explains the candidate's (module notes)."""
+    inside_kept = kept >= 0
+    mine = candidate >= 0
+    if np.count_nonzero(inside_kept & mine) < INSIDE * np.count_nonzero(mine):
+        return False
+    # detected (not grown) regions: growing spreads a leg into the seat it meets
+    if _purity(kept, candidate_seeds) < PURE:
+        return True  # copies that cut across the kept copies: another tiling of them
+    # region r onto region j is T_j T_r^-1; take as reference the region with the
+    # most copies at its own scale (region 0 may be the one small copy)
+    scale = np.cbrt(np.abs(np.linalg.det(transforms[:, :3, :3])))
+    same = np.abs(scale[None, :] / scale[:, None] - 1.0) < SCALE_TOL
+    np.fill_diagonal(same, False)
+    reference = int(np.argmax(same.sum(axis=1)))
+    inverse = np.linalg.inv(transforms[reference])
+    isometries = [transforms[j] @ inverse for j in np.flatnonzero(same[reference])]
+    if not isometries:
+        return False  # copies at different scales: nothing of the kept area maps onto itself
+    area = points[inside_kept]
+    tree = cKDTree(area)
+    for m in isometries:
+        rigid = m[:3, :3] / np.cbrt(abs(np.linalg.det(m[:3, :3])))
+        distance, _ = tree.query(area @ rigid.T + m[:3, 3], distance_upper_bound=tolerance)
+        if np.mean(np.isfinite(distance)) < INSIDE:
+            return False
+    return True

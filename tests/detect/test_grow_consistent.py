@@ -1,0 +1,199 @@
+"""Consistent growth (``grow_method: consistent``), joined regions and selection on a
+cube whose true answer is known: the six faces under the cube's rotations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from partsym.detect.grow import consistent_points, grow_regions
+from partsym.detect.regions import Hypothesis, join_overlapping_regions
+from partsym.detect.select import select_symmetries
+from partsym.geometry.cloud import sample_shape
+from partsym.geometry.geodesic import GeodesicSolver
+from partsym.io.mesh import shape_from_arrays
+
+#: Face axes of the cube: +x, -x, +y, -y, +z, -z.
+AXES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
+
+
+def _rotation_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """A cube rotation taking axis ``a`` onto axis ``b`` (both in AXES)."""
+    if np.allclose(a, b):
+        return np.eye(3)
+    if np.allclose(a, -b):  # half turn about an axis perpendicular to a
+        other = AXES[np.argmin(np.abs(AXES @ a))]
+        return 2.0 * np.outer(other, other) - np.eye(3)
+    axis = np.cross(a, b)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + k + k @ k  # quarter turn (|axis| = 1, a . b = 0)
+
+
+@pytest.fixture(scope="module")
+def cube():
+    mesh = trimesh.creation.box(extents=(1.0, 1.0, 1.0)).subdivide().subdivide()
+    cloud = sample_shape(shape_from_arrays(mesh.vertices, mesh.faces), 6000, 1, seed=0)
+    points = cloud.points.astype(np.float64)
+    # which face each point lies on, from its input-unit coordinates
+    face = np.argmax(cloud.to_input_units() @ AXES.T, axis=1)
+    solver = GeodesicSolver(cloud.points)
+    return cloud, points, face, solver
+
+
+def _seeds(points, solver, directions, size=120):
+    centre = points.mean(axis=0)
+    radius = np.abs(points - centre).max()
+    regions = []
+    for direction in directions:
+        target = centre + radius * direction
+        nearest = int(np.argmin(np.linalg.norm(points - target, axis=1)))
+        regions.append(np.sort(solver.nearest(np.array([nearest]), size).index[0]))
+    return regions
+
+
+def _transforms(points, directions):
+    """Cube rotations about the cloud's centre taking direction 0 onto each direction."""
+    centre = points.mean(axis=0)
+    out = []
+    for direction in directions:
+        rotation = _rotation_onto(directions[0], direction)
+        m = np.eye(4)
+        m[:3, :3] = rotation
+        m[:3, 3] = centre - rotation @ centre
+        out.append(m)
+    return np.stack(out)
+
+
+def test_face_seeds_grow_to_the_whole_faces(cube):
+    cloud, points, face, solver = cube
+    regions = _seeds(points, solver, AXES)
+    transforms = _transforms(points, AXES)
+    # slightly wrong transforms (0.5 degrees, as the seeds' ICP gives): refined back
+    tilt = np.eye(4)
+    angle = np.deg2rad(0.5)
+    tilt[:3, :3] = [
+        [np.cos(angle), -np.sin(angle), 0],
+        [np.sin(angle), np.cos(angle), 0],
+        [0, 0, 1],
+    ]
+    noisy = transforms.copy()
+    noisy[1:] = noisy[1:] @ tilt
+    growth = grow_regions(solver, regions, steps=20, method="consistent", transforms=noisy)
+    assert growth.method == "consistent" and growth.step == 19
+    assert list(growth.evaluated) == [19]  # the last step passed: nothing else evaluated
+    assert np.nanmax(growth.pairwise) <= 0.01
+    for index, region in enumerate(growth.regions):
+        on_face = face[region] == index
+        # inside its face, but for a rim of up to 3 spacings (the fill's tolerance)
+        assert on_face.mean() >= 0.9, index
+        assert on_face.sum() >= 0.9 * np.sum(face == index), index  # covers it
+    union = np.concatenate(growth.regions)
+    assert len(union) == len(np.unique(union))  # disjoint
+    # the refined transforms are the cube's rotations again, to within 0.2 degrees
+    for refined, exact in zip(growth.transforms[1:], transforms[1:], strict=True):
+        cosine = (np.trace(refined[:3, :3].T @ exact[:3, :3]) - 1) / 2
+        assert np.degrees(np.arccos(np.clip(cosine, -1, 1))) < 0.2
+
+
+def test_growth_stops_where_an_image_falls_off_the_shape():
+    # two boxes of equal cross-section, lengths 0.6 and 1.6, seeds at one end: the
+    # translation maps the short box into the long one, not the rest of the long one
+    short = trimesh.creation.box((0.6, 0.2, 0.2))
+    long = trimesh.creation.box((1.6, 0.2, 0.2))
+    short.apply_translation((0.3, 0.0, 0.0))
+    long.apply_translation((0.8, 1.0, 0.0))
+    mesh = trimesh.util.concatenate([short, long])
+    part = np.repeat([0, 1], [len(short.faces), len(long.faces)])
+    cloud = sample_shape(
+        shape_from_arrays(mesh.vertices, mesh.faces, face_part=part), 4000, 1, seed=0
+    )
+    solver = GeodesicSolver(cloud.points)
+    points = cloud.to_input_units()
+    regions = []
+    for target in ((0.0, 0.0, 0.0), (0.0, 1.0, 0.0)):
+        centre = int(np.argmin(np.linalg.norm(points - target, axis=1)))
+        regions.append(np.sort(solver.nearest(np.array([centre]), 200).index[0]))
+    shift = np.eye(4)
+    shift[:3, 3] = np.array([0.0, 1.0, 0.0]) / cloud.scale  # in the normalised frame
+    label, _ = consistent_points(solver, regions, np.stack([np.eye(4), shift]))
+    grown = [np.flatnonzero(label == k) for k in (0, 1)]
+    x = points[:, 0]
+    assert np.all(cloud.part[grown[0]] == 0) and np.all(cloud.part[grown[1]] == 1)
+    assert len(grown[0]) >= 0.9 * np.sum(cloud.part == 0)  # the whole short box
+    # the long box's region ends where the short box does (x = 0.6), within a spacing or two
+    assert x[grown[1]].max() < 0.7
+    assert 0.8 < len(grown[1]) / len(grown[0]) < 1.25
+
+
+def test_overlapping_regions_of_a_hypothesis_join():
+    a, b, c = np.arange(0, 100), np.arange(60, 90), np.arange(200, 300)
+    joined = join_overlapping_regions(
+        Hypothesis([3], [a, c, b], [np.array([0]), np.array([1]), np.array([2])]), 0.5
+    )
+    assert [r.tolist() for r in joined.regions] == [a.tolist(), c.tolist()]
+    assert joined.patch_rows[0].tolist() == [0, 2] and joined.clusters == [3]
+    untouched = Hypothesis([1], [a, c])
+    assert join_overlapping_regions(untouched, 0.5) is untouched
+
+
+class _Grown:
+    """What select_symmetries reads of a Symmetry."""
+
+    def __init__(self, regions, growth):
+        self.regions, self.growth, self.alignments = regions, growth, []
+
+
+def test_selection_keeps_the_faces_and_leaves_out_the_edge_cells(cube):
+    cloud, points, face, solver = cube
+    faces = grow_regions(
+        solver, _seeds(points, solver, AXES), steps=20, method="consistent",
+        transforms=_transforms(points, AXES),
+    )  # fmt: skip
+    # the twelve edge midpoints and the rotations of the cube between them
+    edges = np.array([a + b for i, a in enumerate(AXES) for b in AXES[i + 1 :] if abs(a @ b) < 0.5])
+    edges /= np.linalg.norm(edges, axis=1, keepdims=True)
+    rotations = []
+    for target in edges:
+        found = None
+        for r in _all_cube_rotations():
+            if np.allclose(r @ edges[0], target):
+                found = r
+                break
+        rotations.append(found)
+    centre = points.mean(axis=0)
+    edge_transforms = np.stack([_affine(r, centre) for r in rotations])
+    edge_seeds = _seeds(points, solver, edges * np.sqrt(2) / 2 * 1.0, size=80)
+    cells = grow_regions(
+        solver, edge_seeds, steps=20, method="consistent", transforms=edge_transforms
+    )
+    kept, explained = select_symmetries(
+        cloud.points,
+        cloud.normals,
+        [_Grown(edge_seeds, cells), _Grown(_seeds(points, solver, AXES), faces)],
+    )
+    assert explained == 1 and len(kept) == 1 and len(kept[0].regions) == 6
+    # two separate objects' symmetries are both kept
+    left = _Grown([faces.regions[0], faces.regions[1]], None)
+    right = _Grown([faces.regions[2], faces.regions[3]], None)
+    kept, explained = select_symmetries(cloud.points, cloud.normals, [left, right])
+    assert explained == 0 and len(kept) == 2
+
+
+def _affine(rotation, centre):
+    m = np.eye(4)
+    m[:3, :3] = rotation
+    m[:3, 3] = centre - rotation @ centre
+    return m
+
+
+def _all_cube_rotations():
+    from itertools import permutations, product
+
+    for perm in permutations(range(3)):
+        for signs in product((1, -1), repeat=3):
+            r = np.zeros((3, 3))
+            for row, (column, sign) in enumerate(zip(perm, signs, strict=True)):
+                r[row, column] = sign
+            if np.linalg.det(r) > 0:
+                yield r

@@ -1,0 +1,316 @@
+"""Known answers (issue 15, item 5): the cases' ground truth, the scoring, two real runs.
+
+The builders of :mod:`partsym.datasets.known` are checked against their own
+claims -- pieces disjoint and carried onto each other by the recorded transforms,
+vertex for vertex -- and :mod:`partsym.bench.known` on hand-made detections whose
+answer is known. Two real detections run at a small scale (8192 points, 128
+centres, sizes 512 and 1024, the descriptor; about 15 s each on two loaded cores):
+the bracket, which passes today and must keep passing, and the cube, whose
+criterion is the issue's target and fails today (``xfail(strict=True)``: the day
+growing meets it the test XPASSes and fails, and the marker must go).
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial import cKDTree
+
+from partsym.bench.known import match_pieces, piece_overlap, score_detection
+from partsym.datasets.known import (
+    CASES,
+    Criterion,
+    ExpectedSymmetry,
+    gear,
+    known_case,
+    known_cases,
+)
+from partsym.errors import InputError
+
+#: The real runs' scale: small enough for CI, large enough that the cube gives regions
+#: (at 4096 points / 64 centres every hypothesis of the cube is rejected).
+SMALL = {"n_points": 8192, "n_centres": 128, "sizes": (512, 1024)}
+
+
+@pytest.fixture(scope="module")
+def cases():
+    return {case.name: case for case in known_cases()}
+
+
+def _triangles(case, faces: np.ndarray) -> np.ndarray:
+    """``(k, 3, 3)`` corners of the given faces."""
+    return case.shape.vertices[case.faces[faces]]
+
+
+def _move(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    return points @ matrix[:3, :3].T + matrix[:3, 3]
+
+
+# ------------------------------------------------------------------ ground truth
+@pytest.mark.parametrize("name", list(CASES))
+def test_pieces_are_disjoint_and_map_onto_each_other(cases, name):
+    case = cases[name]
+    expected = case.symmetries[0]
+    assert expected.labels.shape == (len(case.faces),)
+    assert case.shape.face_part.shape == (len(case.faces),)
+    pieces = expected.pieces
+    assert len(pieces) == expected.n_pieces >= 2
+    # Disjoint as faces (one label per face) and as geometry: no triangle of one
+    # piece lies where a triangle of another does.
+    labelled = np.flatnonzero(expected.labels >= 0)
+    centroids = _triangles(case, labelled).mean(axis=1)
+    for a, b in cKDTree(centroids).query_pairs(1e-9):
+        assert expected.labels[labelled[a]] == expected.labels[labelled[b]]
+    areas = case.face_areas
+    reference = _triangles(case, pieces[0])
+    for j, (piece, matrix) in enumerate(zip(pieces, expected.transforms, strict=True)):
+        assert len(piece) > 50, f"piece {j} has only {len(piece)} faces: labels too coarse"
+        # Congruent: the area scales with the transform's scale squared (1 but for
+        # the scaled pair)...
+        scale2 = abs(np.linalg.det(matrix[:3, :3])) ** (2 / 3)
+        np.testing.assert_allclose(areas[piece].sum(), scale2 * areas[pieces[0]].sum(), rtol=1e-9)
+        # ... and the transform carries piece 0's triangles onto piece j's, one to one
+        # (centroids) and corner for corner (vertices, both ways).
+        assert len(piece) == len(pieces[0])
+        moved = _move(reference.reshape(-1, 3), matrix).reshape(-1, 3, 3)
+        target = _triangles(case, piece)
+        distance, index = cKDTree(target.mean(axis=1)).query(moved.mean(axis=1))
+        assert distance.max() < 1e-9 and len(np.unique(index)) == len(piece)
+        assert cKDTree(target.reshape(-1, 3)).query(moved.reshape(-1, 3))[0].max() < 1e-9
+        assert cKDTree(moved.reshape(-1, 3)).query(target.reshape(-1, 3))[0].max() < 1e-9
+    np.testing.assert_allclose(expected.transforms[0], np.eye(4))
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_meshes_are_outward_and_deterministic(cases, name):
+    case = cases[name]
+    mesh = case.mesh
+    assert mesh.volume > 0, "faces must point out (the cloud's normals are face normals)"
+    if name != "table":  # the legs stand open against the top
+        assert mesh.is_watertight
+    again = known_case(name)
+    np.testing.assert_array_equal(again.shape.vertices, case.shape.vertices)
+    np.testing.assert_array_equal(again.shape.faces, case.faces)
+    np.testing.assert_array_equal(again.symmetries[0].labels, case.symmetries[0].labels)
+
+
+def test_volumes_and_areas_of_the_cube_and_the_bracket(cases):
+    cube = cases["cube"]
+    assert cube.mesh.volume == pytest.approx(8.0)
+    np.testing.assert_allclose([cube.face_areas[p].sum() for p in cube.symmetries[0].pieces], 4.0)
+    # Base 1.2 x 1.0 x 0.1, arms 0.1 thick with mean height 0.75 above the base.
+    assert cases["bracket"].mesh.volume == pytest.approx(0.12 + 2 * 0.1 * 0.75)
+
+
+def test_gear_sectors_follow_the_tooth_count():
+    case = gear(teeth=5)
+    expected = case.symmetries[0]
+    assert expected.n_pieces == 5
+    rotation = expected.transforms[1][:3, :3]
+    assert np.degrees(np.arccos((np.trace(rotation) - 1) / 2)) == pytest.approx(72.0)
+    with pytest.raises(ValueError, match="3 teeth"):
+        gear(teeth=2)
+
+
+def test_invalid_requests_raise():
+    with pytest.raises(KeyError, match="known: cube"):
+        known_case("teapot")
+    with pytest.raises(ValueError, match="numbered"):
+        ExpectedSymmetry("x", "mixed", np.array([0, 0, 2]), np.tile(np.eye(4), (3, 1, 1)))
+    with pytest.raises(ValueError, match=r"\(2, 4, 4\)"):
+        ExpectedSymmetry("x", "mixed", np.array([0, 1, -1]), np.eye(4)[None])
+
+
+# ----------------------------------------------------------------------- scoring
+def fake_detection(case, regions_per_symmetry, *, n_points=6000, seed=0, grown=None):
+    """A Detection-like object: a cloud sampled from the case's mesh and given regions.
+
+    ``regions_per_symmetry``: a function of the (n,) piece label of every point
+    returning a list of symmetries, each a list of point-index arrays.
+    """
+    _, face = trimesh.sample.sample_surface(case.mesh, n_points, seed=seed)
+    piece = case.symmetries[0].labels[face]
+    symmetries = []
+    for k, regions in enumerate(regions_per_symmetry(piece)):
+        growth = None if grown is None else SimpleNamespace(regions=grown(piece)[k])
+        symmetries.append(SimpleNamespace(regions=regions, growth=growth, alignments=[]))
+    return SimpleNamespace(cloud=SimpleNamespace(face=np.asarray(face)), symmetries=symmetries)
+
+
+def exact(piece, pieces=None):
+    """One region per piece: exactly its points."""
+    return [np.flatnonzero(piece == j) for j in pieces or range(int(piece.max()) + 1)]
+
+
+@pytest.mark.parametrize("name", ["cube", "table"])
+def test_perfect_regions_score_one_and_pass(cases, name):
+    case = cases[name]
+    score = score_detection(fake_detection(case, lambda piece: [exact(piece)]), case)
+    result = score.symmetries[0]
+    np.testing.assert_allclose(result.iou, 1.0)
+    np.testing.assert_allclose(result.coverage, 1.0)
+    assert result.found == result.expected == case.symmetries[0].n_pieces
+    assert score.passed and result.passed
+
+
+def test_half_the_pieces_fail(cases):
+    cube = cases["cube"]
+    score = score_detection(fake_detection(cube, lambda piece: [exact(piece, [0, 1, 2])]), cube)
+    result = score.symmetries[0]
+    assert result.found == 3 and not score.passed
+    np.testing.assert_allclose(np.sort(result.iou), [0, 0, 0, 1, 1, 1])
+    assert sorted(result.region.tolist()) == [-1, -1, -1, 0, 1, 2]
+
+
+def test_half_of_every_piece_fails_coverage_and_iou(cases):
+    def halves(piece):
+        return [region[: len(region) // 2] for region in exact(piece)]
+
+    cube, table = cases["cube"], cases["table"]
+    result = score_detection(fake_detection(cube, lambda piece: [halves(piece)]), cube).symmetries[
+        0
+    ]
+    np.testing.assert_allclose(result.coverage, 0.5, atol=0.01)
+    assert not result.passed  # coverage 0.5 < 0.9
+
+    # 40 % of every leg: IoU 0.4 < 0.5.
+    def most(piece):
+        return [region[: int(0.4 * len(region))] for region in exact(piece)]
+
+    result = score_detection(fake_detection(table, lambda piece: [most(piece)]), table).symmetries[
+        0
+    ]
+    np.testing.assert_allclose(result.iou, 0.4, atol=0.01)
+    assert not result.passed
+
+
+def test_region_count_must_match(cases):
+    cube = cases["cube"]
+
+    def extra(piece):
+        regions = exact(piece)
+        # A seventh region, made of points of face 0 that region 0 gives up.
+        return [[regions[0][:10], *regions[1:], regions[0][10:]]]
+
+    result = score_detection(fake_detection(cube, extra), cube).symmetries[0]
+    assert result.found == 7 and not result.passed
+    assert result.coverage.min() > 0.99  # coverage alone would pass: the count fails it
+
+
+def test_best_symmetry_is_chosen_and_regions_matched_in_any_order(cases):
+    table = cases["table"]
+    rng = np.random.default_rng(0)
+
+    def symmetries(piece):
+        junk = [rng.choice(len(piece), 300, replace=False) for _ in range(4)]
+        return [junk, exact(piece)[::-1]]
+
+    score = score_detection(fake_detection(table, symmetries), table)
+    result = score.symmetries[0]
+    assert score.detected == 2 and score.regions == [4, 4]
+    assert result.symmetry == 1 and result.passed
+    assert result.region.tolist() == [3, 2, 1, 0]
+
+
+def test_grown_regions_are_scored_unless_asked_otherwise(cases):
+    cube = cases["cube"]
+
+    def seeds(piece):
+        return [[region[:20] for region in exact(piece)]]
+
+    detection = fake_detection(cube, seeds, grown=lambda piece: [exact(piece)])
+    assert score_detection(detection, cube).passed
+    seeded = score_detection(detection, cube, grown=False)
+    assert not seeded.passed and seeded.symmetries[0].coverage.max() < 0.05
+
+
+def test_no_symmetry_and_a_foreign_cloud(cases):
+    cube = cases["cube"]
+    score = score_detection(fake_detection(cube, lambda piece: []), cube)
+    assert (
+        not score.passed and score.symmetries[0].found == 0 and score.symmetries[0].symmetry is None
+    )
+    np.testing.assert_array_equal(score.symmetries[0].iou, 0.0)
+    foreign = SimpleNamespace(cloud=SimpleNamespace(face=np.full(10, -1)), symmetries=[])
+    with pytest.raises(InputError, match="faces"):
+        score_detection(foreign, cube)
+
+
+def test_matching_is_optimal_not_greedy():
+    # Greedy takes region 0 -> piece 0 (IoU 0.6) and leaves region 1 nothing useful;
+    # the optimum pairs them crosswise (0.33 + 0.52).
+    shared = np.array([[60, 50], [55, 0]])
+    iou, coverage, region = match_pieces(shared, np.array([100, 100]), np.array([60, 100]))
+    assert region.tolist() == [1, 0]
+    np.testing.assert_allclose(iou, [55 / 105, 50 / 150])
+    np.testing.assert_allclose(coverage, [55 / 60, 0.5])
+
+
+def test_overlap_counts_points_per_piece():
+    piece_of_point = np.array([0, 0, 1, 1, 1, -1])
+    shared, sizes, pieces = piece_overlap(
+        [np.array([0, 2, 5]), np.array([3, 4])], piece_of_point, 2
+    )
+    np.testing.assert_array_equal(shared, [[1, 1], [0, 2]])
+    np.testing.assert_array_equal(sizes, [3, 2])
+    np.testing.assert_array_equal(pieces, [2, 3])
+    with pytest.raises(InputError, match="outside"):
+        piece_overlap([np.array([6])], piece_of_point, 2)
+
+
+def test_criterion():
+    cube = Criterion(min_coverage=0.9)
+    assert cube.check(2, np.array([0.8, 0.9]), np.array([0.9, 0.95]))
+    assert not cube.check(3, np.array([0.8, 0.9]), np.array([0.9, 0.95]))
+    assert not cube.check(2, np.array([0.8, 0.9]), np.array([0.89, 0.95]))
+    mean = Criterion(min_mean_iou=0.5)
+    assert mean.check(2, np.array([0.3, 0.7]), np.array([0.3, 0.7]))
+    assert not mean.check(2, np.array([0.3, 0.6]), np.array([0.3, 0.7]))
+    assert cube.describe(6) == "6 regions, each coverage >= 0.90"
+
+
+# ---------------------------------------------------------------- real detection
+@pytest.fixture(scope="module")
+def small_detection(cases):
+    from partsym.detect.detector import detect
+
+    found = {}
+
+    def run(name):
+        if name not in found:
+            found[name] = detect(cases[name].shape, model="descriptor", seed=0, n_jobs=2, **SMALL)
+        return found[name]
+
+    return run
+
+
+def test_bracket_detection_passes(cases, small_detection):
+    score = score_detection(small_detection("bracket"), cases["bracket"])
+    result = score.symmetries[0]
+    assert score.passed, result.as_dict()
+    assert result.found == 2 and result.iou.mean() >= 0.5
+
+
+def test_cube_detection_is_scored(cases, small_detection):
+    detection = small_detection("cube")
+    score = score_detection(detection, cases["cube"])
+    result = score.symmetries[0]
+    assert score.detected == len(detection.symmetries)
+    if result.symmetry is not None:
+        assert result.found == len(detection.symmetries[result.symmetry].growth.regions)
+    # Coverage counts the piece's points in its region; the union is at least the piece.
+    assert np.all(result.iou <= result.coverage + 1e-12)
+    assert np.all((0 <= result.iou) & (result.coverage <= 1))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 15 item 5's target, not met yet: the cube's 6 regions do not each cover "
+    "90 % of a face (at this scale one covers under half; docs/detect.md, Known answers)",
+)
+def test_cube_detection_meets_the_issue_criterion(cases, small_detection):
+    score = score_detection(small_detection("cube"), cases["cube"])
+    assert score.passed, score.symmetries[0].as_dict()
