@@ -123,6 +123,41 @@ def l_bracket():
     return _l_bracket
 
 
+def _short_and_long_boxes(n_points: int, seed_size: int):
+    """Two boxes of one 0.2 x 0.2 cross-section, 0.6 and 1.6 long, side by side along
+    x from 0 (the long one at y = 1), and a seed region at the x = 0 end of each.
+
+    Returns ``(cloud, solver, regions)``; ``cloud.part`` is 0 on the short box and
+    1 on the long one.
+    """
+    from partsym.geometry.cloud import sample_shape
+    from partsym.geometry.geodesic import GeodesicSolver
+    from partsym.io.mesh import shape_from_arrays
+
+    short = trimesh.creation.box((0.6, 0.2, 0.2))
+    long = trimesh.creation.box((1.6, 0.2, 0.2))
+    short.apply_translation((0.3, 0.0, 0.0))
+    long.apply_translation((0.8, 1.0, 0.0))
+    mesh = trimesh.util.concatenate([short, long])
+    face_part = np.repeat([0, 1], [len(short.faces), len(long.faces)])
+    shape = shape_from_arrays(mesh.vertices, mesh.faces, face_part=face_part)
+    cloud = sample_shape(shape, n_points, 1, seed=0)
+    solver = GeodesicSolver(cloud.points)
+    points = cloud.to_input_units()
+    regions = []
+    for target in ((0.0, 0.0, 0.0), (0.0, 1.0, 0.0)):
+        centre = int(np.argmin(np.linalg.norm(points - target, axis=1)))
+        regions.append(np.sort(solver.nearest(np.array([centre]), seed_size).index[0]))
+    return cloud, solver, regions
+
+
+@pytest.fixture(scope="session")
+def short_and_long_boxes():
+    """``short_and_long_boxes(n_points, seed_size)``: two boxes whose copies end where
+    the shorter box ends (region growing's stopping case)."""
+    return _short_and_long_boxes
+
+
 # ------------------------------------------------------------------------------ images
 class Png:
     """A decoded PNG (RGB, alpha dropped) and the questions its tests ask of it."""

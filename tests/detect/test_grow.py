@@ -75,24 +75,10 @@ def test_seed_regions_grow_over_the_copies_within_the_bound(twins):
     assert growth.evaluated[0] == 0 and len(growth.evaluated) < 40
 
 
-def test_growth_stops_where_the_symmetry_breaks():
+def test_growth_stops_where_the_symmetry_breaks(short_and_long_boxes):
     # two boxes of equal cross-section and different lengths: seeds at one end grow
     # until the shorter box ends, then the d_ICP between the regions rises
-    short = trimesh.creation.box((0.6, 0.2, 0.2))
-    long = trimesh.creation.box((1.6, 0.2, 0.2))
-    short.apply_translation((0.3, 0.0, 0.0))
-    long.apply_translation((0.8, 1.0, 0.0))
-    mesh = trimesh.util.concatenate([short, long])
-    face_part = np.repeat([0, 1], [len(short.faces), len(long.faces)])
-    cloud = sample_shape(
-        shape_from_arrays(mesh.vertices, mesh.faces, face_part=face_part), 3000, 1, seed=0
-    )
-    solver = GeodesicSolver(cloud.points)
-    points = cloud.to_input_units()
-    regions = []
-    for target in ((0.0, 0.0, 0.0), (0.0, 1.0, 0.0)):
-        centre = int(np.argmin(np.linalg.norm(points - target, axis=1)))
-        regions.append(np.sort(solver.nearest(np.array([centre]), 400).index[0]))
+    cloud, solver, regions = short_and_long_boxes(3000, 400)
     coarse = grow_regions(solver, regions, steps=30, grow_delta=0.01)
     full = grow_regions(solver, regions, steps=30, grow_delta=0.01, search="full")
     assert np.nanmax(coarse.pairwise) <= 0.01 and np.nanmax(full.pairwise) <= 0.01

@@ -96,24 +96,11 @@ def test_face_seeds_grow_to_the_whole_faces(cube):
         assert np.degrees(np.arccos(np.clip(cosine, -1, 1))) < 0.2
 
 
-def test_growth_stops_where_an_image_falls_off_the_shape():
-    # two boxes of equal cross-section, lengths 0.6 and 1.6, seeds at one end: the
-    # translation maps the short box into the long one, not the rest of the long one
-    short = trimesh.creation.box((0.6, 0.2, 0.2))
-    long = trimesh.creation.box((1.6, 0.2, 0.2))
-    short.apply_translation((0.3, 0.0, 0.0))
-    long.apply_translation((0.8, 1.0, 0.0))
-    mesh = trimesh.util.concatenate([short, long])
-    part = np.repeat([0, 1], [len(short.faces), len(long.faces)])
-    cloud = sample_shape(
-        shape_from_arrays(mesh.vertices, mesh.faces, face_part=part), 4000, 1, seed=0
-    )
-    solver = GeodesicSolver(cloud.points)
+def test_growth_stops_where_an_image_falls_off_the_shape(short_and_long_boxes):
+    # seeds at one end of two boxes of one cross-section: the translation maps the
+    # short box into the long one, not the rest of the long one
+    cloud, solver, regions = short_and_long_boxes(4000, 200)
     points = cloud.to_input_units()
-    regions = []
-    for target in ((0.0, 0.0, 0.0), (0.0, 1.0, 0.0)):
-        centre = int(np.argmin(np.linalg.norm(points - target, axis=1)))
-        regions.append(np.sort(solver.nearest(np.array([centre]), 200).index[0]))
     shift = np.eye(4)
     shift[:3, 3] = np.array([0.0, 1.0, 0.0]) / cloud.scale  # in the normalised frame
     label, _ = consistent_points(solver, regions, np.stack([np.eye(4), shift]))
@@ -163,10 +150,15 @@ def test_selection_keeps_the_faces_and_leaves_out_the_edge_cells(cube):
         rotations.append(found)
     centre = points.mean(axis=0)
     edge_transforms = np.stack([_affine(r, centre) for r in rotations])
-    edge_seeds = _seeds(points, solver, edges * np.sqrt(2) / 2 * 1.0, size=80)
+    edge_seeds = _seeds(points, solver, edges * np.sqrt(2), size=80)  # at the edge midpoints
     cells = grow_regions(
         solver, edge_seeds, steps=20, method="consistent", transforms=edge_transforms
     )
+    # the edge cells tile the cube, each across the two faces of its edge
+    assert len(np.concatenate(cells.regions)) >= 0.9 * len(points)
+    for cell in cells.regions:
+        shares = np.sort(np.bincount(face[cell], minlength=6))[::-1] / len(cell)
+        assert shares[0] < 0.7 and shares[:2].sum() > 0.9
     kept, explained = select_symmetries(
         cloud.points,
         cloud.normals,

@@ -31,6 +31,18 @@ and where the curve crosses the bound several times between two coarse steps
 bisection finds one crossing, not necessarily the last. ``search="full"``
 evaluates all steps completely (the curve of paper Fig. 6) and takes the
 largest good step.
+
+**Consistent growth** (``method="consistent"``, the config default; ours). The
+Voronoi cells above are congruent only when the seeds are a complete, evenly
+placed set of copies; on a cube with 11 of its 12 edge discs, or 5 of the 24
+copies of a generic disc, they are not, and the d_ICP bound keeps the seeds.
+:func:`consistent_points` instead grows region 0 and its images under the
+symmetry's transforms together, so the copies stay congruent by construction
+and grow until an image falls off the shape or two copies meet; ``owner`` is
+then the claimed region, the schedule above stays. The last step is tried
+first, checked by the distance under the (re-estimated) transforms, an upper
+bound of d_ICP that needs no restarts; where it passes it is the largest good
+step and nothing else is evaluated.
 """
 
 from __future__ import annotations
@@ -48,9 +60,10 @@ from partsym.errors import InputError
 from partsym.geometry.geodesic import GeodesicSolver
 from partsym.icp.align import icp_distance, prepare
 
-#: The ways to grow: ``"consistent"`` (ours, default) keeps only the points whose
-#: images under the symmetry's transforms land in the other regions;
-#: ``"paper"`` grows every region over its whole geodesic Voronoi cell.
+#: The ways to grow: ``"consistent"`` (ours, the config default) grows region 0
+#: and its images under the symmetry's transforms together
+#: (:func:`consistent_points`); ``"paper"`` grows every region over its geodesic
+#: Voronoi cell.
 GROW_METHODS = ("consistent", "paper")
 #: A point's image counts as landing on the surface when a cloud point lies within
 #: this many median point spacings of it. The nearest of an area-uniform sample to
@@ -58,8 +71,9 @@ GROW_METHODS = ("consistent", "paper")
 #: so a true copy loses few points to sampling; a transform error of a spacing or
 #: two near a region's far end is tolerated too.
 MATCH_SPACINGS = 3.0
-#: Points that no image reached join region ``j`` when their preimage lies within
-#: this many median spacings of region 0 (the holes that sampling leaves in a copy).
+#: Points that no image reached join region ``j`` when their preimage's nearest
+#: cloud point, within this many median spacings, is in region 0 (the holes that
+#: sampling leaves in a copy).
 FILL_SPACINGS = 3.0
 #: Rounds of re-estimating the transforms on the consistent regions (the seed
 #: regions' alignments come from a few hundred points; over a whole face their
@@ -254,14 +268,15 @@ def consistent_points(
     the regions stay disjoint, congruent under the transforms and connected, and
     grow until the copies stop being copies (an image falls off the shape, or two
     copies meet). On a cube with a disc at each face centre they grow to the six
-    faces; a table's leg regions stop at the top's corners. Points that no image
+    faces; of two boxes of one cross-section, the longer one's region stops where
+    the shorter box ends (``tests/detect/test_grow_consistent.py``). Points that no image
     hit (the samples of two copies are not images of each other) join region ``j``
-    when their preimage under ``T_j`` lies within :data:`FILL_SPACINGS` spacings of
-    region 0. After each of
-    ``refine_rounds`` passes the transforms are re-estimated on the grown regions
-    (least squares over the point/image pairs, :func:`_similarity`), which the next
-    pass uses: over a whole face, the seed alignments' small rotation errors move
-    the far points by several spacings.
+    when the nearest cloud point to their preimage under ``T_j`` is in region 0
+    (within :data:`FILL_SPACINGS` spacings). After each of ``refine_rounds`` passes the transforms are
+    re-estimated on the grown regions (least squares over the point/image pairs,
+    :func:`_similarity`; scale 1 for copies whose extents differ by less than
+    ``SCALE_TOL``), which the next pass uses: over a whole face, the seed
+    alignments' small rotation errors move the far points by several spacings.
 
     Parameters
     ----------
@@ -319,18 +334,21 @@ def consistent_points(
             transforms[j] = _similarity(
                 nodes[pairs], nodes[images[j - 1, pairs]], determinant < 0, fixed
             )
-    # fill: a point that no image hit joins region j when its preimage under T_j lies
-    # within FILL_SPACINGS of region 0 (the images of region 0's surface, not only of
-    # its sample points: a nearest-point map between two samples hits ~2/3 of them)
+    # fill: a point that no image hit joins region j when its preimage under T_j has
+    # a point of region 0 as its nearest cloud point, within FILL_SPACINGS (the image
+    # of region 0's surface, not only of its sample points: a nearest-point map
+    # between two samples hits ~2/3 of them). Nearest, not merely near: a point just
+    # past copy j's rim has its preimage just past region 0's, nearest to another copy.
     spacing = tolerance / match_spacings
-    region0 = cKDTree(nodes[label == 0])
     for j in range(1, n_regions):
         free = np.flatnonzero(label == -1)
         if not len(free):
             break
         preimage = _apply(np.linalg.inv(transforms[j]), nodes[free])
-        gap, _ = region0.query(preimage, distance_upper_bound=FILL_SPACINGS * spacing)
-        label[free[np.isfinite(gap)]] = j
+        gap, index = tree.query(preimage, distance_upper_bound=FILL_SPACINGS * spacing)
+        hit = np.isfinite(gap)
+        hit[hit] = label[index[hit]] == 0
+        label[free[hit]] = j
     return label[solver.inverse], transforms
 
 
@@ -341,14 +359,10 @@ def _regions_at(
     label: np.ndarray | None = None,
 ) -> list[np.ndarray]:
     reached = field.distance <= threshold
-    if label is not None:
-        # the grown regions of "consistent" growth, up to the threshold
-        return [
-            np.union1d(np.asarray(region, dtype=np.int64), np.flatnonzero(reached & (label == i)))
-            for i, region in enumerate(regions)
-        ]
+    # paper: each region's geodesic Voronoi cell; consistent: its claimed points
+    owner = field.owner if label is None else label
     return [
-        np.union1d(np.asarray(region, dtype=np.int64), np.flatnonzero(reached & (field.owner == i)))
+        np.union1d(np.asarray(region, dtype=np.int64), np.flatnonzero(reached & (owner == i)))
         for i, region in enumerate(regions)
     ]
 

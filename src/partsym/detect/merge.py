@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from partsym.detect.regions import region_overlap
 from partsym.icp.align import DELTA_SIM, Alignment, PreparedCloud, chamfer_distance, prepare
 
 #: A :class:`partsym.detect.detector.Symmetry` (not imported: the detector imports
@@ -113,12 +114,6 @@ def composed_alignment(
 
 
 # ------------------------------------------------------------------------ merging
-def _overlap(a: np.ndarray, b: np.ndarray) -> float:
-    """The fraction of the smaller region that lies in the larger."""
-    common = np.intersect1d(a, b, assume_unique=True).size
-    return common / max(1, min(a.size, b.size))
-
-
 class _UnionFind:
     def __init__(self, n: int):
         self.parent = list(range(n))
@@ -180,7 +175,7 @@ def merge_symmetries(
                 (ri, rj)
                 for ri, a in enumerate(symmetries[i].regions)
                 for rj, b in enumerate(symmetries[j].regions)
-                if _overlap(a, b) >= min_overlap
+                if region_overlap(a, b) >= min_overlap
             ]
             if not matched:
                 matched = _correspondence(points, symmetries, shapes, i, j, delta_sim)

@@ -331,6 +331,17 @@ def write_detection(
                 class_palette(n_regions[index]),
                 found.labels[index],
             )
+    # what the preview and viewer draw: the mesh's faces, or the cloud's points
+    if found is not None:
+        drawn = (shape.vertices, shape.faces, found.labels, found.detected)
+    else:
+        n = len(cloud)
+        drawn = (
+            cloud.points,
+            None,
+            np.array(point_labels).reshape(-1, n),
+            np.array(point_detected).reshape(-1, n),
+        )
     if preview:
         path = out / "preview.png"
         note = None
@@ -341,15 +352,7 @@ def write_detection(
             )
         if found is not None:
             write_mesh_preview(
-                path,
-                shape.vertices,
-                shape.faces,
-                found.labels,
-                found.detected,
-                n_regions=n_regions,
-                titles=titles,
-                max_rows=PREVIEW_ROWS,
-                note=note,
+                path, *drawn, n_regions=n_regions, titles=titles, max_rows=PREVIEW_ROWS, note=note
             )
         else:
             panels = [
@@ -361,28 +364,6 @@ def write_detection(
     if viewer:
         path = out / "index.html"
         title = Path(str(cloud.meta.get("source") or "shape")).name
-        if found is not None:
-            write_viewer(
-                path,
-                shape.vertices,
-                shape.faces,
-                found.labels,
-                found.detected,
-                n_regions=n_regions,
-                titles=titles,
-                title=title,
-            )
-        else:
-            n = len(cloud)
-            write_viewer(
-                path,
-                cloud.points,
-                None,
-                np.array(point_labels).reshape(-1, n),
-                np.array(point_detected).reshape(-1, n),
-                n_regions=n_regions,
-                titles=titles,
-                title=title,
-            )
+        write_viewer(path, *drawn, n_regions=n_regions, titles=titles, title=title)
         written.append(path)
     return written

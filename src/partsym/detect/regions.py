@@ -245,9 +245,7 @@ def hypotheses_from_labels(
         centre_positions = np.unique(positions[rows])
         sub = neighbourhood.adjacency[centre_positions][:, centre_positions]
         _, component = connected_components(sub, directed=False)
-        component_of_position = dict(
-            zip(centre_positions.tolist(), component.tolist(), strict=True)
-        )
+        component_of_position = dict(zip(centre_positions.tolist(), component.tolist(), strict=True))
         row_component = np.array([component_of_position[p] for p in positions[rows].tolist()])
         regions, region_rows = [], []
         for k in range(int(component.max()) + 1):
@@ -257,7 +255,7 @@ def hypotheses_from_labels(
                 members[size] = stacked[chosen[sizes[chosen] == size]].ravel()
             regions.append(refiner.refine(members))
             region_rows.append(chosen)
-        order = sorted(range(len(regions)), key=lambda i: (int(regions[i][0]), len(regions[i])))
+        order = _region_order(regions)
         out.append(
             Hypothesis(
                 clusters=[int(cluster)],
@@ -266,6 +264,12 @@ def hypotheses_from_labels(
             )
         )
     return out
+
+
+def region_overlap(a: np.ndarray, b: np.ndarray) -> float:
+    """The fraction of the smaller region (sorted unique indices) that lies in the larger."""
+    common = np.intersect1d(a, b, assume_unique=True).size
+    return common / max(1, min(a.size, b.size))
 
 
 def join_overlapping_regions(hypothesis: Hypothesis, min_overlap: float) -> Hypothesis:
@@ -291,39 +295,31 @@ def join_overlapping_regions(hypothesis: Hypothesis, min_overlap: float) -> Hypo
     """
     regions = hypothesis.regions
     n = len(regions)
-    parent = list(range(n))
-
-    def root(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    joined = False
+    overlapping = np.zeros((n, n), dtype=bool)
     for i in range(n):
         for j in range(i + 1, n):
-            common = np.intersect1d(regions[i], regions[j], assume_unique=True).size
-            if common >= min_overlap * min(len(regions[i]), len(regions[j])):
-                parent[root(j)] = root(i)
-                joined = True
-    if not joined:
+            overlapping[i, j] = region_overlap(regions[i], regions[j]) >= min_overlap
+    if not overlapping.any():
         return hypothesis
-    groups: dict[int, list[int]] = {}
-    for i in range(n):
-        groups.setdefault(root(i), []).append(i)
-    new_regions, new_rows = [], []
-    for members in groups.values():
-        new_regions.append(np.unique(np.concatenate([regions[i] for i in members])))
-        if hypothesis.patch_rows:
-            new_rows.append(np.unique(np.concatenate([hypothesis.patch_rows[i] for i in members])))
-    order = sorted(
-        range(len(new_regions)), key=lambda i: (int(new_regions[i][0]), len(new_regions[i]))
-    )
+    n_groups, group = connected_components(sp.csr_matrix(overlapping), directed=False)
+    members = [np.flatnonzero(group == g) for g in range(n_groups)]
+    new_regions = [np.unique(np.concatenate([regions[i] for i in m])) for m in members]
+    new_rows = [
+        np.unique(np.concatenate([hypothesis.patch_rows[i] for i in m]))
+        for m in members
+        if hypothesis.patch_rows
+    ]
+    order = _region_order(new_regions)
     return Hypothesis(
         clusters=list(hypothesis.clusters),
         regions=[new_regions[i] for i in order],
         patch_rows=[new_rows[i] for i in order] if new_rows else [],
     )
+
+
+def _region_order(regions: list[np.ndarray]) -> list[int]:
+    """Regions by smallest index (then size): region 0, the transforms' reference, is well defined."""
+    return sorted(range(len(regions)), key=lambda i: (int(regions[i][0]), len(regions[i])))
 
 
 def merge_duplicates(hypotheses: list[Hypothesis]) -> list[Hypothesis]:

@@ -138,9 +138,8 @@ def _purity(kept: np.ndarray, candidate: np.ndarray) -> float:
     shares = []
     for index in range(int(candidate.max()) + 1):
         owners = kept[candidate == index]
-        owners = owners[owners >= 0]
-        size = max(int(np.count_nonzero(candidate == index)), 1)
-        shares.append(np.bincount(owners).max() / size if len(owners) else 0.0)
+        inside = owners[owners >= 0]
+        shares.append(np.bincount(inside).max() / len(owners) if len(inside) else 0.0)
     return float(np.mean(shares))
 
 
