@@ -189,3 +189,50 @@ def _all_cube_rotations():
                 r[row, column] = sign
             if np.linalg.det(r) > 0:
                 yield r
+
+
+# ------------------------------------------------------------------------- orbits
+@pytest.fixture(scope="module")
+def gear_cloud():
+    from partsym.datasets.known import gear
+
+    case = gear(teeth=8, cell=0.08)
+    cloud = sample_shape(case.shape, 8000, 1, seed=0)
+    expected = case.symmetries[0]
+    piece = expected.labels[cloud.face]
+    # the transforms in the cloud's normalised frame: x_n = (x - centre) / scale
+    to_cloud = np.eye(4)
+    to_cloud[:3, :3] /= cloud.scale
+    to_cloud[:3, 3] = -cloud.centre / cloud.scale
+    transforms = [to_cloud @ m @ np.linalg.inv(to_cloud) for m in expected.transforms]
+    return cloud, piece, transforms
+
+
+def test_a_missing_tooth_is_completed_from_the_composed_rotations(gear_cloud):
+    from partsym.detect.detector import Symmetry
+    from partsym.detect.merge import complete_orbits, composed_alignment
+    from partsym.detect.regions import region_iou
+
+    cloud, piece, transforms = gear_cloud
+    points = cloud.points.astype(np.float64)
+    teeth = [np.flatnonzero(piece == j) for j in range(8)]
+    found = [0, 1, 2, 3, 4, 6, 7]  # tooth 5 was not clustered
+    regions = [teeth[j] for j in found]
+    alignments = [
+        composed_alignment(points, regions[0], regions[k], transforms[j])
+        for k, j in enumerate(found[1:], start=1)
+    ]
+    pairwise = np.zeros((7, 7))
+    symmetry = Symmetry(regions=regions, pairwise=pairwise, alignments=alignments, clusters=[0])
+    (completed,), added = complete_orbits(points, [symmetry], delta_sim=0.005)
+    assert added == 1 and len(completed.regions) == 8
+    assert region_iou(completed.regions[7], teeth[5]) >= 0.8
+    # its transform is the rotation onto tooth 5, and its d_ICP to region 0 is recorded
+    carried = completed.alignments[6].apply(points[teeth[0]])
+    exact = points[teeth[0]] @ transforms[5][:3, :3].T + transforms[5][:3, 3]
+    assert np.abs(carried - exact).max() < 0.02
+    assert completed.pairwise[0, 7] == pytest.approx(completed.alignments[6].distance)
+    assert np.isnan(completed.pairwise[1, 7])
+    # a complete symmetry gains nothing (every composition lands on an existing tooth)
+    (same,), none = complete_orbits(points, [completed], delta_sim=0.005)
+    assert none == 0 and same is completed

@@ -38,11 +38,12 @@ import numpy as np
 
 from partsym.constants import DEFAULT_MODEL, config_defaults
 from partsym.detect.grow import Growth, grow_regions
-from partsym.detect.merge import merge_symmetries, region_transforms
+from partsym.detect.merge import complete_orbits, merge_symmetries, region_transforms
 from partsym.detect.regions import (
     Hypothesis,
     Refiner,
     centre_neighbourhood,
+    copies_match,
     hypotheses_from_labels,
     join_overlapping_regions,
     merge_duplicates,
@@ -267,13 +268,21 @@ def find_symmetries(
             symmetries, float(params["split_cover_iou"])
         )
     accepted = len(symmetries)
-    merged = {"merged": 0, "groups": 0, "refused": 0}
+    merged = {"merged": 0, "groups": 0, "refused": 0, "completed": 0}
     if params["merge"] and len(symmetries) > 1:
-        symmetries, merged = merge_symmetries(
+        symmetries, found = merge_symmetries(
             points,
             symmetries,
             min_overlap=float(params["merge_overlap"]),
             delta_sim=float(params["delta_sim"]),
+        )
+        merged.update(found)
+    if params["merge"] and symmetries:
+        symmetries, merged["completed"] = complete_orbits(
+            points,
+            symmetries,
+            delta_sim=float(params["delta_sim"]),
+            max_regions=int(params["max_regions"]),
         )
     counts = {
         "clusters": int(len(np.unique(labels[labels >= 0]))),
@@ -287,24 +296,6 @@ def find_symmetries(
         "centre_spacing": neighbourhood.spacing,
     }
     return symmetries, counts
-
-
-def _region_iou(a: np.ndarray, b: np.ndarray) -> float:
-    common = np.intersect1d(a, b, assume_unique=True).size
-    return common / (a.size + b.size - common)
-
-
-def _covers(big: Symmetry, small: Symmetry, min_iou: float) -> bool:
-    """Whether each region of ``small`` matches its own region of ``big`` at IoU >= min_iou."""
-    if len(small.regions) > len(big.regions):
-        return False
-    free = list(range(len(big.regions)))
-    for region in small.regions:
-        best = max(free, key=lambda k: _region_iou(region, big.regions[k]))
-        if _region_iou(region, big.regions[best]) < min_iou:
-            return False
-        free.remove(best)
-    return True
 
 
 def drop_covered_groups(
@@ -338,7 +329,7 @@ def drop_covered_groups(
     for i in order:
         symmetry = symmetries[i]
         if symmetry.split_from is not None and any(
-            _covers(symmetries[k], symmetry, min_iou) for k in kept
+            copies_match(symmetries[k].regions, symmetry.regions, min_iou) for k in kept
         ):
             continue
         kept.append(i)

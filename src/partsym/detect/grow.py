@@ -55,7 +55,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from partsym.constants import GROW_DELTA, GROW_STEPS, ICP_RESTARTS
-from partsym.detect.merge import SCALE_TOL, composed_alignment
+from partsym.detect.merge import SCALE_TOL, apply_affine, composed_alignment, fit_similarity
 from partsym.errors import InputError
 from partsym.geometry.geodesic import GeodesicSolver
 from partsym.icp.align import icp_distance, prepare
@@ -171,49 +171,13 @@ def growth_field(solver: GeodesicSolver, regions: list[np.ndarray]) -> GrowthFie
     return GrowthField(distance, owner, float(finite.max()) if len(finite) else 0.0)
 
 
-def _similarity(
-    source: np.ndarray, target: np.ndarray, reflection: bool, scale: float | None
-) -> np.ndarray:
-    """Least-squares ``target ≈ s R source + t`` (Umeyama), ``det R`` of the given sign.
-
-    Parameters
-    ----------
-    source, target : (m, 3) float
-        Corresponding points.
-    reflection : bool
-        Whether ``R`` is a reflection (kept from the transform being refined).
-    scale : float or None
-        Fixed ``s``; None estimates it.
-
-    Returns
-    -------
-    (4, 4) float64
-    """
-    mu_s, mu_t = source.mean(axis=0), target.mean(axis=0)
-    a, b = source - mu_s, target - mu_t
-    u, sigma, vt = np.linalg.svd(b.T @ a / len(a))
-    signs = np.ones(3)
-    if (np.linalg.det(u @ vt) < 0) != reflection:
-        signs[2] = -1.0
-    rotation = u @ np.diag(signs) @ vt
-    if scale is None:
-        variance = float(np.mean(np.sum(a * a, axis=1)))
-        scale = float(np.sum(sigma * signs) / variance) if variance > 0 else 1.0
-    m = np.eye(4)
-    m[:3, :3] = scale * rotation
-    m[:3, 3] = mu_t - scale * rotation @ mu_s
-    return m
-
-
-def _apply(m: np.ndarray, points: np.ndarray) -> np.ndarray:
-    return points @ m[:3, :3].T + m[:3, 3]
-
-
 def _images(nodes: np.ndarray, tree: cKDTree, transforms: np.ndarray, tolerance: float):
     """(R-1, n) int64: nearest node to each node's image under ``transforms[1:]``, -1 off the surface."""
     images = np.full((len(transforms) - 1, len(nodes)), -1, dtype=np.int64)
     for j in range(1, len(transforms)):
-        distance, index = tree.query(_apply(transforms[j], nodes), distance_upper_bound=tolerance)
+        distance, index = tree.query(
+            apply_affine(transforms[j], nodes), distance_upper_bound=tolerance
+        )
         hit = np.isfinite(distance)
         images[j - 1, hit] = index[hit]
     return images
@@ -274,7 +238,7 @@ def consistent_points(
     when the nearest cloud point to their preimage under ``T_j`` is in region 0
     (within :data:`FILL_SPACINGS` spacings). After each of ``refine_rounds`` passes the transforms are
     re-estimated on the grown regions (least squares over the point/image pairs,
-    :func:`_similarity`; scale 1 for copies whose extents differ by less than
+    :func:`~partsym.detect.merge.fit_similarity`; scale 1 for copies whose extents differ by less than
     ``SCALE_TOL``), which the next pass uses: over a whole face, the seed
     alignments' small rotation errors move the far points by several spacings.
 
@@ -331,7 +295,7 @@ def consistent_points(
             # (the alignment's scale is the ratio of the regions' extents); nearest-point
             # pairs would shrink a free scale estimate
             fixed = 1.0 if abs(scale - 1.0) < SCALE_TOL else scale
-            transforms[j] = _similarity(
+            transforms[j] = fit_similarity(
                 nodes[pairs], nodes[images[j - 1, pairs]], determinant < 0, fixed
             )
     # fill: a point that no image hit joins region j when its preimage under T_j has
@@ -344,7 +308,7 @@ def consistent_points(
         free = np.flatnonzero(label == -1)
         if not len(free):
             break
-        preimage = _apply(np.linalg.inv(transforms[j]), nodes[free])
+        preimage = apply_affine(np.linalg.inv(transforms[j]), nodes[free])
         gap, index = tree.query(preimage, distance_upper_bound=FILL_SPACINGS * spacing)
         hit = np.isfinite(gap)
         hit[hit] = label[index[hit]] == 0

@@ -271,6 +271,180 @@ def _complete_copies(points, symmetries, component, nodes, classes, copy_ids, re
     return regions, completed
 
 
+#: Rounds of composing a symmetry's transforms in search of the copies it lacks
+#: (each round composes every pair of the copies found so far).
+ORBIT_ROUNDS = 3
+#: A composed copy is new when at most this fraction of it (or of an existing copy)
+#: lies in an existing copy, or 1.1 times the most that two existing copies share.
+NEW_COPY_OVERLAP = 0.1
+
+
+def complete_orbits(
+    points: np.ndarray,
+    symmetries: Sequence[Symmetry],
+    *,
+    delta_sim: float = DELTA_SIM,
+    max_regions: int = 30,
+) -> tuple[list[Symmetry], int]:
+    """Add the copies that a symmetry's transforms imply but no cluster found.
+
+    A gear's rotation by one tooth, composed with itself, reaches every tooth;
+    HDBSCAN often leaves one or two teeth out (7 regions for 8 teeth), and growing
+    then splits the missing tooth between its neighbours. For every pair of
+    transforms ``T_j``, ``T_k`` of equal-size copies (scale within ``SCALE_TOL`` of
+    1), the composition ``T_j T_k`` carries region 0 somewhere; where that is not an
+    existing copy (its centroid farther than half region 0's RMS radius from every
+    copy's), 90 % of the carried points have a cloud point within
+    ``TRANSFER_SPACINGS`` spacings (after :data:`ORBIT_REFINE_ITERATIONS` nearest-point
+    iterations against the cloud: two alignments' errors add up), the cloud points
+    there overlap no copy by more than :data:`NEW_COPY_OVERLAP` (or 1.1 times the
+    most two existing copies share), and the residual under the composition is
+    within ``delta_sim``, those cloud points become a new copy with that transform.
+    Repeated for :data:`ORBIT_ROUNDS` rounds or until nothing is added, up to
+    ``max_regions`` copies. A translation row's compositions past its ends fall off
+    the shape and are not added.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    symmetries : sequence of Symmetry
+        Verified (``alignments``: region 0 onto region j).
+    delta_sim : float
+    max_regions : int
+
+    Returns
+    -------
+    symmetries : list of Symmetry
+        Completed ones replace their originals (new copies appended; their
+        pairwise d_ICP to copies other than region 0 is NaN, not computed).
+    added : int
+        Copies added over all symmetries.
+    """
+    from scipy.spatial import cKDTree
+
+    points = np.asarray(points, dtype=np.float64)
+    tree = cKDTree(points)
+    spacing = float(np.median(tree.query(points[:: max(1, len(points) // 4096)], k=2)[0][:, 1]))
+    out, added = [], 0
+    for symmetry in symmetries:
+        completed = _complete_orbit(
+            points, tree, TRANSFER_SPACINGS * spacing, symmetry, delta_sim, max_regions
+        )
+        added += len(completed.regions) - len(symmetry.regions)
+        out.append(completed)
+    return out, added
+
+
+#: Nearest-point iterations that refine a composed transform on the cloud.
+ORBIT_REFINE_ITERATIONS = 10
+
+
+def _refine_on_cloud(points, tree, base, m):
+    """Point-to-point ICP of ``base`` mapped by ``m`` against the whole cloud (scale kept)."""
+    linear = m[:3, :3]
+    determinant = float(np.linalg.det(linear))
+    scale = float(np.cbrt(abs(determinant)))
+    for _ in range(ORBIT_REFINE_ITERATIONS):
+        _, index = tree.query(apply_affine(m, base))
+        m = fit_similarity(base, points[index], determinant < 0, scale)
+    return m
+
+
+def _complete_orbit(points, tree, radius, symmetry, delta_sim, max_regions):
+    """One symmetry of :func:`complete_orbits` (the same object when nothing is added)."""
+    regions = list(symmetry.regions)
+    alignments = list(symmetry.alignments)
+    maps = list(region_transforms(alignments))
+    base = points[regions[0]]
+    shape = _RegionShape(base)
+    centres = [apply_affine(m, shape.centroid) for m in maps]
+    # detected copies can overlap their neighbours (a gear's teeth regions reach into
+    # the next sectors): a new copy may overlap as much as they do, a little more
+    among = [region_overlap(a, b) for i, a in enumerate(regions) for b in regions[i + 1 :]]
+    limit = max(NEW_COPY_OVERLAP, 1.1 * max(among, default=0.0))
+    for _ in range(ORBIT_ROUNDS):
+        scales = [float(np.cbrt(abs(np.linalg.det(m[:3, :3])))) for m in maps]
+        equal = [k for k in range(1, len(maps)) if abs(scales[k] - 1.0) < SCALE_TOL]
+        found = False
+        for j in equal:
+            for k in equal:
+                if len(regions) >= max_regions:
+                    break
+                m = maps[j] @ maps[k]
+                centre = apply_affine(m, shape.centroid)
+                if min(np.linalg.norm(c - centre) for c in centres) < 0.5 * shape.radius:
+                    continue  # an existing copy
+                # two seed alignments' errors add up: refine on the cloud before judging
+                m = _refine_on_cloud(points, tree, base, m)
+                carried = apply_affine(m, base)
+                distance, _ = tree.query(carried)
+                if np.quantile(distance, 0.9) > radius:
+                    continue  # off the shape
+                taken = np.unique(
+                    np.concatenate(tree.query_ball_point(carried, radius)).astype(np.int64)
+                )
+                if any(region_overlap(taken, r) > limit for r in regions):
+                    continue  # not a copy of its own
+                alignment = composed_alignment(points, regions[0], taken, m)
+                if alignment.distance > delta_sim:
+                    continue
+                regions.append(taken)
+                alignments.append(alignment)
+                maps.append(m)
+                centres.append(centre)
+                found = True
+        if not found:
+            break
+    if len(regions) == len(symmetry.regions):
+        return symmetry
+    n_old, n = len(symmetry.regions), len(regions)
+    pairwise = np.full((n, n), np.nan)
+    pairwise[:n_old, :n_old] = symmetry.pairwise
+    np.fill_diagonal(pairwise, 0.0)
+    for k in range(n_old, n):
+        pairwise[0, k] = pairwise[k, 0] = alignments[k - 1].distance
+    return replace(symmetry, regions=regions, alignments=alignments, pairwise=pairwise)
+
+
+def fit_similarity(
+    source: np.ndarray, target: np.ndarray, reflection: bool, scale: float | None
+) -> np.ndarray:
+    """Least-squares ``target ≈ s R source + t`` (Umeyama), ``det R`` of the given sign.
+
+    Parameters
+    ----------
+    source, target : (m, 3) float
+        Corresponding points.
+    reflection : bool
+        Whether ``R`` is a reflection (kept from the transform being refined).
+    scale : float or None
+        Fixed ``s``; None estimates it.
+
+    Returns
+    -------
+    (4, 4) float64
+    """
+    mu_s, mu_t = source.mean(axis=0), target.mean(axis=0)
+    a, b = source - mu_s, target - mu_t
+    u, sigma, vt = np.linalg.svd(b.T @ a / len(a))
+    signs = np.ones(3)
+    if (np.linalg.det(u @ vt) < 0) != reflection:
+        signs[2] = -1.0
+    rotation = u @ np.diag(signs) @ vt
+    if scale is None:
+        variance = float(np.mean(np.sum(a * a, axis=1)))
+        scale = float(np.sum(sigma * signs) / variance) if variance > 0 else 1.0
+    m = np.eye(4)
+    m[:3, :3] = scale * rotation
+    m[:3, 3] = mu_t - scale * rotation @ mu_s
+    return m
+
+
+def apply_affine(m: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """``(..., 3)`` points mapped by the 4 x 4 affine matrix ``m``."""
+    return points @ m[:3, :3].T + m[:3, 3]
+
+
 class _RegionShape:
     """Centroid and RMS radius of a region: the cheap test before a Chamfer residual."""
 

@@ -245,7 +245,9 @@ def hypotheses_from_labels(
         centre_positions = np.unique(positions[rows])
         sub = neighbourhood.adjacency[centre_positions][:, centre_positions]
         _, component = connected_components(sub, directed=False)
-        component_of_position = dict(zip(centre_positions.tolist(), component.tolist(), strict=True))
+        component_of_position = dict(
+            zip(centre_positions.tolist(), component.tolist(), strict=True)
+        )
         row_component = np.array([component_of_position[p] for p in positions[rows].tolist()])
         regions, region_rows = [], []
         for k in range(int(component.max()) + 1):
@@ -270,6 +272,26 @@ def region_overlap(a: np.ndarray, b: np.ndarray) -> float:
     """The fraction of the smaller region (sorted unique indices) that lies in the larger."""
     common = np.intersect1d(a, b, assume_unique=True).size
     return common / max(1, min(a.size, b.size))
+
+
+def region_iou(a: np.ndarray, b: np.ndarray) -> float:
+    """Point-set IoU of two regions (sorted unique indices)."""
+    common = np.intersect1d(a, b, assume_unique=True).size
+    return common / max(1, a.size + b.size - common)
+
+
+def copies_match(big: list[np.ndarray], small: list[np.ndarray], min_iou: float) -> bool:
+    """Whether each region of ``small`` matches its own region of ``big`` at IoU >= ``min_iou``
+    (greedily, in ``small``'s order): the same copies found twice."""
+    if len(small) > len(big):
+        return False
+    free = list(range(len(big)))
+    for region in small:
+        best = max(free, key=lambda k: region_iou(region, big[k]))
+        if region_iou(region, big[best]) < min_iou:
+            return False
+        free.remove(best)
+    return True
 
 
 def join_overlapping_regions(hypothesis: Hypothesis, min_overlap: float) -> Hypothesis:

@@ -14,16 +14,21 @@ cover, times ``1 +`` the share of their region boundaries that lie on creases
 are delimited by creases, so on the cube the faces rank above the edge cells).
 In that order a symmetry is left out when a kept one *explains* it: at least
 :data:`INSIDE` of its grown points lie in the kept symmetry's grown points, and
-either its detected copies cut across the kept grown copies (on average less
-than :data:`PURE` of a region inside one kept region: another tiling of the same surface, such as
-the cube's edge cells across its faces, or the similar pieces of different sizes
-that a scale-invariant d_ICP also accepts there), or its isometries (transforms
+either its grown copies match the kept ones one to one (IoU ≥
+:data:`SAME_COPIES_IOU`: the same copies found again), or its detected copies cut across the kept grown copies (on average less
+than :data:`PURE` of a region inside one kept region: another tiling of the same
+surface, such as the cube's edge cells across its faces, or the similar pieces
+of different sizes that a scale-invariant d_ICP also accepts there), or its isometries (transforms
 between its copies of equal size, scale within ``SCALE_TOL`` of 1) each map at
 least :data:`INSIDE` of the kept grown points onto themselves, within
 :data:`MATCH_SPACINGS` spacings (its copies are moved by the kept symmetry's own
 group). A chair's legs are not 80 % inside its mirror halves once grown, and
 their translations do not map the chair onto itself, so the legs stay next to
 the halves; copies at different scales only are kept unless they cut across.
+Where the explained symmetry has fewer copies and each copy of the kept one lies
+in one of them (share :data:`PURE`), it takes the kept one's place: the same
+surface in fewer, larger copies (a gear's eight teeth rather than the sixteen
+half-teeth that its mirror planes also make copies).
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from scipy.spatial import cKDTree
 
 from partsym.detect.grow import MATCH_SPACINGS
 from partsym.detect.merge import SCALE_TOL, region_transforms
+from partsym.detect.regions import copies_match
 
 #: Normals turning by more than this across a region boundary make it a crease.
 CREASE_ANGLE = np.deg2rad(30.0)
@@ -44,6 +50,8 @@ INSIDE = 0.8
 #: Mean share of a candidate's region in one region of the kept symmetry below
 #: which its copies cut across the kept copies.
 PURE = 0.9
+#: Grown copies matching the kept ones one to one at this IoU are the same copies.
+SAME_COPIES_IOU = 0.5
 #: Neighbours per point for region boundaries.
 BOUNDARY_NEIGHBOURS = 8
 
@@ -126,11 +134,24 @@ def select_symmetries(
     kept: list[int] = []
     for i in order:
         transforms = _transforms(symmetries[i])
-        if not any(
-            _explains(points, labels[k], labels[i], seeds[i], transforms, tolerance) for k in kept
-        ):
+        by = [
+            k
+            for k in kept
+            if _explains(points, labels[k], labels[i], seeds[i], transforms, tolerance)
+        ]
+        if not by:
             kept.append(i)
+            continue
+        # the same surface in fewer, larger copies, each a union of the kept one's
+        # copies (a gear's teeth over the half-teeth of its mirror planes): keep those
+        k = by[0]
+        if labels[i].max() < labels[k].max() and _purity(labels[i], labels[k]) >= PURE:
+            kept[kept.index(k)] = i
     return [symmetries[i] for i in kept], len(symmetries) - len(kept)
+
+
+def _regions(label: np.ndarray) -> list[np.ndarray]:
+    return [np.flatnonzero(label == index) for index in range(int(label.max()) + 1)]
 
 
 def _purity(kept: np.ndarray, candidate: np.ndarray) -> float:
@@ -156,6 +177,8 @@ def _explains(
     mine = candidate >= 0
     if np.count_nonzero(inside_kept & mine) < INSIDE * np.count_nonzero(mine):
         return False
+    if copies_match(_regions(kept), _regions(candidate), SAME_COPIES_IOU):
+        return True  # the same copies, found again from other clusters
     # detected (not grown) regions: growing spreads a leg into the seat it meets
     if _purity(kept, candidate_seeds) < PURE:
         return True  # copies that cut across the kept copies: another tiling of them
