@@ -220,6 +220,7 @@ class DetectConfig(_Section):
     neighbourhood: float
     refine_epsilon: float
     delta_sim: float
+    compose_pairs: bool
     max_regions: int
     split_rejected: bool
     split_cover_iou: float

@@ -301,6 +301,14 @@ properties:
         exclusiveMinimum: 0
         default: 0.005
         description: acceptance bound on a hypothesis's max pairwise d_ICP (paper eq. 9; partsym.constants.DELTA_SIM)
+      compose_pairs:
+        type: boolean
+        default: true
+        description: >-
+          true: a pair of regions i, j > 0 of a hypothesis passes without ICP when
+          the maps region 0 -> i and 0 -> j (verified by ICP) carry i onto j within
+          delta_sim (an upper bound of their d_ICP, recorded in pairwise_d_icp);
+          false: every pair by ICP (the paper)
       max_regions:
         type: integer
         minimum: 2

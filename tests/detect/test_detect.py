@@ -230,6 +230,24 @@ def test_verification_accepts_copies_and_transforms_map_regions(scene):
     assert points.shape == cloud.points.shape
 
 
+def test_composed_pairs_pass_without_icp_and_bound_the_icp_distance(scene, monkeypatch):
+    """Pairs between copies 1 and 2 follow from region 0's two maps: no ICP, an upper bound."""
+    import partsym.detect.verify as verify_module
+
+    cloud, _, _ = scene
+    regions = [part_points(cloud, k) for k in range(3)]
+    exact = verify_regions(cloud.points, regions, delta_sim=0.005)
+    runs = []
+    real_align = verify_module.icp_align
+    monkeypatch.setattr(verify_module, "icp_align", lambda *a, **k: runs.append(1) or real_align(*a, **k))
+    composed = verify_regions(cloud.points, regions, delta_sim=0.005, compose_pairs=True)
+    assert composed.accepted and len(runs) == 2  # the first row only
+    np.testing.assert_array_equal(composed.pairwise[0], exact.pairwise[0])
+    # a bound of the d_ICP ICP finds (its search may miss the best map by a little)
+    assert exact.pairwise[1, 2] * 0.98 <= composed.pairwise[1, 2] <= 0.005
+    assert composed.pairwise[1, 2] == composed.pairwise[2, 1]
+
+
 def test_rejected_hypothesis_splits_into_groups_within_delta_sim(scene):
     """[near miss, copy 0, copy 1, copy 2] fails as a whole; the three copies pass."""
     cloud, _, _ = scene
@@ -341,12 +359,19 @@ def test_detected_symmetries_pass_their_own_icp_check(detection):
                 value = icp_distance(
                     points[regions[i]], points[regions[j]], seed=detection.params["seed"]
                 )
-                assert value == pytest.approx(symmetry.pairwise[i, j], abs=1e-12)
+                if i == 0:  # region 0 onto each copy: ICP's d_ICP itself
+                    assert value == pytest.approx(symmetry.pairwise[i, j], abs=1e-12)
+                else:  # the others may be the bound under composed maps (compose_pairs)
+                    assert value <= symmetry.pairwise[i, j] + 1e-12
                 assert value <= delta
         growth = symmetry.growth
         assert growth is not None and np.nanmax(growth.pairwise) <= detection.params["grow_delta"]
+        # consistent growth: the copies are images of grown region 0 (seeds need not be
+        # kept whole) and disjoint; each still holds most of its seed
+        union = np.concatenate(growth.regions)
+        assert len(union) == len(np.unique(union))
         for grown, region in zip(growth.regions, regions, strict=True):
-            assert set(region) <= set(grown)
+            assert len(np.intersect1d(region, grown)) >= 0.5 * len(region)
 
 
 def test_detection_record_is_deterministic_json(detection, l_bracket):

@@ -6,8 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from scipy.spatial import cKDTree
 
 from partsym.detect.grow import consistent_points, grow_regions
+from partsym.detect.merge import apply_affine
 from partsym.detect.regions import Hypothesis, join_overlapping_regions
 from partsym.detect.select import select_symmetries
 from partsym.geometry.cloud import sample_shape
@@ -90,10 +92,15 @@ def test_face_seeds_grow_to_the_whole_faces(cube):
         assert on_face.sum() >= 0.9 * np.sum(face == index), index  # covers it
     union = np.concatenate(growth.regions)
     assert len(union) == len(np.unique(union))  # disjoint
-    # the refined transforms are the cube's rotations again, to within 0.2 degrees
+    # the refined maps are the cube's rotations again, to within a sample spacing
+    # over face 0: a face's turn about its normal shows only at its rim, so its
+    # samples fix the maps no better than that (symmetric ICP of two exact faces of
+    # 2700 points each stops 0.9 degrees off)
+    spacing = float(np.median(cKDTree(points).query(points, k=2)[0][:, 1]))
+    face_0 = points[face == 0]
     for refined, exact in zip(growth.transforms[1:], transforms[1:], strict=True):
-        cosine = (np.trace(refined[:3, :3].T @ exact[:3, :3]) - 1) / 2
-        assert np.degrees(np.arccos(np.clip(cosine, -1, 1))) < 0.2
+        apart = np.linalg.norm(apply_affine(refined, face_0) - apply_affine(exact, face_0), axis=1)
+        assert apart.max() < spacing
 
 
 def test_growth_stops_where_an_image_falls_off_the_shape(short_and_long_boxes):

@@ -5,9 +5,8 @@ claims -- pieces disjoint and carried onto each other by the recorded transforms
 vertex for vertex -- and :mod:`partsym.bench.known` on hand-made detections whose
 answer is known. Two real detections run at a small scale (8192 points, 128
 centres, sizes 512 and 1024, the descriptor; about 15 s each on two loaded cores):
-the bracket, which passes today and must keep passing, and the cube, whose
-criterion is the issue's target and fails today (``xfail(strict=True)``: the day
-growing meets it the test XPASSes and fails, and the marker must go).
+the bracket and the cube (one symmetry of six regions, each covering at least 90 %
+of its face: the issue's criterion), which must keep passing.
 """
 
 from __future__ import annotations
@@ -306,11 +305,6 @@ def test_cube_detection_is_scored(cases, small_detection):
     assert np.all((0 <= result.iou) & (result.coverage <= 1))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 15 item 5's target, not met yet: the cube's 6 regions do not each cover "
-    "90 % of a face (at this scale one covers under half; docs/detect.md, Known answers)",
-)
 def test_cube_detection_meets_the_issue_criterion(cases, small_detection):
     score = score_detection(small_detection("cube"), cases["cube"])
     assert score.passed, score.symmetries[0].as_dict()

@@ -32,11 +32,12 @@ DEFAULT_DETECT_KEYS = {
               "descriptor": "70dd1152da"},
     "clusters": {"symcl": "470d00eabc", "symml": "d288749f4c", "untrained": "cf25b28cf2",
                  "descriptor": "9abc3f8f23", "oracle": "5d9a175e37"},
-    # Moved on purpose when verification gained the merge of whole symmetries.
-    "symmetries": {"symcl": "2cda082f65", "symml": "9b2b37dd71", "untrained": "cd8c9b9d71",
-                   "descriptor": "a87ec0cf6c", "oracle": "4421ea897e"},
-    "grown": {"symcl": "0e39d66395", "symml": "f5e3990084", "untrained": "5d1a76d18f",
-              "descriptor": "11e3aeb640", "oracle": "d2434154be"},
+    # Moved on purpose when verification gained the merge of whole symmetries, and
+    # again with detect.compose_pairs.
+    "symmetries": {"symcl": "9f329bea45", "symml": "5307c09007", "untrained": "4b7cca5879",
+                   "descriptor": "29fa08de53", "oracle": "c39613a5f8"},
+    "grown": {"symcl": "8784d396df", "symml": "8144a3c9ed", "untrained": "b9a7a95df3",
+              "descriptor": "629adc3e28", "oracle": "512dfeb504"},
 }  # fmt: skip
 
 

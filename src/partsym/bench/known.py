@@ -217,11 +217,15 @@ def _regions(symmetry: Any, grown: bool) -> list[np.ndarray]:
 
 
 def _kind(symmetry: Any) -> str | None:
+    """The group kind of a detected symmetry: of its grown maps where growth re-estimated them."""
+    from partsym.detect.merge import symmetry_group
+
+    growth = getattr(symmetry, "growth", None)
+    if growth is not None and getattr(growth, "transforms", None) is not None:
+        return str(symmetry_group(growth.transforms)["kind"])
     alignments = getattr(symmetry, "alignments", None)
     if not alignments:
         return None
-    from partsym.detect.merge import symmetry_group
-
     return str(symmetry_group(alignments)["kind"])
 
 

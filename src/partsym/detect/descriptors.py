@@ -36,6 +36,7 @@ on the data set).
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from partsym.errors import InputError
 
@@ -55,10 +56,6 @@ BLOCK_WEIGHTS = {"radial": 1.0, "d2": 1.0, "axes": 1.0, "spectrum": 0.5}
 
 #: Length of a descriptor.
 DESCRIPTOR_DIM = RADIAL_BINS + D2_BINS + 3 * AXIS_BINS + 3
-
-
-#: Patches whose pairwise distances are computed at once (bounds the N x N memory).
-_CHUNK = 16
 
 
 def _normalise(patches: np.ndarray) -> np.ndarray:
@@ -96,17 +93,37 @@ def _soft_histogram(values: np.ndarray, low: float, high: float, bins: int) -> n
     return histogram.reshape(n, bins) / m
 
 
+@njit(cache=True, nogil=True)
+def _d2_kernel(points: np.ndarray, bins: int) -> np.ndarray:  # pragma: no cover - compiled
+    n, m = points.shape[0], points.shape[1]
+    out = np.zeros((n, bins))
+    scale = bins / 2.0  # distances lie in [0, 2] after normalisation
+    for b in range(n):
+        histogram = np.zeros(bins)
+        for i in range(m):
+            xi, yi, zi = points[b, i, 0], points[b, i, 1], points[b, i, 2]
+            for j in range(i + 1, m):
+                dx = points[b, j, 0] - xi
+                dy = points[b, j, 1] - yi
+                dz = points[b, j, 2] - zi
+                position = min(np.sqrt(dx * dx + dy * dy + dz * dz), 2.0) * scale - 0.5
+                position = min(max(position, 0.0), bins - 1.0)
+                left = min(int(np.floor(position)), bins - 2)
+                right_weight = position - left
+                histogram[left] += 1.0 - right_weight
+                histogram[left + 1] += right_weight
+        out[b] = histogram / (m * (m - 1) / 2)
+    return out
+
+
 def _d2_histogram(points: np.ndarray) -> np.ndarray:
-    """D2 over all pairs i < j of each patch: ``(n, N, 3) -> (n, D2_BINS)``."""
-    out = []
-    upper = np.triu_indices(points.shape[1], k=1)
-    for start in range(0, len(points), _CHUNK):
-        chunk = points[start : start + _CHUNK]
-        squared = (chunk**2).sum(axis=-1)
-        gram = np.einsum("bik,bjk->bij", chunk, chunk)
-        distance = np.sqrt(np.maximum(squared[:, :, None] + squared[:, None, :] - 2 * gram, 0.0))
-        out.append(_soft_histogram(distance[:, upper[0], upper[1]], 0.0, 2.0, D2_BINS))
-    return np.concatenate(out)
+    """D2 over all pairs i < j of each patch: ``(n, N, 3) -> (n, D2_BINS)``.
+
+    The soft histogram of :func:`_soft_histogram` over [0, 2], in one compiled
+    pass: the N (N - 1) / 2 distances of a patch are never stored (building
+    them as arrays made this block most of the descriptor's time).
+    """
+    return _d2_kernel(np.ascontiguousarray(points, dtype=np.float64), D2_BINS)
 
 
 def describe(patches: np.ndarray) -> np.ndarray:

@@ -63,6 +63,11 @@ log = logging.getLogger(__name__)
 #: (``partsym/config.schema.yaml``, the one place of every config default).
 DEFAULT_PARAMS: dict[str, Any] = config_defaults("detect")
 
+#: With ``merge``, a hypothesis whose regions each match their own region of an
+#: accepted symmetry at this point-set IoU is that symmetry found again and is not
+#: verified (``counts.merge.repeated``).
+REPEATED_IOU = 0.5
+
 
 def detection_params(params: dict | None = None) -> dict[str, Any]:
     """The defaults updated by ``params`` (nested for ``hdbscan``); unknown keys raise.
@@ -216,8 +221,18 @@ def find_symmetries(
     split = {"hypotheses": 0, "groups": 0, "covered": 0}
     symmetries = []
     bar = _progress_bar(len(hypotheses), "verify", progress)
+    repeated = 0
     with ThreadPoolExecutor(max_workers=max(1, n_jobs)) as pool:
         for hypothesis in hypotheses:
+            if params["merge"] and any(
+                copies_match(symmetry.regions, hypothesis.regions, REPEATED_IOU)
+                for symmetry in symmetries
+            ):
+                # the copies of an accepted symmetry found again (another cluster, another
+                # patch size): merging would fold it into that one, so no ICP is spent on it
+                repeated += 1
+                bar.update(1)
+                continue
             outcome = verify_regions(
                 points,
                 hypothesis.regions,
@@ -225,6 +240,7 @@ def find_symmetries(
                 max_regions=int(params["max_regions"]),
                 seed=int(params["seed"]),
                 pool=pool,
+                compose_pairs=bool(params["compose_pairs"]),
             )
             bar.update(1)
             if outcome.accepted:
@@ -268,7 +284,7 @@ def find_symmetries(
             symmetries, float(params["split_cover_iou"])
         )
     accepted = len(symmetries)
-    merged = {"merged": 0, "groups": 0, "refused": 0, "completed": 0}
+    merged = {"merged": 0, "groups": 0, "refused": 0, "completed": 0, "repeated": repeated}
     if params["merge"] and len(symmetries) > 1:
         symmetries, found = merge_symmetries(
             points,
@@ -344,8 +360,12 @@ def grow_symmetries(
     n_jobs: int = 2,
     progress: bool = False,
     search: str = "coarse",
+    normals: np.ndarray | None = None,
 ) -> list[Symmetry]:
     """Grow every symmetry's regions (the ``grow`` stage); sets ``growth`` in place.
+
+    ``normals`` (the cloud's, ``(n, 3)``) let consistent growth cross creases last
+    (:func:`partsym.detect.grow.consistent_points`).
 
     Returns
     -------
@@ -367,6 +387,7 @@ def grow_symmetries(
                 pool=pool,
                 method=str(params["grow_method"]),
                 transforms=region_transforms(symmetry.alignments),
+                normals=normals,
             )
             bar.update(1)
     bar.close()
@@ -476,7 +497,9 @@ def detect(
     )
     lap("verify", f"{len(symmetries)} accepted")
     if params["grow"]:
-        grow_symmetries(solver, symmetries, params, n_jobs=n_jobs, progress=progress)
+        grow_symmetries(
+            solver, symmetries, params, n_jobs=n_jobs, progress=progress, normals=cloud.normals
+        )
     explained = 0
     if params["select"]:
         symmetries, explained = select_symmetries(cloud.points, cloud.normals, symmetries)

@@ -51,11 +51,18 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from partsym.constants import GROW_DELTA, GROW_STEPS, ICP_RESTARTS
-from partsym.detect.merge import SCALE_TOL, apply_affine, composed_alignment, fit_similarity
+from partsym.detect.merge import (
+    SCALE_TOL,
+    apply_affine,
+    composed_alignment,
+    fit_similarity,
+    refine_symmetric,
+)
 from partsym.errors import InputError
 from partsym.geometry.geodesic import GeodesicSolver
 from partsym.icp.align import icp_distance, prepare
@@ -75,6 +82,9 @@ MATCH_SPACINGS = 3.0
 #: cloud point, within this many median spacings, is in region 0 (the holes that
 #: sampling leaves in a copy).
 FILL_SPACINGS = 3.0
+#: Normals turning by more than this between two neighbouring points make a crease
+#: (a cube's edges, a tooth's flank meeting the rim).
+CREASE_ANGLE = np.deg2rad(30.0)
 #: Rounds of re-estimating the transforms on the consistent regions (the seed
 #: regions' alignments come from a few hundred points; over a whole face their
 #: small rotation errors move the far points by several spacings).
@@ -176,42 +186,58 @@ def _images(nodes: np.ndarray, tree: cKDTree, transforms: np.ndarray, tolerance:
     images = np.full((len(transforms) - 1, len(nodes)), -1, dtype=np.int64)
     for j in range(1, len(transforms)):
         distance, index = tree.query(
-            apply_affine(transforms[j], nodes), distance_upper_bound=tolerance
+            apply_affine(transforms[j], nodes), distance_upper_bound=tolerance, workers=2
         )
         hit = np.isfinite(distance)
         images[j - 1, hit] = index[hit]
     return images
 
 
+@njit(cache=True, nogil=True)
 def _claim(
     indptr: np.ndarray,
     indices: np.ndarray,
     order: np.ndarray,
     images: np.ndarray,
     label: np.ndarray,
-) -> np.ndarray:
-    """One pass of claiming (see :func:`consistent_points`); returns the node labels."""
+) -> np.ndarray:  # pragma: no cover - compiled
+    """One pass of claiming (see :func:`consistent_points`); returns the node labels.
+
+    ``images`` is ``(R - 1, n)``, ``-1`` off the surface; compiled, since a pass
+    visits every node and several passes run per symmetry.
+    """
     n_copies = images.shape[0]
-    claimed = label.tolist()
-    columns = images.T.tolist()
-    wanted = list(range(1, n_copies + 1))
-    indptr_list, indices_list = indptr.tolist(), indices.tolist()
-    for node in order.tolist():
+    claimed = label.copy()
+    for node in order:
         if claimed[node] != -1:
             continue
-        if not any(
-            claimed[v] == 0 for v in indices_list[indptr_list[node] : indptr_list[node + 1]]
-        ):
-            continue  # only next to region 0: the regions stay connected
-        targets = columns[node]
-        if -1 in targets or node in targets or len(set(targets)) < n_copies:
-            continue  # an image off the surface, or two copies landing on one point
-        if any(claimed[t] not in (-1, k) for t, k in zip(targets, wanted, strict=True)):
-            continue  # an image inside another region
+        beside_region_0 = False  # only next to region 0: the regions stay connected
+        for position in range(indptr[node], indptr[node + 1]):
+            if claimed[indices[position]] == 0:
+                beside_region_0 = True
+                break
+        if not beside_region_0:
+            continue
+        ok = True
+        for k in range(n_copies):
+            target = images[k, node]
+            # an image off the surface, on the point itself, inside another region,
+            # or two copies landing on one point
+            if target < 0 or target == node or (claimed[target] != -1 and claimed[target] != k + 1):
+                ok = False
+                break
+            for other in range(k):
+                if images[other, node] == target:
+                    ok = False
+                    break
+            if not ok:
+                break
+        if not ok:
+            continue
         claimed[node] = 0
-        for t, k in zip(targets, wanted, strict=True):
-            claimed[t] = k
-    return np.asarray(claimed, dtype=np.int64)
+        for k in range(n_copies):
+            claimed[images[k, node]] = k + 1
+    return claimed
 
 
 def consistent_points(
@@ -221,6 +247,7 @@ def consistent_points(
     *,
     match_spacings: float = MATCH_SPACINGS,
     refine_rounds: int = REFINE_ROUNDS,
+    normals: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Grow region 0 and its images together, as far as the images stay copies.
 
@@ -251,6 +278,10 @@ def consistent_points(
         Region 0 onto region ``i`` (``transforms[0]`` the identity).
     match_spacings : float
     refine_rounds : int
+    normals : (n, 3) float, optional
+        Unit normals of the cloud points (their sign is not used). With them the
+        order crosses creases last (:func:`_claim_order`), so a copy fills the
+        smooth piece it lies on before it spills over an edge.
 
     Returns
     -------
@@ -270,12 +301,8 @@ def consistent_points(
     tree = cKDTree(nodes)
     nearest, _ = tree.query(nodes, 2)
     tolerance = match_spacings * float(np.median(nearest[:, 1]))
-    distance = dijkstra(
-        solver.graph, directed=False, indices=np.flatnonzero(seed_label == 0), min_only=True
-    )
-    order = np.argsort(distance, kind="stable")
-    order = order[np.isfinite(distance[order]) & (seed_label[order] == -1)]
     graph = solver.graph.maximum(solver.graph.T).tocsr()
+    order = _claim_order(solver, graph, seed_label, normals)
     for round_ in range(refine_rounds + 1):
         images = _images(nodes, tree, transforms, tolerance)
         label = _claim(graph.indptr, graph.indices, order, images, seed_label)
@@ -298,22 +325,193 @@ def consistent_points(
             transforms[j] = fit_similarity(
                 nodes[pairs], nodes[images[j - 1, pairs]], determinant < 0, fixed
             )
-    # fill: a point that no image hit joins region j when its preimage under T_j has
-    # a point of region 0 as its nearest cloud point, within FILL_SPACINGS (the image
-    # of region 0's surface, not only of its sample points: a nearest-point map
-    # between two samples hits ~2/3 of them). Nearest, not merely near: a point just
-    # past copy j's rim has its preimage just past region 0's, nearest to another copy.
-    spacing = tolerance / match_spacings
-    for j in range(1, n_regions):
+    fill_radius = FILL_SPACINGS * tolerance / match_spacings
+    claim = _CentreClaim(solver, graph, nodes, tree, tolerance, seed_label, normals, fill_radius)
+    label = claim(transforms, fallback=_fill(nodes, tree, label, transforms, fill_radius))
+    label, transforms = _pin_by_partition(graph, nodes, claim, label, transforms)
+    return label[solver.inverse], transforms
+
+
+def _claim_order(
+    solver: GeodesicSolver, graph, seed_label: np.ndarray, normals: np.ndarray | None
+) -> np.ndarray:
+    """Free nodes in the order region 0 reaches them: graph distance, creases crossed last.
+
+    Without normals, plain graph distance from region 0. With them, every edge
+    across a crease (normals turning by more than :data:`CREASE_ANGLE`) costs
+    ten times the largest plain distance more, so nodes sort by the number of
+    creases on the way, then by distance. Plain distance lets an off-centre
+    seed cross the near edge of its face first, and its images carry that strip
+    onto the next faces before their own copies get there: the copies still
+    tile a cube, but not by faces.
+    """
+    sources = np.flatnonzero(seed_label == 0)
+    distance = dijkstra(graph, directed=False, indices=sources, min_only=True)
+    if normals is not None:
+        node_normals = np.zeros((solver.n_distinct, 3))
+        node_normals[solver.inverse] = np.asarray(normals, dtype=np.float64)
+        edges = graph.tocoo()
+        cosine = np.abs(np.sum(node_normals[edges.row] * node_normals[edges.col], axis=1))
+        finite = distance[np.isfinite(distance)]
+        penalty = 10.0 * float(finite.max()) if len(finite) else 0.0
+        weight = edges.data + np.where(cosine < np.cos(CREASE_ANGLE), penalty, 0.0)
+        penalised = type(graph)((weight, (edges.row, edges.col)), shape=graph.shape)
+        distance = dijkstra(penalised, directed=False, indices=sources, min_only=True)
+    order = np.argsort(distance, kind="stable")
+    return order[np.isfinite(distance[order]) & (seed_label[order] == -1)]
+
+
+def _fill(nodes, tree, label, transforms, radius):
+    """Give the free nodes whose preimage lies on region 0 to their copy (in place; returned).
+
+    A node that no image hit joins region ``j`` when its preimage under ``T_j``
+    has a node of region 0 as its nearest node, within ``radius`` (the image of
+    region 0's surface, not only of its sample points: a nearest-point map
+    between two samples hits ~2/3 of them). Nearest, not merely near: a node
+    just past copy ``j``'s rim has its preimage just past region 0's, nearest to
+    another copy.
+    """
+    for j in range(1, len(transforms)):
         free = np.flatnonzero(label == -1)
         if not len(free):
             break
         preimage = apply_affine(np.linalg.inv(transforms[j]), nodes[free])
-        gap, index = tree.query(preimage, distance_upper_bound=FILL_SPACINGS * spacing)
+        gap, index = tree.query(preimage, distance_upper_bound=radius)
         hit = np.isfinite(gap)
         hit[hit] = label[index[hit]] == 0
         label[free[hit]] = j
-    return label[solver.inverse], transforms
+    return label
+
+
+#: Rounds of :func:`_pin_by_partition`.
+PIN_ROUNDS = 4
+#: Share of the cloud that re-estimated transforms must claim in addition to be
+#: kept. Smaller gains are within the noise of claiming on a sample, and there the
+#: flat energy of symmetric ICP along a face lets the rotation wander by a degree.
+PIN_MIN_GAIN = 0.01
+
+
+def _pin_scale(m: np.ndarray) -> float | None:
+    """The scale :func:`_pin_by_partition` keeps: 1 within SCALE_TOL, else estimated.
+
+    Symmetric pairs, unlike one-way nearest points, do not shrink a free scale;
+    and a scale that verification got from two seeds of different extent (a face
+    disc against a smaller one near an edge: 0.71) is corrected once the cells
+    are whole faces, and is then fixed at 1 when it comes within SCALE_TOL.
+    """
+    scale = float(np.cbrt(abs(np.linalg.det(m[:3, :3]))))
+    return 1.0 if abs(scale - 1.0) < SCALE_TOL else None
+
+
+def _pin_by_partition(graph, nodes, claim, label, transforms):
+    """Re-estimate the transforms on the cells of a partition; keep them where they claim more.
+
+    The pairs of consistent growth fit a copy's position only across its
+    surface: a face-sized copy that sits a few spacings off along its plane, or
+    turned a few degrees about its normal, still has every interior image on the
+    surface, so nothing corrects it, and the strip its images miss at the far
+    rim stays unclaimed (7 % of a cube along its edges). Here every point is
+    given to its nearest claimed region (graph distance), so each cell also
+    holds the unclaimed strip beside its region; symmetric ICP between cell 0
+    and cell ``j`` (:func:`~partsym.detect.merge.refine_symmetric`) from the
+    current ``T_j`` is pulled into place by the cells' rims. Cells are not
+    copies where the symmetry is partial (a short box against a long one:
+    matching them would centre the short box), so new transforms are kept only
+    while claiming with them (``claim``, :class:`_CentreClaim`) covers at least
+    :data:`PIN_MIN_GAIN` more of the cloud; at most :data:`PIN_ROUNDS` rounds.
+    """
+    n_regions = len(transforms)
+    for _ in range(PIN_ROUNDS):
+        claimed = np.flatnonzero(label >= 0)
+        _, _, source = dijkstra(
+            graph, directed=False, indices=claimed, min_only=True, return_predecessors=True
+        )
+        cell = np.where(source >= 0, label[np.maximum(source, 0)], -1)
+        if not np.any(cell == 0):
+            break
+        needed = np.count_nonzero(label >= 0) + PIN_MIN_GAIN * len(label)
+        best = None
+        # the union first: where it pins the copies, the cells are not needed
+        for refine in (_pin_union, _pin_cells):
+            candidate = refine(nodes, cell, transforms)
+            relabelled = None if candidate is None else claim(candidate, fallback=None)
+            if relabelled is not None and np.count_nonzero(relabelled >= 0) >= needed:
+                best = (relabelled, candidate)
+                break
+        if best is None:
+            break
+        label, transforms = best
+    return label, transforms
+
+
+def _pin_cells(nodes, cell, transforms):
+    """Each ``T_j`` refined by symmetric ICP of cell 0 onto cell ``j``."""
+    candidate = transforms.copy()
+    for j in range(1, len(transforms)):
+        if np.any(cell == j):
+            source, target = nodes[cell == 0], nodes[cell == j]
+            scale = _pin_scale(transforms[j])
+            candidate[j] = refine_symmetric(source, target, transforms[j], scale=scale)
+            if scale is None and _pin_scale(candidate[j]) is not None:
+                # the free estimate came within SCALE_TOL: copies at scale 1
+                candidate[j] = refine_symmetric(source, target, candidate[j], scale=1.0)
+    return candidate
+
+
+def _pin_union(nodes, cell, transforms):
+    """Each ``T_j`` refined by symmetric ICP of all the cells onto themselves (isometries only).
+
+    Where the transforms permute the copies (a cube's rotations its faces, a
+    gear's its teeth) every ``T_j`` carries the union of the copies onto
+    itself, and the whole union fixes it far better than two faces do (the
+    faces at right angles to a face pin its turn about its normal). Where they
+    do not (a row of pickets), the claiming that judges the candidate drops it.
+    """
+    if any(_pin_scale(m) != 1.0 for m in transforms[1:]):
+        return None
+    union = nodes[cell >= 0]
+    candidate = transforms.copy()
+    for j in range(1, len(transforms)):
+        candidate[j] = refine_symmetric(union, union, transforms[j], scale=1.0)
+    return candidate
+
+
+class _CentreClaim:
+    """The final claiming, grown from region 0's centre alone: congruent copies, seeds included.
+
+    The seeds are regions of patches, and a seed disc straddles the edges of its
+    face wherever its patch did; kept as seeds, those strips make the copies
+    differ (and the strips of the other faces are lost to them). With the
+    transforms settled, region 0's centre node (the seed node nearest its
+    centroid) and its images start the claiming instead, so every copy, seed
+    points included, is an image of region 0. Calling it with transforms gives
+    the node labels, or ``fallback`` where the centre's images are not distinct
+    points on the shape.
+    """
+
+    def __init__(self, solver, graph, nodes, tree, tolerance, seed_label, normals, fill_radius):
+        seed = np.flatnonzero(seed_label == 0)
+        self.centre = int(
+            seed[np.argmin(np.linalg.norm(nodes[seed] - nodes[seed].mean(axis=0), axis=1))]
+        )
+        self.graph, self.nodes, self.tree, self.tolerance = graph, nodes, tree, tolerance
+        self.fill_radius = fill_radius
+        start = np.full(len(nodes), -1, dtype=np.int64)
+        start[self.centre] = 0
+        # the order from the centre does not depend on the transforms
+        self.order = _claim_order(solver, graph, start, normals)
+
+    def __call__(self, transforms: np.ndarray, fallback: np.ndarray | None) -> np.ndarray | None:
+        images = _images(self.nodes, self.tree, transforms, self.tolerance)
+        targets = images[:, self.centre]
+        if (targets < 0).any() or len({*targets.tolist(), self.centre}) < len(transforms):
+            return fallback
+        start = np.full(len(self.nodes), -1, dtype=np.int64)
+        start[self.centre] = 0
+        start[targets] = np.arange(1, len(transforms))
+        order = self.order[start[self.order] == -1]
+        label = _claim(self.graph.indptr, self.graph.indices, order, images, start)
+        return _fill(self.nodes, self.tree, label, transforms, self.fill_radius)
 
 
 def _regions_at(
@@ -323,12 +521,15 @@ def _regions_at(
     label: np.ndarray | None = None,
 ) -> list[np.ndarray]:
     reached = field.distance <= threshold
-    # paper: each region's geodesic Voronoi cell; consistent: its claimed points
-    owner = field.owner if label is None else label
-    return [
-        np.union1d(np.asarray(region, dtype=np.int64), np.flatnonzero(reached & (owner == i)))
-        for i, region in enumerate(regions)
-    ]
+    if label is None:  # paper: each region's geodesic Voronoi cell, around the seed
+        return [
+            np.union1d(np.asarray(region, dtype=np.int64), np.flatnonzero(reached & (field.owner == i)))
+            for i, region in enumerate(regions)
+        ]  # fmt: skip
+    if threshold <= 0.0:  # consistent, step 0: the verified regions
+        return [np.unique(np.asarray(region, dtype=np.int64)) for region in regions]
+    # consistent: the claimed points (images of region 0, not the seeds themselves)
+    return [np.flatnonzero(reached & (label == i)) for i in range(len(regions))]
 
 
 def _max_pairwise(points, regions, bound, pool, workers, restarts, seed, abandon):
@@ -384,6 +585,7 @@ def grow_regions(
     pool: ThreadPoolExecutor | None = None,
     method: str = "paper",
     transforms: np.ndarray | None = None,
+    normals: np.ndarray | None = None,
 ) -> Growth:
     """Grow a hypothesis's regions as far as their d_ICP stays within ``grow_delta``.
 
@@ -416,6 +618,9 @@ def grow_regions(
     transforms : (R, 4, 4) float, optional
         Region 0 onto each region (the first the identity); needed for
         ``"consistent"``.
+    normals : (n, 3) float, optional
+        Unit normals of the cloud points, for ``"consistent"``: creases are
+        crossed last (:func:`consistent_points`).
 
     Returns
     -------
@@ -435,7 +640,9 @@ def grow_regions(
     field = growth_field(solver, regions)
     label = None
     if method == "consistent":
-        label, transforms = consistent_points(solver, regions, np.asarray(transforms))
+        label, transforms = consistent_points(
+            solver, regions, np.asarray(transforms), normals=normals
+        )
     thresholds = field.d_geo_max * (np.arange(steps) / max(steps - 1, 1))
     own_pool = pool is None
     pool = pool or ThreadPoolExecutor(max_workers=max(1, n_jobs))

@@ -339,8 +339,18 @@ def complete_orbits(
 ORBIT_REFINE_ITERATIONS = 10
 
 
+#: Points of region 0 that refine a composed transform (an even stride through it).
+ORBIT_REFINE_POINTS = 1024
+
+
 def _refine_on_cloud(points, tree, base, m):
-    """Point-to-point ICP of ``base`` mapped by ``m`` against the whole cloud (scale kept)."""
+    """Point-to-point ICP of ``base`` mapped by ``m`` against the whole cloud (scale kept).
+
+    On an even stride of at most :data:`ORBIT_REFINE_POINTS` points of ``base``:
+    twelve parameters need far fewer, and the whole region cost most of the
+    orbit completion on large copies.
+    """
+    base = base[:: max(1, -(-len(base) // ORBIT_REFINE_POINTS))]
     linear = m[:3, :3]
     determinant = float(np.linalg.det(linear))
     scale = float(np.cbrt(abs(determinant)))
@@ -437,6 +447,73 @@ def fit_similarity(
     m = np.eye(4)
     m[:3, :3] = scale * rotation
     m[:3, 3] = mu_t - scale * rotation @ mu_s
+    return m
+
+
+#: :func:`refine_symmetric` stops once no point moves by more than this share of the
+#: source's RMS radius in an iteration (a thousandth: far below a sample spacing).
+REFINE_STILL = 1e-3
+#: Points of each set that :func:`refine_symmetric` pairs (an even stride through it).
+SYMMETRIC_REFINE_POINTS = 1024
+
+
+def refine_symmetric(
+    source: np.ndarray,
+    target: np.ndarray,
+    m: np.ndarray,
+    *,
+    scale: float | None,
+    iterations: int = 100,
+) -> np.ndarray:
+    """Local symmetric ICP: refine ``m`` (``source`` onto ``target``) by nearest points both ways.
+
+    Every iteration pairs each source point mapped by ``m`` with its nearest
+    target point *and* each target point with the nearest mapped source point,
+    and refits ``m`` to both sets of pairs at once (:func:`fit_similarity`, the
+    determinant's sign kept). The second direction is what pins a copy that can
+    slide along a flat or round surface: one-way nearest points of a smaller
+    region inside a larger one exert no force, but the target's points beyond
+    the mapped source's rim pull it back into place.
+
+    Parameters
+    ----------
+    source : (n, 3) float
+    target : (m, 3) float
+        Both subsampled to :data:`SYMMETRIC_REFINE_POINTS` by stride.
+    m : (4, 4) float
+        The starting map.
+    scale : float or None
+        Fixed scale, or None to estimate it.
+    iterations : int
+
+    Returns
+    -------
+    (4, 4) float64
+    """
+    from scipy.spatial import cKDTree
+
+    source = np.asarray(source, dtype=np.float64)
+    target = np.asarray(target, dtype=np.float64)
+    source = source[:: max(1, -(-len(source) // SYMMETRIC_REFINE_POINTS))]
+    target = target[:: max(1, -(-len(target) // SYMMETRIC_REFINE_POINTS))]
+    reflection = bool(np.linalg.det(m[:3, :3]) < 0)
+    target_tree = cKDTree(target)
+    m = np.array(m, dtype=np.float64)
+    # converged when no source point moves by more than this between two iterations
+    still = REFINE_STILL * float(np.sqrt(((source - source.mean(axis=0)) ** 2).sum(axis=1).mean()))
+    mapped = apply_affine(m, source)
+    for _ in range(iterations):
+        _, forward = target_tree.query(mapped)
+        _, backward = cKDTree(mapped).query(target)
+        m = fit_similarity(
+            np.concatenate([source, source[backward]]),
+            np.concatenate([target[forward], target]),
+            reflection,
+            scale,
+        )
+        moved, mapped = mapped, apply_affine(m, source)
+        if np.abs(mapped - moved).max() < still:
+            break
     return m
 
 
@@ -639,8 +716,20 @@ def describe_transform(alignment: Alignment) -> dict[str, Any]:
     return out
 
 
-def symmetry_group(alignments: Sequence[Alignment]) -> dict[str, Any]:
+class _AffineMap:
+    """A 4 x 4 similarity seen as an Alignment's map (``matrix``, ``scale``, ``translation``)."""
+
+    def __init__(self, m: np.ndarray):
+        self.scale, self.matrix, self.translation = _split_affine(np.asarray(m, dtype=np.float64))
+        self.reflection = bool(np.linalg.det(self.matrix) < 0)
+
+
+def symmetry_group(alignments: Sequence[Alignment] | np.ndarray) -> dict[str, Any]:
     """The structure of one symmetry's transforms (region 0 onto every other copy).
+
+    ``alignments``: the Alignments of region 0 onto regions 1.., or an
+    ``(R, 4, 4)`` array of maps whose first is the identity (a growth's
+    re-estimated ``transforms``).
 
     Returns
     -------
@@ -654,7 +743,9 @@ def symmetry_group(alignments: Sequence[Alignment]) -> dict[str, Any]:
         ``copies`` and the per-transform ``transforms`` of
         :func:`describe_transform`.
     """
-    described = [describe_transform(a) for a in alignments]
+    if isinstance(alignments, np.ndarray):
+        alignments = [_AffineMap(m) for m in alignments[1:]]  # type: ignore[misc]
+    described = [describe_transform(a) for a in alignments]  # type: ignore[arg-type]
     result: dict[str, Any] = {"copies": len(alignments) + 1, "transforms": described}
     scales = [d["scale"] for d in described]
     if any(abs(s - 1) > SCALE_TOL for s in scales):

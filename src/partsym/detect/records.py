@@ -51,6 +51,8 @@ def growth_record(growth: Growth) -> dict[str, Any]:
         "pairwise_d_icp": _matrix(growth.pairwise),
         "method": growth.method,
         "transforms4": None if growth.transforms is None else growth.transforms.tolist(),
+        # the structure of the re-estimated maps (verification's is the symmetry's "group")
+        "group": None if growth.transforms is None else symmetry_group(growth.transforms),
         "curve": [
             {"step": int(s), "delta_d": float(s * scale), "d_icp": float(v), "complete": bool(c)}
             for s, v, c in zip(growth.evaluated, growth.curve, growth.complete, strict=True)

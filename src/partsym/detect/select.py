@@ -38,12 +38,10 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from partsym.detect.grow import MATCH_SPACINGS
+from partsym.detect.grow import CREASE_ANGLE, MATCH_SPACINGS
 from partsym.detect.merge import SCALE_TOL, region_transforms
 from partsym.detect.regions import copies_match
 
-#: Normals turning by more than this across a region boundary make it a crease.
-CREASE_ANGLE = np.deg2rad(30.0)
 #: Share of a symmetry's grown points inside another's, and of those mapped onto
 #: themselves by each of its transforms, above which the other explains it.
 INSIDE = 0.8

@@ -6,9 +6,10 @@ regions, or when the largest d_ICP between two of its regions exceeds
 map its first region onto each other one (:func:`partsym.icp.icp_align`).
 
 Cost: the first region is aligned onto every other one first (those alignments
-are needed for the transforms anyway); the remaining pairs follow in blocks of
-``2 * n_jobs`` and the check stops at the first pair above the bound, so a
-false hypothesis usually costs a handful of ICP runs, not ``R (R - 1) / 2``.
+are needed for the transforms anyway), then the remaining pairs; both go in
+blocks of ``2 * n_jobs`` and the check stops after the block holding the first
+pair above the bound, so a false hypothesis usually costs a handful of ICP
+runs, not ``R (R - 1) / 2``.
 Every pair ``(i, j)``, ``i < j``, aligns region ``i`` onto region ``j``, as
 :func:`partsym.icp.icp_distance_matrix` does.
 
@@ -28,6 +29,7 @@ from typing import cast
 import numpy as np
 
 from partsym.constants import DELTA_SIM, ICP_RESTARTS
+from partsym.detect.merge import composed_alignment, region_transforms
 from partsym.errors import InputError
 from partsym.icp.align import Alignment, PreparedCloud, icp_align, prepare
 
@@ -54,8 +56,8 @@ class Verification:
         d_ICP between regions (symmetric, zero diagonal); NaN where not computed
         (a rejected hypothesis stops early).
     alignments : list of Alignment
-        ``R - 1`` alignments of region 0 onto regions 1..R-1 (empty unless the
-        first row was computed).
+        Region 0 onto regions ``1, 2, ...``: all ``R - 1`` for an accepted
+        hypothesis; as far as computed for a rejected one.
     """
 
     accepted: bool
@@ -80,6 +82,7 @@ def verify_regions(
     seed: int = 0,
     n_jobs: int = 2,
     pool: ThreadPoolExecutor | None = None,
+    compose_pairs: bool = False,
 ) -> Verification:
     """Accept or reject one hypothesis by the d_ICP between its regions.
 
@@ -99,6 +102,12 @@ def verify_regions(
         Threads for the ICP runs (when no ``pool`` is given).
     pool : ThreadPoolExecutor, optional
         Reuse one pool across many hypotheses.
+    compose_pairs : bool
+        Check a pair ``(i, j)``, ``0 < i < j``, first under the map the first
+        row implies, ``T_j T_i^-1``; where its Chamfer distance is within
+        ``delta_sim`` the pair passes with that value, an upper bound of its
+        d_ICP, and costs no ICP (:func:`_composed_pairs`). False: every pair by
+        ICP, the paper's rule.
 
     Returns
     -------
@@ -126,14 +135,19 @@ def verify_regions(
             i, j = pair
             return icp_align(prepared[i], prepared[j], restarts=restarts, seed=seed)
 
-        first = [(0, j) for j in range(1, n_regions)]
-        alignments = list(pool.map(align, first))
-        for (_, j), alignment in zip(first, alignments, strict=True):
-            pairwise[0, j] = pairwise[j, 0] = alignment.distance
-        if max(a.distance for a in alignments) > delta_sim:
-            return Verification(False, "d_icp above delta_sim", pairwise, alignments)
-        rest = [(i, j) for i in range(1, n_regions) for j in range(i + 1, n_regions)]
         block = 2 * workers
+        first = [(0, j) for j in range(1, n_regions)]
+        alignments: list[Alignment] = []
+        for start in range(0, len(first), block):
+            pairs = first[start : start + block]
+            for (_, j), alignment in zip(pairs, pool.map(align, pairs), strict=True):
+                pairwise[0, j] = pairwise[j, 0] = alignment.distance
+                alignments.append(alignment)
+            if np.nanmax(pairwise) > delta_sim:
+                return Verification(False, "d_icp above delta_sim", pairwise, alignments)
+        rest = [(i, j) for i in range(1, n_regions) for j in range(i + 1, n_regions)]
+        if compose_pairs:
+            rest = _composed_pairs(points, regions, prepared, alignments, rest, pairwise, delta_sim)
         for start in range(0, len(rest), block):
             pairs = rest[start : start + block]
             for (i, j), alignment in zip(pairs, pool.map(align, pairs), strict=True):
@@ -144,6 +158,39 @@ def verify_regions(
         if own_pool:
             pool.shutdown()
     return Verification(True, "accepted", pairwise, alignments)
+
+
+def _composed_pairs(
+    points: np.ndarray,
+    regions: list[np.ndarray],
+    prepared: list[PreparedCloud],
+    alignments: list[Alignment],
+    pairs: list[tuple[int, int]],
+    pairwise: np.ndarray,
+    delta_sim: float,
+) -> list[tuple[int, int]]:
+    """Fill ``pairwise`` for the pairs the first row's maps already prove; return the others.
+
+    Region ``i`` maps onto region ``j`` by ``T_j T_i^-1``, with ``T_k`` region 0
+    onto ``k``. d_ICP is a minimum over maps, so the Chamfer distance of the
+    normalised samples under that one map bounds it from above, and a bound
+    within ``delta_sim`` settles the pair as eq. 9 asks: two ICP-verified
+    copies of region 0 are copies of each other. Pairs whose bound is larger
+    (the composed map is off, or the copies are not alike) are left to ICP.
+    """
+    transforms = region_transforms(alignments)
+    inverses = np.linalg.inv(transforms)
+    left = []
+    for i, j in pairs:
+        bound = composed_alignment(
+            points, regions[i], regions[j], transforms[j] @ inverses[i],
+            prepared=(prepared[i], prepared[j]),
+        ).distance  # fmt: skip
+        if bound <= delta_sim:
+            pairwise[i, j] = pairwise[j, i] = bound
+        else:
+            left.append((i, j))
+    return left
 
 
 def split_regions(

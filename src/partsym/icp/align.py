@@ -131,15 +131,22 @@ class PreparedCloud:
     scale: float
     sample_indices: np.ndarray
     principal_axes: np.ndarray
-    _ordered: np.ndarray = field(repr=False)
-    _tree: tuple = field(repr=False)
-    _table: tuple = field(repr=False)
-    _fps_rows: np.ndarray = field(repr=False)
+    _search: tuple | None = field(default=None, repr=False)
 
     @property
     def kernel_args(self) -> tuple:
-        """``(points, tree, table, prefix)`` as the compiled kernels take them."""
-        return self._ordered, self._tree, self._table, self._fps_rows
+        """``(points, tree, table, prefix)`` as the compiled kernels take them.
+
+        Built on first use and kept: the candidate table costs most of a
+        :func:`prepare`, and a cloud that is only compared by its Chamfer
+        distance under a known map (merging, the growth bound) never needs it.
+        Two threads asking at once build the same arrays; either result is kept.
+        """
+        search = self._search
+        if search is None:
+            search = _search_structures(self.points)
+            object.__setattr__(self, "_search", search)
+        return search
 
 
 @dataclass(frozen=True)
@@ -252,6 +259,18 @@ def prepare(points: CloudLike, *, n_points: int = ICP_POINTS) -> PreparedCloud:
     # the cloud under similarity transforms, so a copy is sampled identically
     sample = farthest_point_sampling(cloud, min(n_points, len(cloud)), start=default_start(cloud))
     normalized, centre, scale = normalize(cloud[sample])
+    _, axes = np.linalg.eigh(normalized.T @ normalized)
+    return PreparedCloud(
+        points=normalized,
+        centre=np.asarray(centre, dtype=np.float64),
+        scale=float(scale),
+        sample_indices=sample,
+        principal_axes=axes,
+    )
+
+
+def _search_structures(normalized: np.ndarray) -> tuple:
+    """``(ordered points, k-d tree, cell table, FPS rows)`` of a prepared cloud's points."""
     ordered, order, tree = kernels.build_kdtree(normalized)
     fps_rows = np.empty(len(order), dtype=np.int64)
     fps_rows[order] = np.arange(len(order))  # row of `ordered` holding the k-th FPS sample
@@ -260,18 +279,7 @@ def prepare(points: CloudLike, *, n_points: int = ICP_POINTS) -> PreparedCloud:
     extent = float(np.max(normalized.max(axis=0) - normalized.min(axis=0)))
     cell_size = max(_CELL_SPACINGS * spacing, extent / _MAX_CELLS_PER_AXIS, 1e-9)
     table = kernels.build_cell_table(ordered, cell_size, _CELL_BAND)
-    _, axes = np.linalg.eigh(normalized.T @ normalized)
-    return PreparedCloud(
-        points=normalized,
-        centre=np.asarray(centre, dtype=np.float64),
-        scale=float(scale),
-        sample_indices=sample,
-        principal_axes=axes,
-        _ordered=ordered,
-        _tree=tree,
-        _table=table,
-        _fps_rows=fps_rows,
-    )
+    return ordered, tree, table, fps_rows
 
 
 def _random_rotation(rng: np.random.Generator) -> np.ndarray:

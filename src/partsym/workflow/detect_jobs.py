@@ -262,6 +262,7 @@ def grow_job(
                 transforms=np.stack(
                     [np.eye(4)] + [np.asarray(t["matrix4"]) for t in symmetry["transforms"]]
                 ),
+                normals=cloud.normals,
             )
             grown.append({"id": symmetry["id"], **growth_record(growth)})
         write_record(

@@ -81,6 +81,7 @@ STAGE_PARAMS: dict[str, Spec] = {
         "neighbourhood",
         "refine_epsilon",
         "delta_sim",
+        "compose_pairs",
         "max_regions",
         "split_rejected",
         "split_cover_iou",
