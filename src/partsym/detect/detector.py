@@ -219,7 +219,7 @@ def find_symmetries(
     hypotheses: list[Hypothesis] = merge_duplicates(joined)
     rejected: Counter[str] = Counter()
     split = {"hypotheses": 0, "groups": 0, "covered": 0}
-    symmetries = []
+    symmetries: list[Symmetry] = []
     bar = _progress_bar(len(hypotheses), "verify", progress)
     repeated = 0
     with ThreadPoolExecutor(max_workers=max(1, n_jobs)) as pool:

@@ -327,7 +327,8 @@ def consistent_points(
             )
     fill_radius = FILL_SPACINGS * tolerance / match_spacings
     claim = _CentreClaim(solver, graph, nodes, tree, tolerance, seed_label, normals, fill_radius)
-    label = claim(transforms, fallback=_fill(nodes, tree, label, transforms, fill_radius))
+    from_centre = claim(transforms)
+    label = from_centre if from_centre is not None else _fill(nodes, tree, label, transforms, fill_radius)
     label, transforms = _pin_by_partition(graph, nodes, claim, label, transforms)
     return label[solver.inverse], transforms
 
@@ -420,7 +421,6 @@ def _pin_by_partition(graph, nodes, claim, label, transforms):
     while claiming with them (``claim``, :class:`_CentreClaim`) covers at least
     :data:`PIN_MIN_GAIN` more of the cloud; at most :data:`PIN_ROUNDS` rounds.
     """
-    n_regions = len(transforms)
     for _ in range(PIN_ROUNDS):
         claimed = np.flatnonzero(label >= 0)
         _, _, source = dijkstra(
@@ -434,7 +434,7 @@ def _pin_by_partition(graph, nodes, claim, label, transforms):
         # the union first: where it pins the copies, the cells are not needed
         for refine in (_pin_union, _pin_cells):
             candidate = refine(nodes, cell, transforms)
-            relabelled = None if candidate is None else claim(candidate, fallback=None)
+            relabelled = None if candidate is None else claim(candidate)
             if relabelled is not None and np.count_nonzero(relabelled >= 0) >= needed:
                 best = (relabelled, candidate)
                 break
@@ -485,8 +485,8 @@ class _CentreClaim:
     transforms settled, region 0's centre node (the seed node nearest its
     centroid) and its images start the claiming instead, so every copy, seed
     points included, is an image of region 0. Calling it with transforms gives
-    the node labels, or ``fallback`` where the centre's images are not distinct
-    points on the shape.
+    the node labels (filled, :func:`_fill`), or None where the centre's images
+    are not distinct points on the shape.
     """
 
     def __init__(self, solver, graph, nodes, tree, tolerance, seed_label, normals, fill_radius):
@@ -501,11 +501,11 @@ class _CentreClaim:
         # the order from the centre does not depend on the transforms
         self.order = _claim_order(solver, graph, start, normals)
 
-    def __call__(self, transforms: np.ndarray, fallback: np.ndarray | None) -> np.ndarray | None:
+    def __call__(self, transforms: np.ndarray) -> np.ndarray | None:
         images = _images(self.nodes, self.tree, transforms, self.tolerance)
         targets = images[:, self.centre]
         if (targets < 0).any() or len({*targets.tolist(), self.centre}) < len(transforms):
-            return fallback
+            return None
         start = np.full(len(self.nodes), -1, dtype=np.int64)
         start[self.centre] = 0
         start[targets] = np.arange(1, len(transforms))
@@ -654,7 +654,8 @@ def grow_regions(
     def evaluate(step: int) -> bool:
         if step not in results:
             grown = _regions_at(field, regions, thresholds[step], label)
-            key = tuple(len(r) for r in grown)
+            # consistent step 0 holds the seeds, every later step claimed points
+            key = (step == 0, *(len(r) for r in grown))
             if step == 0 and initial_pairwise is not None:
                 pairwise = np.asarray(initial_pairwise, dtype=np.float64)
                 value = (float(np.nanmax(pairwise)), bool(np.isfinite(pairwise).all()), pairwise)
@@ -663,6 +664,7 @@ def grow_regions(
                 value = by_content[key]
             elif (
                 label is not None
+                and transforms is not None
                 and (bound := _bound(points, grown, transforms)).max() <= grow_delta
             ):
                 # d_ICP is a minimum over alignments: the distance under the

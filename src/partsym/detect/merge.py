@@ -743,10 +743,11 @@ def symmetry_group(alignments: Sequence[Alignment] | np.ndarray) -> dict[str, An
         ``copies`` and the per-transform ``transforms`` of
         :func:`describe_transform`.
     """
-    if isinstance(alignments, np.ndarray):
-        alignments = [_AffineMap(m) for m in alignments[1:]]  # type: ignore[misc]
-    described = [describe_transform(a) for a in alignments]  # type: ignore[arg-type]
-    result: dict[str, Any] = {"copies": len(alignments) + 1, "transforms": described}
+    maps: Sequence[Any] = (
+        [_AffineMap(m) for m in alignments[1:]] if isinstance(alignments, np.ndarray) else alignments
+    )
+    described = [describe_transform(a) for a in maps]
+    result: dict[str, Any] = {"copies": len(maps) + 1, "transforms": described}
     scales = [d["scale"] for d in described]
     if any(abs(s - 1) > SCALE_TOL for s in scales):
         return {**result, "kind": "scale", "scales": scales}

@@ -226,8 +226,10 @@ def _write_mesh_files(
     mesh = trimesh.Trimesh(vertices, faces, face_colors=rgba, process=False, validate=False)
     mesh.face_attributes["label"] = np.asarray(labels, dtype=np.int32)
     ply = stem.with_name(f"{stem.name}_mesh.ply")
+    encoded = mesh.export(file_type="ply", encoding="binary")
+    assert isinstance(encoded, bytes)  # binary PLY
     with atomic_path(ply) as tmp:
-        tmp.write_bytes(mesh.export(file_type="ply", encoding="binary"))
+        tmp.write_bytes(encoded)
     plain = trimesh.Trimesh(vertices, faces, process=False, validate=False)
     scene = trimesh.Scene()
     for value in np.unique(classes):
@@ -235,6 +237,7 @@ def _write_mesh_files(
         name = "outside" if value == 0 else f"region_{(value - 1) // 2}"
         name += "_grown" if value and value % 2 == 0 else ""
         part = plain.submesh([np.flatnonzero(classes == value)], append=True)
+        assert isinstance(part, trimesh.Trimesh)  # append=True: one mesh
         part.visual = trimesh.visual.TextureVisuals(
             material=PBRMaterial(
                 name=name,

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -235,7 +236,7 @@ def write_mesh_preview(
     width = len(views) * panel + legend_px
     height = rows * (panel + title_px) + (22 if footer else 0)
     page = np.full((height, width, 3), 255, dtype=np.uint8)
-    texts = []  # (x, y, text, size, colour, bold)
+    texts: list[tuple[int, int, str, int, tuple[int, int, int], bool]] = []  # x, y, text, size, colour, bold
     for row in range(rows):
         top = row * (panel + title_px)
         if total:
@@ -260,10 +261,10 @@ def write_mesh_preview(
         texts.append((8, height - 18, footer, 11, (70, 70, 70), False))
     image = Image.fromarray(page)
     draw = ImageDraw.Draw(image)
-    fonts: dict[tuple[int, bool], object] = {}
-    for x, y, text, size, colour, bold in texts:
+    fonts: dict[tuple[int, bool], Any] = {}
+    for x, y, text, size, fill, bold in texts:
         font = fonts.setdefault((size, bold), _font(size, bold))
-        draw.text((x, y), text, fill=colour, font=font)
+        draw.text((x, y), text, fill=fill, font=font)
     with atomic_path(path) as tmp:
         image.save(tmp, format="PNG")
 

@@ -150,7 +150,7 @@ def write_viewer(
     if vertices.ndim != 2 or vertices.shape[1] != 3 or not len(vertices):
         raise ValueError(f"vertices must be a non-empty (v, 3) array, got {vertices.shape}")
     is_mesh = faces is not None
-    n_items = len(faces) if is_mesh else len(vertices)
+    n_items = len(faces) if faces is not None else len(vertices)
     labels = np.asarray(labels, dtype=np.int64).reshape(-1, n_items)
     if detected is not None:
         detected = np.asarray(detected, dtype=bool).reshape(labels.shape)
@@ -193,8 +193,8 @@ def write_viewer(
         "title": title,
         "kind": "mesh" if is_mesh else "points",
         "positions": _b64((vertices - centre) / radius, "<f4"),
-        "faces": _b64(faces, "<u4") if is_mesh else None,
-        "count": int(len(faces) if is_mesh else len(vertices)),
+        "faces": _b64(faces, "<u4") if faces is not None else None,
+        "count": int(len(faces) if faces is not None else len(vertices)),
         "symmetries": symmetries,
         "note": note,
         "shading": {"ambient": AMBIENT, "diffuse": DIFFUSE, "light": list(LIGHT)},
