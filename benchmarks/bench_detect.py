@@ -101,6 +101,13 @@ KNOWN_HEAD = (
 def known_lines(row: dict) -> list[str]:
     """A ``--known`` row as table lines: one per expected symmetry."""
     lines = []
+    if not row["symmetries"]:  # a case without symmetry
+        lines.append(
+            f"{row['case']:<12} {0:>8} {'-':>6} {row['detected']:>4} {'-':>13} {'-':>13} "
+            f"{'yes' if row['passed'] else 'no':>4}  {'none':<11}"
+            + "".join(f" {row['seconds'][s]:7.1f}" for s in STAGES)
+            + f" {row['total_s']:7.1f}"
+        )
     for expected in row["symmetries"]:
         iou, cov = expected["iou"], expected["coverage"]
         lines.append(

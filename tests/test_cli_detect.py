@@ -57,7 +57,8 @@ def test_detect_writes_all_files_reproducibly(inputs, capsys, read_png):
             == 0
         )
         outputs.append(out)
-    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    printed = capsys.readouterr()
+    summary = json.loads(printed.out.strip().splitlines()[-1])
     first, second = ((o / "symmetries.json").read_bytes() for o in outputs)
     assert first == second
     record = json.loads(first)
@@ -67,6 +68,9 @@ def test_detect_writes_all_files_reproducibly(inputs, capsys, read_png):
     # two regions of ~1000 points, d_ICP 0.0037), so the per-symmetry files are written.
     symmetries = record["symmetries"]
     assert len(symmetries) >= 1 and summary["symmetries"] == len(symmetries)
+    # one line for the user on stderr, and the same in the JSON
+    assert summary["summary"].startswith(f"{len(symmetries)} symmetr")
+    assert f"pair.obj: {summary['summary']}" in printed.err
     for out in outputs:
         cloud = trimesh.load(out / "cloud.ply", process=False)
         assert len(cloud.vertices) == 2048
@@ -105,6 +109,22 @@ def test_detect_writes_all_files_reproducibly(inputs, capsys, read_png):
         assert np.max(symmetry["pairwise_d_icp"]) <= record["parameters"]["delta_sim"]
         sides = {frozenset(np.sign(points[np.asarray(r), 0]).tolist()) for r in symmetry["regions"]}
         assert sides == {frozenset({1.0}), frozenset({-1.0})}, "one region on each box"
+
+
+def test_a_shape_without_symmetry_says_so(tmp_path, capsys, read_png):
+    from partsym.datasets.known import blob
+
+    blob().mesh.export(tmp_path / "blob.obj")
+    out = tmp_path / "out"
+    args = ["-q", "detect", str(tmp_path / "blob.obj"), "-o", str(out), "--model", "descriptor"]
+    assert main([*args, "--points", "8192", "--centres", "64", "--sizes", "512", "1024"]) == 0
+    printed = capsys.readouterr()
+    summary = json.loads(printed.out.strip().splitlines()[-1])
+    assert summary["symmetries"] == 0 and summary["summary"].startswith("no symmetry found: ")
+    assert "hypotheses rejected" in summary["summary"] or "no cluster" in summary["summary"]
+    assert summary["summary"] in printed.err
+    assert json.loads((out / "symmetries.json").read_text())["symmetries"] == []
+    assert read_png(out / "preview.png").size[0] > 0 and (out / "index.html").exists()
 
 
 def test_split_flag_reaches_the_detection(inputs, capsys):

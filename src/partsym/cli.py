@@ -125,7 +125,7 @@ def _cmd_index(args: argparse.Namespace) -> int:
 
 def _cmd_detect(args: argparse.Namespace) -> int:
     from partsym.detect.detector import detect
-    from partsym.detect.output import write_detection
+    from partsym.detect.output import summary, write_detection
 
     # The run's log goes beside its outputs as well as to stderr.
     args.output.mkdir(parents=True, exist_ok=True)
@@ -145,10 +145,13 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         progress=not args.quiet,
     )
     written = write_detection(detection, args.output)
+    line = summary(detection)
+    print(f"partsym: {args.shape}: {line}", file=sys.stderr)
     print(
         json.dumps(
             {
                 "source": detection.cloud.meta.get("source"),
+                "summary": line,
                 "symmetries": len(detection.symmetries),
                 "regions": [len(s.regions) for s in detection.symmetries],
                 "counts": {k: v for k, v in detection.counts.items() if k != "centre_spacing"},

@@ -48,8 +48,12 @@ def _move(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     return points @ matrix[:3, :3].T + matrix[:3, 3]
 
 
+#: The cases with an expected symmetry (the blob has none).
+SYMMETRIC = [name for name in CASES if name != "blob"]
+
+
 # ------------------------------------------------------------------ ground truth
-@pytest.mark.parametrize("name", list(CASES))
+@pytest.mark.parametrize("name", SYMMETRIC)
 def test_pieces_are_disjoint_and_map_onto_each_other(cases, name):
     case = cases[name]
     expected = case.symmetries[0]
@@ -93,7 +97,26 @@ def test_meshes_are_outward_and_deterministic(cases, name):
     again = known_case(name)
     np.testing.assert_array_equal(again.shape.vertices, case.shape.vertices)
     np.testing.assert_array_equal(again.shape.faces, case.faces)
-    np.testing.assert_array_equal(again.symmetries[0].labels, case.symmetries[0].labels)
+    for ours, theirs in zip(again.symmetries, case.symmetries, strict=True):
+        np.testing.assert_array_equal(ours.labels, theirs.labels)
+
+
+def test_the_blob_has_no_mirror_or_turn_symmetry(cases):
+    """No reflection in a principal plane and no half turn about a principal axis
+    carries the blob onto itself (its bumps break the ellipsoid's symmetries)."""
+    blob = cases["blob"]
+    assert blob.symmetries == []
+    points, _ = trimesh.sample.sample_surface(blob.mesh, 4000, seed=0)
+    centred = points - points.mean(axis=0)
+    _, axes = np.linalg.eigh(centred.T @ centred)
+    extent = np.linalg.norm(centred, axis=1).max()
+    tree = cKDTree(centred)
+    for k in range(3):
+        mirror = np.eye(3) - 2 * np.outer(axes[:, k], axes[:, k])
+        half_turn = 2 * np.outer(axes[:, k], axes[:, k]) - np.eye(3)
+        for matrix in (mirror, half_turn):
+            gap = tree.query(centred @ matrix.T)[0]
+            assert np.quantile(gap, 0.9) > 0.05 * extent
 
 
 def test_volumes_and_areas_of_the_cube_and_the_bracket(cases):
@@ -291,6 +314,23 @@ def test_bracket_detection_passes(cases, small_detection):
     result = score.symmetries[0]
     assert score.passed, result.as_dict()
     assert result.found == 2 and result.iou.mean() >= 0.5
+
+
+def test_a_case_without_symmetry_passes_only_when_nothing_is_detected(cases):
+    blob = cases["blob"]
+    _, face = trimesh.sample.sample_surface(blob.mesh, 2000, seed=0)
+    cloud = SimpleNamespace(face=np.asarray(face))
+    empty = score_detection(SimpleNamespace(cloud=cloud, symmetries=[]), blob)
+    assert empty.passed and empty.detected == 0 and empty.criterion == "no symmetry detected"
+    halves = [np.arange(0, 1000), np.arange(1000, 2000)]
+    found = SimpleNamespace(regions=halves, growth=None, alignments=[])
+    assert not score_detection(SimpleNamespace(cloud=cloud, symmetries=[found]), blob).passed
+
+
+def test_blob_detection_finds_no_symmetry(cases, small_detection):
+    detection = small_detection("blob")
+    assert detection.symmetries == []
+    assert score_detection(detection, cases["blob"]).passed
 
 
 def test_cube_detection_is_scored(cases, small_detection):

@@ -294,12 +294,15 @@ def score_detection(detection: Any, case: KnownCase, *, grown: bool = True) -> C
         _score_expected(detection, expected, case.criterion, expected.labels[face], grown)
         for expected in case.symmetries
     ]
+    detected = len(detection.symmetries)
     return CaseScore(
         case=case.name,
-        criterion="; ".join(case.criterion.describe(e.n_pieces) for e in case.symmetries),
-        detected=len(detection.symmetries),
+        criterion="; ".join(case.criterion.describe(e.n_pieces) for e in case.symmetries)
+        or "no symmetry detected",
+        detected=detected,
         regions=[len(_regions(s, grown)) for s in detection.symmetries],
         symmetries=scores,
         grown=grown,
-        passed=all(s.passed for s in scores),
+        # a case without symmetry passes when nothing is reported
+        passed=all(s.passed for s in scores) if case.symmetries else detected == 0,
     )

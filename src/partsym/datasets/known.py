@@ -55,6 +55,7 @@ __all__ = [
     "Criterion",
     "ExpectedSymmetry",
     "KnownCase",
+    "blob",
     "bracket",
     "cube",
     "fence",
@@ -189,7 +190,8 @@ class KnownCase:
     shape : Shape
         Cleaned; ``face_part`` holds the semantic part per face.
     symmetries : list of ExpectedSymmetry
-        Each with labels over ``shape.faces``.
+        Each with labels over ``shape.faces``; empty for a shape without
+        symmetry, which passes when nothing is detected.
     criterion : Criterion
         Applied to every expected symmetry.
     """
@@ -608,6 +610,43 @@ def fence(pickets: int = 6, cell: float = 0.04) -> KnownCase:
                     transforms, Criterion(min_mean_iou=MEAN_IOU))  # fmt: skip
 
 
+def blob(bumps: int = 60, subdivisions: int = 5, seed: int = 7) -> KnownCase:
+    """A lumpy blob with no symmetry: a detection should report none.
+
+    A stretched icosphere (axes 1, 0.8, 1.3) whose radius carries ``bumps``
+    Gaussian bumps and dents (heights 0.1-0.3, widths 0.1-0.35) at random
+    directions: no two patches of it are alike within ``delta_sim``, and the
+    bumps break the ellipsoid's mirror planes. The pass criterion is no symmetry
+    at all (:attr:`KnownCase.symmetries` is empty).
+
+    Parameters
+    ----------
+    bumps : int
+    subdivisions : int
+        Of the icosphere (5: 20480 triangles).
+    seed : int
+        Places the bumps.
+    """
+    rng = np.random.default_rng(seed)
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
+    vertices = np.asarray(sphere.vertices, dtype=np.float64)
+    directions = rng.normal(size=(bumps, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    heights = rng.uniform(0.1, 0.3, bumps) * rng.choice([-1.0, 1.0], bumps)
+    widths = rng.uniform(0.1, 0.35, bumps)
+    radius = 1.0 + np.sum(
+        heights * np.exp(-((vertices[:, None, :] - directions) ** 2).sum(axis=2) / (2 * widths**2)),
+        axis=1,
+    )
+    vertices = vertices * radius[:, None] * np.array([1.0, 0.8, 1.3])
+    faces = np.asarray(sphere.faces)
+    shape = shape_from_arrays(
+        vertices, faces, face_part=np.zeros(len(faces), dtype=np.int32),
+        part_names=["blob"], part_ids=[0], source="known:blob",
+    )  # fmt: skip
+    return KnownCase("blob", f"a lumpy blob ({bumps} bumps), no symmetry", shape, [])
+
+
 #: Every case by name, built with its defaults by :func:`known_case`.
 CASES: dict[str, Callable[[], KnownCase]] = {
     "cube": cube,
@@ -616,6 +655,7 @@ CASES: dict[str, Callable[[], KnownCase]] = {
     "bracket": bracket,
     "scaled_pair": scaled_pair,
     "fence": fence,
+    "blob": blob,
 }
 
 

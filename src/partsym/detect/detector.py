@@ -374,21 +374,30 @@ def grow_symmetries(
     """
     params = detection_params(params)
     bar = _progress_bar(len(symmetries), "grow", progress)
+
+    def grow(symmetry: Symmetry) -> Growth:
+        # each symmetry on its own thread, its ICP runs (rare: the bound usually
+        # settles a growth) in that thread, so no worker waits on the pool it holds
+        return grow_regions(
+            solver,
+            symmetry.regions,
+            steps=int(params["grow_steps"]),
+            grow_delta=float(params["grow_delta"]),
+            search=search,
+            initial_pairwise=symmetry.pairwise,
+            seed=int(params["seed"]),
+            n_jobs=1,
+            method=str(params["grow_method"]),
+            transforms=region_transforms(symmetry.alignments),
+            normals=normals,
+        )
+
+    # symmetries grow independently (read-only solver; NumPy, SciPy and the
+    # compiled claiming release the GIL), in order, so the result does not
+    # depend on n_jobs
     with ThreadPoolExecutor(max_workers=max(1, n_jobs)) as pool:
-        for symmetry in symmetries:
-            symmetry.growth = grow_regions(
-                solver,
-                symmetry.regions,
-                steps=int(params["grow_steps"]),
-                grow_delta=float(params["grow_delta"]),
-                search=search,
-                initial_pairwise=symmetry.pairwise,
-                seed=int(params["seed"]),
-                pool=pool,
-                method=str(params["grow_method"]),
-                transforms=region_transforms(symmetry.alignments),
-                normals=normals,
-            )
+        for symmetry, growth in zip(symmetries, pool.map(grow, symmetries), strict=True):
+            symmetry.growth = growth
             bar.update(1)
     bar.close()
     return symmetries

@@ -254,6 +254,29 @@ def _write_mesh_files(
     return [ply, glb]
 
 
+def summary(detection: Detection) -> str:
+    """One line for the user: what was found, or why nothing was.
+
+    e.g. ``1 symmetry: 6 regions`` or ``no symmetry found: 3 clusters, 3
+    hypotheses rejected (single region 2, d_icp above delta_sim 1)``.
+    """
+    symmetries = detection.symmetries
+    if symmetries:
+        sizes = ", ".join(
+            str(len(s.growth.regions if s.growth is not None else s.regions)) for s in symmetries
+        )
+        noun = "symmetry" if len(symmetries) == 1 else "symmetries"
+        return f"{len(symmetries)} {noun}: {sizes} regions"
+    counts = detection.counts
+    if not counts.get("clusters"):
+        return "no symmetry found: no patches clustered together (HDBSCAN found no cluster)"
+    reasons = ", ".join(f"{k} {v}" for k, v in counts.get("rejected", {}).items() if v)
+    return (
+        f"no symmetry found: {counts['clusters']} clusters, {counts['hypotheses']} "
+        f"hypotheses rejected ({reasons or 'none verified'})"
+    )
+
+
 def _title(record: dict) -> str:
     return (
         f"symmetry {record['id']}: {len(record['regions'])} regions, {record['group']['kind']}, "

@@ -36,7 +36,10 @@ not depend on ``n_jobs``.
 
 from __future__ import annotations
 
+import hashlib
 import math
+import threading
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -230,6 +233,38 @@ def _validated(points: np.ndarray) -> np.ndarray:
     return array
 
 
+class _SampleCache:
+    """Farthest-point samples of the clouds :func:`prepare` saw lately, by content.
+
+    Detection prepares the same regions again and again (verification, merging,
+    orbit completion, the growth bound), and the sampling is most of a
+    preparation that needs no search structures. Keyed by a digest of the
+    coordinates, so a hit is the same input; a bounded LRU of index arrays
+    (4 KiB each).
+    """
+
+    def __init__(self, size: int):
+        self.size = size
+        self.entries: OrderedDict[tuple[bytes, int], np.ndarray] = OrderedDict()
+        self.lock = threading.Lock()
+
+    def get(self, key: tuple[bytes, int]) -> np.ndarray | None:
+        with self.lock:
+            found = self.entries.get(key)
+            if found is not None:
+                self.entries.move_to_end(key)
+            return found
+
+    def put(self, key: tuple[bytes, int], sample: np.ndarray) -> None:
+        with self.lock:
+            self.entries[key] = sample
+            while len(self.entries) > self.size:
+                self.entries.popitem(last=False)
+
+
+_SAMPLES = _SampleCache(4096)
+
+
 def prepare(points: CloudLike, *, n_points: int = ICP_POINTS) -> PreparedCloud:
     """Sample, normalise and index a cloud for d_ICP.
 
@@ -254,10 +289,22 @@ def prepare(points: CloudLike, *, n_points: int = ICP_POINTS) -> PreparedCloud:
         return points
     if n_points < 3:
         raise ValueError(f"n_points must be at least 3, got {n_points}")
-    cloud = _validated(points)
-    # start from the point farthest from the centroid: the sample then moves with
-    # the cloud under similarity transforms, so a copy is sampled identically
-    sample = farthest_point_sampling(cloud, min(n_points, len(cloud)), start=default_start(cloud))
+    array = np.asarray(points)
+    key = None
+    if array.ndim == 2 and array.shape[1] == 3 and np.issubdtype(array.dtype, np.floating):
+        cloud = array.astype(np.float64, copy=False)
+        key = (hashlib.blake2b(np.ascontiguousarray(cloud).data, digest_size=16).digest(), n_points)
+    sample = None if key is None else _SAMPLES.get(key)
+    if sample is None:
+        cloud = _validated(points)
+        # start from the point farthest from the centroid: the sample then moves with
+        # the cloud under similarity transforms, so a copy is sampled identically
+        sample = farthest_point_sampling(
+            cloud, min(n_points, len(cloud)), start=default_start(cloud)
+        )
+        sample.flags.writeable = False  # shared by later hits
+        if key is not None:
+            _SAMPLES.put(key, sample)
     normalized, centre, scale = normalize(cloud[sample])
     _, axes = np.linalg.eigh(normalized.T @ normalized)
     return PreparedCloud(

@@ -27,6 +27,9 @@ LEAF_SIZE = 8
 STACK_DEPTH = 64  # far more than the depth of a tree over a few thousand points
 
 
+TABLE_BLOCK = 3  # cells per block edge in build_cell_table (see there)
+
+
 def build_kdtree(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
     """Build a k-d tree with bounding boxes over a small cloud.
 
@@ -209,54 +212,88 @@ def build_cell_table(points, cell_size, band):
                         for k in range(max(iz - band, 0), min(iz + band, nz - 1) + 1):
                             grown[ix, iy, k] = True
         mask = grown
+    # Cells are handled in blocks of TABLE_BLOCK^3: one scan of all points per block
+    # keeps the points that can matter to any of its cells, and each cell scans
+    # only those (the scan of every point per cell was most of prepare's time).
+    # With b the block centre and R its half-diagonal, a cell c of the block has
+    # |c - b| <= R, so its nearest distance d_c <= d_b + R, and each of its
+    # candidates p (|p - c| <= d_c + reach) has |p - b| <= d_b + 2R + reach.
     n_cells = nx * ny * nz
-    limits = np.full(n_cells, -1.0)
+    cell_start = np.zeros(n_cells + 1, np.int32)
     counts = np.zeros(n_cells, np.int64)
+    block = TABLE_BLOCK
     reach = np.sqrt(3.0) * cell_size  # twice the half-diagonal
+    block_half = 0.5 * np.sqrt(3.0) * block * cell_size
+    kept = np.empty(n, np.int64)
     dist2 = np.empty(n)
-    for ix in range(nx):
-        for iy in range(ny):
-            for iz in range(nz):
-                if not mask[ix, iy, iz]:
+    total = 0
+    lists = np.empty(max(16 * n, 64), np.int32)
+    list_start = np.full(n_cells, -1, np.int64)
+    for bx in range(0, nx, block):
+        for by in range(0, ny, block):
+            for bz in range(0, nz, block):
+                ex, ey, ez = min(bx + block, nx), min(by + block, ny), min(bz + block, nz)
+                occupied = False
+                for ix in range(bx, ex):
+                    for iy in range(by, ey):
+                        for iz in range(bz, ez):
+                            if mask[ix, iy, iz]:
+                                occupied = True
+                if not occupied:
                     continue
-                cx = lo[0] + (ix + 0.5) * cell_size
-                cy = lo[1] + (iy + 0.5) * cell_size
-                cz = lo[2] + (iz + 0.5) * cell_size
+                cx = lo[0] + 0.5 * (bx + ex) * cell_size
+                cy = lo[1] + 0.5 * (by + ey) * cell_size
+                cz = lo[2] + 0.5 * (bz + ez) * cell_size
                 nearest2 = np.inf
                 for p in range(n):
                     d2 = (xs[p] - cx) ** 2 + (ys[p] - cy) ** 2 + (zs[p] - cz) ** 2
                     dist2[p] = d2
                     nearest2 = min(nearest2, d2)
-                # a relative slack keeps rounding from dropping the true answer
-                limit = (np.sqrt(nearest2) + reach) ** 2 * (1.0 + 1e-9)
-                count = 0
-                for p in range(n):
-                    if dist2[p] <= limit:
-                        count += 1
-                cell = (ix * ny + iy) * nz + iz
-                limits[cell] = limit
-                counts[cell] = count
-    cell_start = np.zeros(n_cells + 1, np.int32)
-    total = 0
+                bound = (np.sqrt(nearest2) + 2.0 * block_half + reach) ** 2 * (1.0 + 1e-6)
+                n_kept = 0
+                for p in range(n):  # ascending, so each cell's list is too
+                    if dist2[p] <= bound:
+                        kept[n_kept] = p
+                        n_kept += 1
+                for ix in range(bx, ex):
+                    for iy in range(by, ey):
+                        for iz in range(bz, ez):
+                            if not mask[ix, iy, iz]:
+                                continue
+                            qx = lo[0] + (ix + 0.5) * cell_size
+                            qy = lo[1] + (iy + 0.5) * cell_size
+                            qz = lo[2] + (iz + 0.5) * cell_size
+                            cell_nearest2 = np.inf
+                            for k in range(n_kept):
+                                p = kept[k]
+                                d2 = (xs[p] - qx) ** 2 + (ys[p] - qy) ** 2 + (zs[p] - qz) ** 2
+                                dist2[k] = d2
+                                cell_nearest2 = min(cell_nearest2, d2)
+                            # a relative slack keeps rounding from dropping the true answer
+                            limit = (np.sqrt(cell_nearest2) + reach) ** 2 * (1.0 + 1e-9)
+                            if total + n_kept > lists.shape[0]:
+                                grown_lists = np.empty(2 * (total + n_kept), np.int32)
+                                grown_lists[:total] = lists[:total]
+                                lists = grown_lists
+                            cell = (ix * ny + iy) * nz + iz
+                            list_start[cell] = total
+                            count = 0
+                            for k in range(n_kept):
+                                if dist2[k] <= limit:
+                                    lists[total + count] = kept[k]
+                                    count += 1
+                            counts[cell] = count
+                            total += count
+    # lay the lists out in flat cell order
+    running = 0
     for cell in range(n_cells):
-        total += counts[cell]
-        cell_start[cell + 1] = total
-    candidates = np.empty(total, np.int32)
-    for ix in range(nx):
-        for iy in range(ny):
-            for iz in range(nz):
-                cell = (ix * ny + iy) * nz + iz
-                if limits[cell] < 0.0:
-                    continue
-                cx = lo[0] + (ix + 0.5) * cell_size
-                cy = lo[1] + (iy + 0.5) * cell_size
-                cz = lo[2] + (iz + 0.5) * cell_size
-                fill = cell_start[cell]
-                for p in range(n):
-                    d2 = (xs[p] - cx) ** 2 + (ys[p] - cy) ** 2 + (zs[p] - cz) ** 2
-                    if d2 <= limits[cell]:
-                        candidates[fill] = p
-                        fill += 1
+        running += counts[cell]
+        cell_start[cell + 1] = running
+    candidates = np.empty(running, np.int32)
+    for cell in range(n_cells):
+        if counts[cell]:
+            source = list_start[cell]
+            candidates[cell_start[cell] : cell_start[cell + 1]] = lists[source : source + counts[cell]]
     frame = np.array([lo[0], lo[1], lo[2], 1.0 / cell_size])
     return frame, dims, cell_start, candidates
 
