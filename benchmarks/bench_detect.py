@@ -19,8 +19,17 @@ per case: expected pieces, regions found, per-piece IoU and coverage, pass, and
 seconds per stage. It exits 0 whatever passes: it measures, the CI test
 (``tests/detect/test_known.py``) asserts.
 
+``--timing`` measures what a user waits for: ``partsym detect`` end to end
+(detection and every output file, the preview and viewer included) on the known
+cube (3072 triangles) and a 50,000-triangle gear (``gear(cell=0.027)``) at the
+default scale, each run twice in the same process: with the paper's rules
+(``grow_method: paper``, no merging, no composed pairs, no selection) and with
+the defaults. It prints seconds per stage, the totals and their ratio. Targets:
+the cube <= 15 s, the 50k-triangle mesh <= 60 s, on two cores.
+
 Usage::
 
+    python benchmarks/bench_detect.py --timing [--json timing.json]
     python benchmarks/bench_detect.py --scale default
     python benchmarks/bench_detect.py --scale paper
     python benchmarks/bench_detect.py --scale both --json out.json
@@ -40,6 +49,8 @@ SCALES = {
     "paper": {"n_points": 2**16, "n_centres": 2**11, "sizes": (512, 1024, 2048, 4096, 8192)},
 }
 STAGES = ("sample", "patches", "embed", "cluster", "verify", "grow")
+#: The paper's rules where partsym has its own (``--timing``'s baseline).
+PAPER_RULES = {"grow_method": "paper", "merge": False, "compose_pairs": False, "select": False}
 
 
 def chair_folder(root: Path) -> Path:
@@ -91,6 +102,60 @@ def run_known(scale: str, model, name: str, n_jobs: int) -> dict:
     }
 
 
+def timing_shapes() -> dict:
+    """The ``--timing`` inputs: the known cube and a 50,000-triangle gear."""
+    from partsym.datasets.known import cube, gear
+
+    return {"cube": cube().shape, "gear 50k": gear(cell=0.027).shape}
+
+
+def run_timing(name: str, shape, rules: str, model, n_jobs: int) -> dict:
+    """``partsym detect`` end to end (detection and all output files), timed per stage."""
+    from partsym.detect.detector import detect
+    from partsym.detect.output import summary, write_detection
+
+    params = dict(PAPER_RULES) if rules == "paper" else None
+    started = time.perf_counter()
+    detection = detect(shape, model=model, n_jobs=n_jobs, seed=0, params=params, **SCALES["default"])
+    detected = time.perf_counter()
+    with tempfile.TemporaryDirectory() as out:
+        write_detection(detection, Path(out))
+    finished = time.perf_counter()
+    return {
+        "shape": name,
+        "triangles": 0 if shape.faces is None else int(len(shape.faces)),
+        "rules": rules,
+        "seconds": {
+            **{stage: round(detection.timings.get(stage, 0.0), 2) for stage in STAGES},
+            "write": round(finished - detected, 2),
+        },
+        "total_s": round(finished - started, 2),
+        "summary": summary(detection),
+    }
+
+
+def timing(model, n_jobs: int) -> list[dict]:
+    """Rows of ``--timing``, printed as they come."""
+    columns = (*STAGES, "write", "total")
+    print(f"{'shape':<9} {'triangles':>9} {'rules':<8}" + "".join(f" {c:>7}" for c in columns)
+          + "  found")  # fmt: skip
+    rows = []
+    for name, shape in timing_shapes().items():
+        pair = []
+        for rules in ("paper", "default"):
+            row = run_timing(name, shape, rules, model, n_jobs)
+            pair.append(row)
+            print(
+                f"{name:<9} {row['triangles']:>9} {rules:<8}"
+                + "".join(f" {row['seconds'][s]:7.1f}" for s in (*STAGES, "write"))
+                + f" {row['total_s']:7.1f}  {row['summary']}",
+                flush=True,
+            )
+        print(f"{name}: default / paper rules total = {pair[1]['total_s'] / pair[0]['total_s']:.2f}")
+        rows += pair
+    return rows
+
+
 KNOWN_HEAD = (
     f"{'case':<12} {'expected':>8} {'found':>6} {'sym':>4} {'IoU mean/min':>13} "
     f"{'cov mean/min':>13} {'pass':>4}  {'kind':<11}"
@@ -138,6 +203,11 @@ def main() -> None:
         "--known", action="store_true", help="run the known-answer cases and score them"
     )
     parser.add_argument(
+        "--timing",
+        action="store_true",
+        help="partsym detect end to end on the cube and a 50k-triangle mesh, paper rules vs defaults",
+    )
+    parser.add_argument(
         "--case",
         choices=list(CASES),
         action="append",
@@ -147,6 +217,13 @@ def main() -> None:
     scales = ["default", "paper"] if args.scale == "both" else [args.scale]
     if args.case and not args.known:
         parser.error("--case needs --known")
+    if args.timing:
+        from partsym.constants import DEFAULT_MODEL
+
+        rows = timing(args.model or DEFAULT_MODEL, args.jobs)
+        if args.json:
+            args.json.write_text(json.dumps(rows, indent=2))
+        return
     if args.known:
         from partsym.constants import DEFAULT_MODEL
 

@@ -49,7 +49,7 @@ COMMAND_START = re.compile(
 
 #: Doc commands not run here, by regular expression, with the reason.
 UNCHECKED = {
-    r"^snakemake --unlock$": "removes the working directory's locks (would break a running job)",
+    r"^(\.venv/bin/)?snakemake --unlock\b": "removes the working directory's locks (would break a running job)",
     r"^snakemake --lint$": "run by `make lint`",
     r"^snakemake --executor slurm-jobstep$": "what the SLURM executor runs inside a job",
     r"--configfile config/partnet\.yaml": "needs a PartNet copy (README shows the overlay)",

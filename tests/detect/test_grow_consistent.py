@@ -243,3 +243,49 @@ def test_a_missing_tooth_is_completed_from_the_composed_rotations(gear_cloud):
     # a complete symmetry gains nothing (every composition lands on an existing tooth)
     (same,), none = complete_orbits(points, [completed], delta_sim=0.005)
     assert none == 0 and same is completed
+
+
+def _turn(degrees: float) -> np.ndarray:
+    m = np.eye(4)
+    c, s = np.cos(np.radians(degrees)), np.sin(np.radians(degrees))
+    m[:2, :2] = [[c, -s], [s, c]]
+    return m
+
+
+@pytest.mark.parametrize("order", [(0, 1, 2), (2, 1, 0), (1, 2, 0), (2, 0, 1)])
+def test_selection_reports_a_gears_teeth_not_half_teeth_or_quarters(order):
+    """One surface, three descriptions: 16 half-teeth (its mirror planes), 8 teeth,
+    4 quarters cut through a tooth. The teeth are reported, whatever the order, and
+    although the quarters cover the most (they rank first: the others leave the bore
+    and the inner body out) and cut across the teeth."""
+    from types import SimpleNamespace
+
+    from partsym.datasets.known import gear
+
+    mesh = gear().mesh
+    points, face = trimesh.sample.sample_surface(mesh, 8000, seed=0)
+    normals = np.asarray(mesh.face_normals[face])
+    angle = np.degrees(np.arctan2(points[:, 1], points[:, 0]))  # tooth k centred at 45 k
+    tooth = np.round(angle / 45.0).astype(int) % 8
+    offset = angle - 45.0 * np.round(angle / 45.0)  # from the tooth's centre line
+    half = 2 * tooth + (offset > 0)
+    quarter = np.floor(np.mod(angle, 360.0) / 90.0).astype(int)  # cuts teeth 0, 2, 4, 6
+    mirror = np.diag([1.0, -1.0, 1.0, 1.0])  # swaps the halves of tooth 0
+    # half 0 is (-22.5, 0) of tooth 0: onto 2k by a turn, onto 2k + 1 by mirror and turn
+    half_maps = np.stack([_turn(45 * (k // 2)) @ (mirror if k % 2 else np.eye(4)) for k in range(16)])
+    descriptions = [
+        (half, half_maps),
+        (tooth, np.stack([_turn(45 * k) for k in range(8)])),
+        (quarter, np.stack([_turn(90 * k) for k in range(4)])),
+    ]
+    bore = np.linalg.norm(points[:, :2], axis=1) < 0.6
+    symmetries = []
+    for index in order:
+        label, maps = descriptions[index]
+        label = np.where(bore & (index < 2), -1, label)
+        regions = [np.flatnonzero(label == k) for k in range(len(maps))]
+        symmetries.append(SimpleNamespace(
+            regions=regions, alignments=[], growth=SimpleNamespace(regions=regions, transforms=maps)
+        ))  # fmt: skip
+    kept, explained = select_symmetries(points, normals, symmetries)
+    assert explained == 2 and len(kept) == 1 and len(kept[0].regions) == 8

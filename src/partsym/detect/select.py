@@ -25,10 +25,13 @@ least :data:`INSIDE` of the kept grown points onto themselves, within
 group). A chair's legs are not 80 % inside its mirror halves once grown, and
 their translations do not map the chair onto itself, so the legs stay next to
 the halves; copies at different scales only are kept unless they cut across.
-Where the explained symmetry has fewer copies and each copy of the kept one lies
-in one of them (share :data:`PURE`), it takes the kept one's place: the same
-surface in fewer, larger copies (a gear's eight teeth rather than the sixteen
-half-teeth that its mirror planes also make copies).
+An explained symmetry takes the kept one's place where it describes the same
+surface in the copies a person names (:func:`_prefer_candidate`): fewer, larger
+copies when each is a union of the kept copies that a symmetry of its own swaps
+(a gear's eight teeth rather than the sixteen half-teeth that its mirror planes
+also make copies); more, smaller copies when its maps include the kept ones and
+its copies are not such halves (the teeth rather than four quarters of the gear,
+related by turns by a tooth that move a quarter off itself).
 """
 
 from __future__ import annotations
@@ -140,12 +143,83 @@ def select_symmetries(
         if not by:
             kept.append(i)
             continue
-        # the same surface in fewer, larger copies, each a union of the kept one's
-        # copies (a gear's teeth over the half-teeth of its mirror planes): keep those
+        # the same surface in copies that are unions of the other's: keep the copies
+        # a person names (module notes; _split_by_own_symmetry)
         k = by[0]
-        if labels[i].max() < labels[k].max() and _purity(labels[i], labels[k]) >= PURE:
+        if _prefer_candidate(points, labels[i], labels[k], symmetries[i], symmetries[k], tolerance):
             kept[kept.index(k)] = i
     return [symmetries[i] for i in kept], len(symmetries) - len(kept)
+
+
+def _prefer_candidate(points, candidate, kept, candidate_symmetry, kept_symmetry, tolerance) -> bool:
+    """Whether an explained candidate should take the kept symmetry's place.
+
+    Between two descriptions of one surface, the copies a person names: the
+    coarser one when its copies are unions of the finer ones (share
+    :data:`PURE`) that split each of them along its own symmetry (teeth over
+    half-teeth); the finer one when its maps include the coarser one's (a
+    subgroup: a gear's turns by a quarter among its turns by a tooth) and its
+    copies do not split the coarser ones so (teeth over quarters, however the
+    quarters are cut).
+    """
+    if candidate.max() == kept.max():
+        return False
+    if candidate.max() < kept.max():  # the candidate is coarser
+        return _purity(candidate, kept) >= PURE and _split_by_own_symmetry(
+            points, candidate, kept, _transforms(kept_symmetry), tolerance
+        )
+    return _maps_include(
+        points, _transforms(candidate_symmetry), _transforms(kept_symmetry), tolerance
+    ) and not _split_by_own_symmetry(
+        points, kept, candidate, _transforms(candidate_symmetry), tolerance
+    )
+
+
+def _maps_include(points, larger, smaller, tolerance) -> bool:
+    """Whether every map of ``smaller`` (region 0 onto each copy) is one between copies of ``larger``.
+
+    Maps are compared by how they move 64 points spread over the shape (within
+    ``tolerance``): ``T_j`` of ``smaller`` must match some ``T_b T_a^-1`` of ``larger``.
+    """
+    probe = points[:: max(1, len(points) // 64)]
+    inverses = np.linalg.inv(larger)
+    between = [larger[b] @ inverses[a] for a in range(len(larger)) for b in range(len(larger))]
+    moved = np.stack([probe @ m[:3, :3].T + m[:3, 3] for m in between])  # (M, p, 3)
+    for m in smaller[1:]:
+        target = probe @ m[:3, :3].T + m[:3, 3]
+        if np.linalg.norm(moved - target, axis=2).max(axis=1).min() > tolerance:
+            return False
+    return True
+
+
+def _split_by_own_symmetry(
+    points: np.ndarray,
+    coarse: np.ndarray,
+    fine: np.ndarray,
+    fine_transforms: np.ndarray,
+    tolerance: float,
+) -> bool:
+    """Whether the fine copies inside coarse copy 0 are its halves under its own symmetry.
+
+    A gear's tooth is the union of two half-teeth that its mirror plane swaps, and
+    that mirror carries the tooth onto itself: the half-teeth split a copy along a
+    symmetry of the copy, and the tooth is the piece to report. A quarter of the
+    gear is the union of two teeth too, but the turn by one tooth that carries one
+    onto the other moves the quarter half off itself: the teeth are the copies,
+    the quarters only groups of them. Checked on coarse copy 0 and the two fine
+    copies with most points in it: the map between those (``T_b T_a^-1``) must
+    carry :data:`INSIDE` of the coarse copy's points onto it, within ``tolerance``.
+    """
+    copy = coarse == 0
+    owners = fine[copy]
+    counts = np.bincount(owners[owners >= 0], minlength=int(fine.max()) + 1)
+    if np.count_nonzero(counts) < 2:
+        return False
+    a, b = np.argsort(-counts, kind="stable")[:2]
+    m = fine_transforms[b] @ np.linalg.inv(fine_transforms[a])
+    area = points[copy]
+    distance, _ = cKDTree(area).query(area @ m[:3, :3].T + m[:3, 3], distance_upper_bound=tolerance)
+    return bool(np.mean(np.isfinite(distance)) >= INSIDE)
 
 
 def _regions(label: np.ndarray) -> list[np.ndarray]:
