@@ -340,7 +340,7 @@ ORBIT_REFINE_ITERATIONS = 10
 
 
 #: Points of region 0 that refine a composed transform (an even stride through it).
-ORBIT_REFINE_POINTS = 1024
+ORBIT_REFINE_POINTS = 256
 
 
 def _refine_on_cloud(points, tree, base, m):

@@ -6,10 +6,10 @@ regions, or when the largest d_ICP between two of its regions exceeds
 map its first region onto each other one (:func:`partsym.icp.icp_align`).
 
 Cost: the first region is aligned onto every other one first (those alignments
-are needed for the transforms anyway), then the remaining pairs; both go in
-blocks of ``2 * n_jobs`` and the check stops after the block holding the first
-pair above the bound, so a false hypothesis usually costs a handful of ICP
-runs, not ``R (R - 1) / 2``.
+are needed for the transforms anyway), ``n_jobs`` pairs at a time, then the
+remaining pairs in blocks of ``2 * n_jobs``; the check stops after the block
+holding the first pair above the bound, so a false hypothesis usually costs a
+handful of ICP runs, not ``R (R - 1) / 2``.
 Every pair ``(i, j)``, ``i < j``, aligns region ``i`` onto region ``j``, as
 :func:`partsym.icp.icp_distance_matrix` does.
 
@@ -135,16 +135,17 @@ def verify_regions(
             i, j = pair
             return icp_align(prepared[i], prepared[j], restarts=restarts, seed=seed)
 
-        block = 2 * workers
         first = [(0, j) for j in range(1, n_regions)]
         alignments: list[Alignment] = []
-        for start in range(0, len(first), block):
-            pairs = first[start : start + block]
+        # one pair per worker at a time: a false hypothesis usually fails its first pairs
+        for start in range(0, len(first), workers):
+            pairs = first[start : start + workers]
             for (_, j), alignment in zip(pairs, pool.map(align, pairs), strict=True):
                 pairwise[0, j] = pairwise[j, 0] = alignment.distance
                 alignments.append(alignment)
             if np.nanmax(pairwise) > delta_sim:
                 return Verification(False, "d_icp above delta_sim", pairwise, alignments)
+        block = 2 * workers
         rest = [(i, j) for i in range(1, n_regions) for j in range(i + 1, n_regions)]
         if compose_pairs:
             rest = _composed_pairs(points, regions, prepared, alignments, rest, pairwise, delta_sim)

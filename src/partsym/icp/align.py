@@ -212,6 +212,19 @@ class Alignment:
 CloudLike = np.ndarray | PreparedCloud
 
 
+def _distinct_up_to_3(array: np.ndarray) -> int:
+    """How many distinct rows ``array`` has, counting no further than 3 (O(n), no sort)."""
+    if not len(array):
+        return 0
+    first = array[0]
+    other = np.flatnonzero(np.any(array != first, axis=1))
+    if not len(other):
+        return 1
+    second = array[other[0]]
+    third = np.any(array[other] != second, axis=1)
+    return 3 if third.any() else 2
+
+
 def _validated(points: np.ndarray) -> np.ndarray:
     """The cloud as float64 (n, 3), or :class:`InputError` saying what is wrong."""
     array = np.asarray(points)
@@ -222,7 +235,7 @@ def _validated(points: np.ndarray) -> np.ndarray:
     array = array.astype(np.float64, copy=False)
     if not np.isfinite(array).all():
         raise InputError(None, "point cloud contains NaN or infinite coordinates")
-    distinct = len(np.unique(array, axis=0))
+    distinct = _distinct_up_to_3(array)
     if distinct < 3:
         raise InputError(
             None, f"point cloud has {distinct} distinct points; d_ICP needs at least 3"
