@@ -16,6 +16,7 @@ and :func:`checked_key` refuses a target whose key is not this config's.
 from __future__ import annotations
 
 import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -246,25 +247,28 @@ def grow_job(
         record = read_symmetries(symmetries_path)
         full = detection_params(params)
         solver = GeodesicSolver(cloud.points)
-        grown = []
-        for symmetry in record["symmetries"]:
+
+        def grow(symmetry: dict) -> dict:
             regions = [np.asarray(r, dtype=np.int64) for r in symmetry["regions"]]
-            pairwise = np.array(symmetry["pairwise_d_icp"], dtype=np.float64)
             growth = grow_regions(
                 solver,
                 regions,
                 steps=int(full["grow_steps"]),
                 grow_delta=float(full["grow_delta"]),
-                initial_pairwise=pairwise,
+                initial_pairwise=np.array(symmetry["pairwise_d_icp"], dtype=np.float64),
                 seed=int(full["seed"]),
-                n_jobs=n_jobs,
+                n_jobs=1,
                 method=str(full["grow_method"]),
                 transforms=np.stack(
                     [np.eye(4)] + [np.asarray(t["matrix4"]) for t in symmetry["transforms"]]
                 ),
                 normals=cloud.normals,
             )
-            grown.append({"id": symmetry["id"], **growth_record(growth)})
+            return {"id": symmetry["id"], **growth_record(growth)}
+
+        # one symmetry per thread, as partsym.detect.detector.grow_symmetries; in order
+        with ThreadPoolExecutor(max_workers=max(1, n_jobs)) as pool:
+            grown = list(pool.map(grow, record["symmetries"]))
         write_record(
             output,
             {
