@@ -39,7 +39,10 @@ copies of a generic disc, they are not, and the d_ICP bound keeps the seeds.
 :func:`consistent_points` instead grows region 0 and its images under the
 symmetry's transforms together, so the copies stay congruent by construction
 and grow until an image falls off the shape or two copies meet; ``owner`` is
-then the claimed region, the schedule above stays. The last step is tried
+then the claimed region, the schedule above stays. The final claiming grows
+from region 0's centre alone, crosses creases last, and pins the maps by
+symmetric ICP on a partition of the shape among the copies (the cube's faces
+each ≥ 95 % covered; ``docs/detect.md``). The last step is tried
 first, checked by the distance under the (re-estimated) transforms, an upper
 bound of d_ICP that needs no restarts; where it passes it is the largest good
 step and nothing else is evaluated.
@@ -268,6 +271,11 @@ def consistent_points(
     :func:`~partsym.detect.merge.fit_similarity`; scale 1 for copies whose extents differ by less than
     ``SCALE_TOL``), which the next pass uses: over a whole face, the seed
     alignments' small rotation errors move the far points by several spacings.
+    The final labels are claimed again from region 0's centre alone
+    (:class:`_CentreClaim`: every copy an image of region 0, seed points
+    included), with the transforms pinned by symmetric ICP on a partition
+    (:func:`_pin_by_partition`), creases crossed last when ``normals`` are given
+    (:func:`_claim_order`).
 
     Parameters
     ----------
