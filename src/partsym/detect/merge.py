@@ -339,6 +339,10 @@ def complete_orbits(
 ORBIT_REFINE_ITERATIONS = 10
 
 
+#: Cloud points taken per carried point for a new copy (:func:`complete_orbits`): a
+#: disc of about 2.3 spacings' radius, so the carried region's points, at the same
+#: density, cover it without gaps.
+TAKEN_NEIGHBOURS = 16
 #: Points of region 0 that refine a composed transform (an even stride through it).
 ORBIT_REFINE_POINTS = 256
 
@@ -386,13 +390,19 @@ def _complete_orbit(points, tree, radius, symmetry, delta_sim, max_regions):
                     continue  # an existing copy
                 # two seed alignments' errors add up: refine on the cloud before judging
                 m = _refine_on_cloud(points, tree, base, m)
+                # off the shape: judged on the refinement's stride first (cheap), then all
+                sample = apply_affine(m, base[:: max(1, -(-len(base) // ORBIT_REFINE_POINTS))])
+                if np.quantile(tree.query(sample)[0], 0.9) > radius:
+                    continue
                 carried = apply_affine(m, base)
                 distance, _ = tree.query(carried)
                 if np.quantile(distance, 0.9) > radius:
-                    continue  # off the shape
-                taken = np.unique(
-                    np.concatenate(tree.query_ball_point(carried, radius)).astype(np.int64)
-                )
+                    continue
+                # the cloud points near the carried ones: each carried point's nearest
+                # TAKEN_NEIGHBOURS within the radius (an array, where a ball query's
+                # lists of lists cost most of the completion)
+                gap, near = tree.query(carried, k=TAKEN_NEIGHBOURS, distance_upper_bound=radius)
+                taken = np.unique(near[np.isfinite(gap)]).astype(np.int64)
                 if any(region_overlap(taken, r) > limit for r in regions):
                     continue  # not a copy of its own
                 alignment = composed_alignment(points, regions[0], taken, m)
