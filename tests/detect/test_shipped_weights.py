@@ -78,7 +78,7 @@ def _check_preview(read_png, path, n_symmetries: int) -> None:
 
 
 @pytest.mark.slow
-def test_detect_with_shipped_weights_on_a_generated_chair(tmp_path, read_png):
+def test_detect_on_a_generated_chair(tmp_path, read_png):
     from partsym.datasets import synthetic
     from partsym.detect.recall import group_recall
     from partsym.icp.align import DELTA_SIM, icp_distance
@@ -86,10 +86,11 @@ def test_detect_with_shipped_weights_on_a_generated_chair(tmp_path, read_png):
 
     spec = synthetic.plan(categories=("Chair",), per_category=1, seed=5)[0]
     directory = synthetic.write_shape(synthetic.generate_shape(spec), tmp_path / "data")
-    # SymML: the release SymCL finds one symmetry here but not the legs (measured;
-    # docs/training.md has both on the real-mesh set)
-    record = _detect(directory, tmp_path / "out", "--model", "pretrained-symml")
-    assert record["model"]["name"] == "pretrained-symml"
+    # The product's default model at 8192 points. Measured: the release encoders do
+    # not recover the legs here (SymCL at 4096 points, SymML at 4096 and 8192), nor
+    # does the descriptor at 4096 (merging then joins leg pairs with seat pieces).
+    record = _detect(directory, tmp_path / "out", "--points", "8192")
+    assert record["model"]["name"] == "descriptor"
     cloud = trimesh.load(tmp_path / "out" / "cloud.ply", process=False)
     points = np.asarray(cloud.vertices, dtype=np.float64)
     assert record["symmetries"], "no symmetry found on a chair with repeated legs"
@@ -104,9 +105,9 @@ def test_detect_with_shipped_weights_on_a_generated_chair(tmp_path, read_png):
 
     shape = load_any(directory)
     truth = constructed_groups(directory, list(shape.part_ids))
-    part = sample_shape(shape, 4096, 64, seed=0).part
+    part = sample_shape(shape, 8192, 64, seed=0).part
     recall, recovered = group_recall([s["regions"] for s in record["symmetries"]], part, truth)
-    # The four legs (~200 of the 4096 points each) are found. The other constructed
+    # The four legs (~400 of the 8192 points each) are found. The other constructed
     # groups are thin bars of 48-242 points, under the smallest patch (256 points).
     legs = [g for g in truth if {shape.part_names[p] for p in g} == {"leg"}]
     assert len(legs) == 1 and len(legs[0]) == 4

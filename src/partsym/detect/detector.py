@@ -63,11 +63,6 @@ log = logging.getLogger(__name__)
 #: (``partsym/config.schema.yaml``, the one place of every config default).
 DEFAULT_PARAMS: dict[str, Any] = config_defaults("detect")
 
-#: With ``merge``, a hypothesis whose regions each match their own region of an
-#: accepted symmetry at this point-set IoU is that symmetry found again and is not
-#: verified (``counts.merge.repeated``).
-REPEATED_IOU = 0.5
-
 
 def detection_params(params: dict | None = None) -> dict[str, Any]:
     """The defaults updated by ``params`` (nested for ``hdbscan``); unknown keys raise.
@@ -221,18 +216,8 @@ def find_symmetries(
     split = {"hypotheses": 0, "groups": 0, "covered": 0}
     symmetries: list[Symmetry] = []
     bar = _progress_bar(len(hypotheses), "verify", progress)
-    repeated = 0
     with ThreadPoolExecutor(max_workers=max(1, n_jobs)) as pool:
         for hypothesis in hypotheses:
-            if params["merge"] and any(
-                copies_match(symmetry.regions, hypothesis.regions, REPEATED_IOU)
-                for symmetry in symmetries
-            ):
-                # the copies of an accepted symmetry found again (another cluster, another
-                # patch size): merging would fold it into that one, so no ICP is spent on it
-                repeated += 1
-                bar.update(1)
-                continue
             outcome = verify_regions(
                 points,
                 hypothesis.regions,
@@ -284,7 +269,7 @@ def find_symmetries(
             symmetries, float(params["split_cover_iou"])
         )
     accepted = len(symmetries)
-    merged = {"merged": 0, "groups": 0, "refused": 0, "completed": 0, "repeated": repeated}
+    merged = {"merged": 0, "groups": 0, "refused": 0, "completed": 0}
     if params["merge"] and len(symmetries) > 1:
         symmetries, found = merge_symmetries(
             points,
