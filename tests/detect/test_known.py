@@ -101,7 +101,7 @@ def test_meshes_are_outward_and_deterministic(cases, name):
         np.testing.assert_array_equal(ours.labels, theirs.labels)
 
 
-def test_the_blob_has_no_mirror_or_turn_symmetry(cases):
+def test_the_blob_has_no_principal_mirror_or_half_turn(cases):
     """No reflection in a principal plane and no half turn about a principal axis
     carries the blob onto itself (its bumps break the ellipsoid's symmetries)."""
     blob = cases["blob"]
