@@ -31,10 +31,16 @@ def pytest_collection_modifyitems(config, items):
     ``make test`` runs two xdist workers that take tests as they free up; started
     first, the long tests run side by side and the short ones fill the gaps, instead
     of one long test starting last on one worker while the other idles.
+
+    Tests that read the shared whole-DAG run (the ``tiny_e2e_run`` fixture) without
+    being the one that builds it go last: by then the run exists, and a worker that
+    needed it earlier would wait idle on the other one's build.
     """
-    slow = [item for item in items if item.get_closest_marker("slow") is not None]
-    rest = [item for item in items if item.get_closest_marker("slow") is None]
-    items[:] = slow[::-1] + rest
+    readers = [item for item in items if item.get_closest_marker("reads_e2e_run") is not None]
+    others = [item for item in items if item.get_closest_marker("reads_e2e_run") is None]
+    slow = [item for item in others if item.get_closest_marker("slow") is not None]
+    rest = [item for item in others if item.get_closest_marker("slow") is None]
+    items[:] = slow[::-1] + rest + readers
 
 
 @pytest.fixture

@@ -205,26 +205,25 @@ Path(target).write_text(yaml.safe_dump(profile, sort_keys=False))
 EOF
 [ -f "$TMP/profile/config.yaml" ] || fail "could not derive the test profile"
 
-say "local run"
+# The local reference run goes alongside the SLURM run: the SLURM run mostly waits on
+# submissions and status polls.
+say "local run and SLURM run, side by side"
 t0=$SECONDS
 (cd "$TMP/local" && "$SNAKEMAKE" -s "$REPO/Snakefile" -d "$TMP/local" --cores 2 \
-  "${TARGETS[@]}" --configfile "$OVERLAY") >"$TMP/log/local.log" 2>&1 \
-  || { tail -n 40 "$TMP/log/local.log" >&2; fail "the local run failed"; }
-say "local run done in $((SECONDS - t0)) s"
-
-say "SLURM run"
-t0=$SECONDS
+  "${TARGETS[@]}" --configfile "$OVERLAY") >"$TMP/log/local.log" 2>&1 &
+local_pid=$!
 (cd "$TMP/slurm" && "$SNAKEMAKE" -s "$REPO/Snakefile" -d "$TMP/slurm" \
   --workflow-profile "$TMP/profile" --slurm-status-command squeue \
   --slurm-init-seconds-before-status-checks 2 --slurm-keep-successful-logs \
   "${TARGETS[@]}" --configfile "$OVERLAY") >"$TMP/log/slurm.log" 2>&1
 rc=$?
+wait "$local_pid" || { tail -n 40 "$TMP/log/local.log" >&2; fail "the local run failed"; }
 if [ "$rc" != 0 ]; then
   tail -n 60 "$TMP/log/slurm.log" >&2
   find "$TMP/slurm/.snakemake/slurm_logs" -name '*.log' -exec tail -n 20 {} + >&2 2>/dev/null
   fail "the SLURM run failed (rc $rc)"
 fi
-say "SLURM run done in $((SECONDS - t0)) s"
+say "both runs done in $((SECONDS - t0)) s"
 
 # --- did the jobs go through SLURM? -----------------------------------------------------
 submitted="$(grep -c -E 'Job \S+ has been submitted with SLURM jobid' "$TMP/log/slurm.log")"

@@ -46,6 +46,60 @@ def generated(dataset: dict) -> dict:
     return {spec.anno_id: generate_shape(spec) for spec in specs}
 
 
+def e2e_config(tiny_config: dict) -> dict:
+    """The whole-DAG overlay: the tiny config with 3 shapes per category (one test
+    chair), short ICP, one training epoch each, one oracle and one rendered shape."""
+    return dict(
+        tiny_config,
+        run="e2e",
+        dataset=dict(tiny_config["dataset"], per_category=3),
+        icp=dict(tiny_config["icp"], restarts=8),
+        annotate={"points_per_part": 128},
+        train={
+            "symcl": {"epochs": 1, "batch_size": 8},
+            "symml": {"epochs": 1, "batch_patches": 4, "batches_per_shape": 1},
+        },
+        detect={"grow_steps": 10},
+        bench={"oracle_shapes": 1, "oracle_patches": 8, "render_shapes": 1},
+    )
+
+
+@pytest.fixture(scope="session")
+def tiny_e2e_run(tmp_path_factory, worker_id, snakemake_command) -> tuple[Path, dict]:
+    """``(workdir, config)`` of one whole-DAG run (``results/e2e/report.md``), shared by
+    the tests of this session: built once, under a file lock so that two xdist workers
+    never build it twice. Tests that write into a workflow copy it first
+    (:func:`copy_run`); reading it in place is fine."""
+    from filelock import FileLock
+
+    # Under xdist, the parent of a worker's base folder is this session's, shared by all.
+    root = tmp_path_factory.getbasetemp()
+    if worker_id != "master":
+        root = root.parent
+    workdir = root / "tiny_e2e_run"
+    config = e2e_config(yaml.safe_load((REPO / "tests" / "tiny_config.yaml").read_text()))
+    with FileLock(str(root / "tiny_e2e_run.lock")):
+        if not (workdir / "built").exists():
+            shutil.rmtree(workdir, ignore_errors=True)
+            workdir.mkdir(parents=True)
+            (workdir / "overlay.yaml").write_text(yaml.safe_dump(config))
+            command = snakemake_command(workdir, "results/e2e/report.md", configfile=workdir / "overlay.yaml")
+            result = subprocess.run(command, capture_output=True, text=True, cwd=workdir)
+            if result.returncode != 0:
+                raise AssertionError(f"the whole-DAG run failed ({result.returncode}):\n"
+                                     f"{result.stdout[-3000:]}\n{result.stderr[-5000:]}")  # fmt: skip
+            (workdir / "built").touch()
+    return workdir, config
+
+
+def copy_run(run: tuple[Path, dict], tmp_path: Path) -> Path:
+    """A private copy of the shared run's workdir (modification times kept, so its
+    artefacts stay up to date for Snakemake)."""
+    copy = tmp_path / "work"
+    shutil.copytree(run[0], copy, symlinks=True)
+    return copy
+
+
 def test_lint_and_format_clean(snakemake_bin):
     lint = subprocess.run([str(snakemake_bin), "--lint"], capture_output=True, text=True, cwd=REPO)
     assert lint.returncode == 0 and "Congratulations" in lint.stdout + lint.stderr, lint.stdout + lint.stderr
@@ -85,58 +139,69 @@ def test_invalid_config_is_rejected(tmp_path, snakemake):
 
 
 @pytest.mark.slow
-def test_tiny_synthetic_run_caches_and_reuses(tmp_path, snakemake, tiny_config):
-    snakemake(tmp_path, "results/tiny/clouds_chair.csv", "results/tiny/clouds_table.csv", config=tiny_config)
-    table = pd.read_csv(tmp_path / "results/tiny/clouds_chair.csv")
-    assert len(table) == 2 and (table["status"] == "ok").all() and (table["points"] == 2048).all()
-    # Every leaf part of the generated chairs (15 and 12) is counted.
-    shapes = generated(tiny_config["dataset"])
+@pytest.mark.reads_e2e_run
+def test_tiny_synthetic_run_caches_and_reuses(tmp_path, snakemake, tiny_e2e_run):
+    config = tiny_e2e_run[1]
+    work = copy_run(tiny_e2e_run, tmp_path)
+    snakemake(work, "results/e2e/clouds_chair.csv", "results/e2e/clouds_table.csv", config=config)
+    table = pd.read_csv(work / "results/e2e/clouds_chair.csv")
+    assert len(table) == 3 and (table["status"] == "ok").all() and (table["points"] == 2048).all()
+    # Every leaf part of the generated chairs is counted.
+    shapes = generated(config["dataset"])
     assert {sid: parts for sid, parts in zip(table["sid"], table["parts"], strict=True)} == {
         sid: len(shape.parts) for sid, shape in shapes.items() if sid.startswith("chair")
     }
-    clouds = sorted((tmp_path / "results/cache/sample").glob("*/*.npz"))
-    assert len(clouds) == 4
+    clouds = sorted((work / "results/cache/sample").glob("*/*.npz"))
+    assert len(clouds) == 6
     stamps = {p: p.stat().st_mtime_ns for p in clouds}
     # A second run has nothing to do.
-    again = snakemake(tmp_path, "-n", "results/tiny/clouds_chair.csv", config=tiny_config)
+    again = snakemake(work, "-n", "results/e2e/clouds_chair.csv", config=config)
     assert "Nothing to be done" in again.stdout + again.stderr
     # An overlay that changes only the run name reuses every cached artefact.
-    renamed = dict(tiny_config, run="tiny_renamed")
-    snakemake(tmp_path, "results/tiny_renamed/clouds_chair.csv", config=renamed)
+    renamed = dict(config, run="e2e_renamed")
+    snakemake(work, "results/e2e_renamed/clouds_chair.csv", config=renamed)
     assert {p: p.stat().st_mtime_ns for p in clouds} == stamps
-    assert (tmp_path / "results/tiny_renamed/clouds_chair.csv").exists()
+    assert (work / "results/e2e_renamed/clouds_chair.csv").exists()
     # Changing the sample size writes new clouds under a new key, beside the old ones.
-    bigger = dict(tiny_config, sample={"points": 1024, "centres": 16})
-    snakemake(tmp_path, "results/tiny/clouds_chair.csv", "--forcerun", "clouds_table", config=bigger)
-    assert len(list((tmp_path / "results/cache/sample").glob("*/*.npz"))) == 4 + 2
+    bigger = dict(config, sample={"points": 1024, "centres": 16})
+    snakemake(work, "results/e2e/clouds_chair.csv", "--forcerun", "clouds_table", config=bigger)
+    assert len(list((work / "results/cache/sample").glob("*/*.npz"))) == 6 + 3
     assert {p: p.stat().st_mtime_ns for p in clouds} == stamps
 
 
 @pytest.mark.slow
-def test_tiny_patch_stage(tmp_path, snakemake, planned_jobs, tiny_config):
-    snakemake(tmp_path, "results/tiny/patches_chair.csv", config=tiny_config)
-    table = pd.read_csv(tmp_path / "results/tiny/patches_chair.csv")
-    assert (table["status"] == "ok").all() and (table["patches"] == 32 * 2).all()
+@pytest.mark.reads_e2e_run
+def test_tiny_patch_stage(tmp_path, snakemake, planned_jobs, tiny_e2e_run):
+    config = tiny_e2e_run[1]
+    work = copy_run(tiny_e2e_run, tmp_path)
+    snakemake(work, "results/e2e/patches_chair.csv", config=config)
+    table = pd.read_csv(work / "results/e2e/patches_chair.csv")
+    assert len(table) == 3 and (table["status"] == "ok").all() and (table["patches"] == 32 * 2).all()
     train = table["split"] == "train"
+    assert train.any() and (~train).any()
     assert (table.loc[train, "view_pairs"] == 6).all() and (table.loc[~train, "view_pairs"] == 0).all()
     from partsym.io.artefacts import read_patch_store
 
-    store = read_patch_store(next((tmp_path / "results/cache/patches").glob("*/*.zarr")))
+    store = read_patch_store(next((work / "results/cache/patches").glob("*/*.zarr")))
     assert store.sizes == (128, 256) and store.index[256].shape == (32, 64)
     # Euclidean patches (the ablation) reuse the clouds and write beside the geodesic ones.
-    euclid = dict(tiny_config, run="euclid", patches=dict(tiny_config["patches"], method="euclidean"))
-    result = snakemake(tmp_path, "-n", "results/euclid/patches_chair.csv", config=euclid)
-    # Patches of both chair batches (train, test), views of the train batch, the table;
+    euclid = dict(config, run="euclid", patches=dict(config["patches"], method="euclidean"))
+    result = snakemake(work, "-n", "results/euclid/patches_chair.csv", config=euclid)
+    # Patches of each chair batch (one per split), views of the train batch, the table;
     # no dataset or sample job.
-    assert planned_jobs(result.stdout) == {"patches": 2, "views": 1, "patches_table": 1, "total": 4}
+    batches = table["split"].nunique()
+    assert planned_jobs(result.stdout) == {"patches": batches, "views": 1, "patches_table": 1,
+                                           "total": batches + 2}  # fmt: skip
 
 
 @pytest.mark.slow
-def test_tiny_annotate_stage(tmp_path, snakemake, planned_jobs, tiny_config):
-    config = dict(tiny_config, annotate={"points_per_part": 128}, icp=dict(tiny_config["icp"], restarts=8))
-    snakemake(tmp_path, "results/tiny/annotate_chair.csv", config=config)
-    table = pd.read_csv(tmp_path / "results/tiny/annotate_chair.csv").set_index("sid")
-    assert (table["status"] == "ok").all() and len(table) == 2
+@pytest.mark.reads_e2e_run
+def test_tiny_annotate_stage(tmp_path, snakemake, planned_jobs, tiny_e2e_run):
+    config = tiny_e2e_run[1]
+    work = copy_run(tiny_e2e_run, tmp_path)
+    snakemake(work, "results/e2e/annotate_chair.csv", config=config)
+    table = pd.read_csv(work / "results/e2e/annotate_chair.csv").set_index("sid")
+    assert (table["status"] == "ok").all() and len(table) == 3
     assert table["delta_sym"].nunique() == 1
     # The generator's parts and groups of copies, and the pairs of parts in those groups.
     chairs = {sid: shape for sid, shape in generated(config["dataset"]).items() if sid.startswith("chair")}
@@ -148,20 +213,22 @@ def test_tiny_annotate_stage(tmp_path, snakemake, planned_jobs, tiny_config):
         assert row["recall"] == pytest.approx(row["true_positive"] / pairs)
         assert row["precision"] == pytest.approx(
             row["true_positive"] / (row["true_positive"] + row["false_positive"]))
-    # Copies are found (measured recall 1.0 on both chairs); near-misses merge (d_ICP is
-    # scale invariant; measured precision 0.36 and 0.86), so only recall is firm.
+    # Copies are found; near-misses merge (d_ICP is scale invariant), so only recall is firm.
     assert (table["recall"] >= 0.9).all()
     table = table.reset_index()
     # The threshold was calibrated on train+val shapes only.
-    (choice,) = (tmp_path / "results/cache/gt").glob("*/delta/chair.json")
+    (choice,) = (work / "results/cache/gt").glob("*/delta/chair.json")
     calibrated = json.loads(choice.read_text())
     assert calibrated["source"] == "calibrated"
     assert calibrated["shapes"] == int((table["split"] != "test").sum())
     # A given threshold replaces calibration and needs no calibration shapes.
     given = dict(config, run="given", annotate=dict(config["annotate"], delta_sym={"Chair": 0.01}))
-    result = snakemake(tmp_path, "-n", "results/given/annotate_chair.csv", config=given)
-    # The threshold is written once; no part clouds or part matrices (calibration) needed.
-    assert planned_jobs(result.stdout) == {"delta_sym": 1, "gt": 2, "annotate_table": 1, "total": 4}
+    result = snakemake(work, "-n", "results/given/annotate_chair.csv", config=given)
+    # The threshold is written once, then one gt job per chair batch (one per split); no
+    # part clouds or part matrices (calibration) needed.
+    batches = table["split"].nunique()
+    assert planned_jobs(result.stdout) == {"delta_sym": 1, "gt": batches, "annotate_table": 1,
+                                           "total": batches + 2}  # fmt: skip
 
 
 def test_partnet_needs_given_delta_sym(tmp_path, snakemake):
@@ -201,29 +268,16 @@ def test_bad_shape_is_recorded_and_skipped(tmp_path, snakemake, write_minimal_pa
 
 
 @pytest.mark.slow
-def test_tiny_end_to_end_benchmark(tmp_path, snakemake, tiny_config, read_png):
-    """The main job's whole DAG on a tiny config: dataset to report."""
-    e2e_config = dict(
-        tiny_config,
-        run="e2e",
-        dataset=dict(tiny_config["dataset"], per_category=3),
-        icp=dict(tiny_config["icp"], restarts=8),
-        annotate={"points_per_part": 128},
-        train={
-            "symcl": {"epochs": 1, "batch_size": 8},
-            "symml": {"epochs": 1, "batch_patches": 4, "batches_per_shape": 1},
-        },
-        detect={"grow_steps": 10},
-        bench={"oracle_shapes": 1, "oracle_patches": 8, "render_shapes": 1},
-    )
-    snakemake(tmp_path, "results/e2e/report.md", config=e2e_config)
+def test_tiny_end_to_end_benchmark(snakemake, tiny_e2e_run, read_png):
+    """The main job's whole DAG on a tiny config: dataset to report (the shared run)."""
+    workdir, e2e_config = tiny_e2e_run
     models = ["symcl", "symml", "untrained", "descriptor", "oracle"]
     # 3 chairs per category: one test chair (chair_0000) is benchmarked.
     test_chairs = [sid for sid, shape in generated(e2e_config["dataset"]).items()
                    if sid.startswith("chair") and shape.spec.split == "test"]  # fmt: skip
     assert test_chairs == ["chair_0000"]
     for bench in ("pspsb", "psb"):
-        table = pd.read_csv(tmp_path / f"results/e2e/{bench}_chair.csv")
+        table = pd.read_csv(workdir / f"results/e2e/{bench}_chair.csv")
         assert list(table["model"]) == models
         assert {"ICP", "IoU", "COV", "#Models", "gt_icp", "n_shapes_with_gt"} <= set(table.columns)
         assert (table["n_shapes"] == len(test_chairs)).all()
@@ -233,24 +287,24 @@ def test_tiny_end_to_end_benchmark(tmp_path, snakemake, tiny_config, read_png):
             assert ((values >= 0) & (values <= 1)).all(), (bench, column)
         assert (table["ICP"].dropna() >= 0).all()
         assert (table["#Models"] <= table["n_shapes"]).all()
-        per_shape = pd.read_parquet(tmp_path / f"results/e2e/{bench}_chair.parquet")
+        per_shape = pd.read_parquet(workdir / f"results/e2e/{bench}_chair.parquet")
         assert set(per_shape["model"]) == set(models)
         assert set(per_shape["sid"]) == set(test_chairs)
-    pspsb = pd.read_csv(tmp_path / "results/e2e/pspsb_chair.csv")
+    pspsb = pd.read_csv(workdir / "results/e2e/pspsb_chair.csv")
     assert pspsb["threshold"].notna().all()
-    report = (tmp_path / "results/e2e/report.md").read_text()
+    report = (workdir / "results/e2e/report.md").read_text()
     assert "## PSPSB (pre-segmented)" in report and "## PSB (full shape)" in report
     for model in models:
         assert re.search(rf"^\| {model} \|", report, re.M), model
     # Figures: a threshold sweep per model and one shape's groups (bench.render_shapes 1).
     figures = {f"sweep_{model}___Chair.png" for model in models} | {f"groups_{test_chairs[0]}.png"}
-    assert {p.name for p in (tmp_path / "results/e2e/figures").iterdir()} == figures
+    assert {p.name for p in (workdir / "results/e2e/figures").iterdir()} == figures
     for name in sorted(figures):
-        assert read_png(tmp_path / "results/e2e/figures" / name).distinct_colours > 100, name
+        assert read_png(workdir / "results/e2e/figures" / name).distinct_colours > 100, name
         assert f"](figures/{name})" in report, name
-    page = (tmp_path / "results/e2e/report.html").read_text()
+    page = (workdir / "results/e2e/report.html").read_text()
     # Tables: PSPSB, PSB, the sweep's choices, runtimes, parameters; every figure inlined.
     assert page.count("<table") == 5 and page.count("data:image/png;base64,") == len(figures)
     # Every stage's artefacts are cached: a second request has nothing to do.
-    again = snakemake(tmp_path, "-n", "results/e2e/report.md", config=e2e_config)
+    again = snakemake(workdir, "-n", "results/e2e/report.md", config=e2e_config)
     assert "Nothing to be done" in again.stdout + again.stderr
