@@ -211,6 +211,7 @@ class HdbscanConfig(_Section):
     min_cluster_size: int
     min_samples: int
     cluster_selection_epsilon: float
+    scale_with_patches: bool
 
 
 @dataclass(frozen=True)
@@ -221,6 +222,7 @@ class DetectConfig(_Section):
     refine_epsilon: float
     delta_sim: float
     compose_pairs: bool
+    component_hypotheses: bool
     max_regions: int
     split_rejected: bool
     split_cover_iou: float

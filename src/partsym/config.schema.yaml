@@ -281,6 +281,14 @@ properties:
           min_cluster_size: {type: integer, minimum: 2, default: 4}
           min_samples: {type: integer, minimum: 1, default: 2}
           cluster_selection_epsilon: {type: number, minimum: 0, default: 0.0}
+          scale_with_patches:
+            type: boolean
+            default: true
+            description: >-
+              true: min_cluster_size and min_samples apply at 768 patches (256
+              centres, 3 sizes) and are multiplied by sqrt(patches / 768) above
+              that (partsym.detect.cluster.scaled_sizes: (15, 7) at the paper's
+              10,240); false: as given at every scale
       neighbourhood:
         type: number
         exclusiveMinimum: 0
@@ -309,6 +317,14 @@ properties:
           the maps region 0 -> i and 0 -> j (verified by ICP) carry i onto j within
           delta_sim (an upper bound of their d_ICP, recorded in pairwise_d_icp);
           false: every pair by ICP (the paper)
+      component_hypotheses:
+        type: boolean
+        default: true
+        description: >-
+          true: connected components of at least the smallest patch size whose
+          d_ICP is within delta_sim are also hypotheses (copies at any scale, when
+          the pieces are separate; partsym.detect.components; ours); false: the
+          paper's, hypotheses from the patch clusters only
       max_regions:
         type: integer
         minimum: 2

@@ -126,6 +126,28 @@ def test_hdbscan_separates_directions_and_labels_canonically(rng):
     assert labels[0] == 0 and labels[10] == 1 and labels[20] == 2
 
 
+def test_hdbscan_sizes_scale_with_the_patch_count(rng):
+    from partsym.detect.cluster import REFERENCE_PATCHES, scaled_sizes
+
+    assert scaled_sizes(4, 2, REFERENCE_PATCHES) == (4, 2)
+    assert scaled_sizes(4, 2, 64) == (4, 2)  # never below the values given
+    assert scaled_sizes(4, 2, 4 * REFERENCE_PATCHES) == (8, 4)
+    assert scaled_sizes(4, 2, 2048 * 5) == (15, 7)  # the paper's patches
+    # 3 groups of 10 near-equal rows, padded to 4 x 768 rows of scattered noise:
+    # unscaled, (4, 2) keeps them; scaled to (8, 4) a group of 10 still is one
+    # cluster, while clusters of fewer than 8 rows no longer form
+    directions = np.eye(8)[[2, 0, 1]]
+    groups = np.concatenate([d + 0.01 * rng.normal(size=(10, 8)) for d in directions])
+    noise = rng.normal(size=(4 * REFERENCE_PATCHES - 30, 8))
+    features = np.concatenate([groups, noise])
+    plain = cluster_embeddings(features, min_cluster_size=4, min_samples=2)
+    scaled = cluster_embeddings(features, min_cluster_size=4, min_samples=2, scale_with_patches=True)
+    for labels in (plain, scaled):
+        assert [len(set(labels[k * 10 : (k + 1) * 10])) for k in range(3)] == [1, 1, 1]
+    sizes = np.bincount(scaled[scaled >= 0])
+    assert sizes.min() >= 8 and scaled.max() < plain.max()
+
+
 # ------------------------------------------------------------------ regions
 def test_regions_from_hand_made_labels_follow_components(scene):
     cloud, solver, patches = scene
@@ -196,9 +218,9 @@ def test_find_symmetries_merges_duplicate_clusters(scene):
     centre_part = cloud.part[patches.centres[positions]]
     # the same regions from two clusters: copies 0/1 at size 128, and at size 256
     labels = np.where(np.isin(centre_part, [0, 1]), np.where(sizes == 128, 0, 1), -1)
-    symmetries, counts = find_symmetries(
-        cloud.points, patches, labels, {"refine_epsilon": 3.0}, solver=solver
-    )
+    # the copies are separate pieces: component hypotheses off, the clusters alone
+    params = {"refine_epsilon": 3.0, "component_hypotheses": False}
+    symmetries, counts = find_symmetries(cloud.points, patches, labels, params, solver=solver)
     assert counts["hypotheses"] == 2
     # regions of the two sizes cover each copy completely, so they coincide exactly
     assert counts["duplicates_merged"] == 1
@@ -296,7 +318,8 @@ def test_find_symmetries_splits_or_rejects_a_mixed_cluster(scene):
     centre_part = cloud.part[patches.centres[positions]]
     # one cluster over the three copies and the near miss, at the smaller size
     labels = np.where((sizes == 128) & (centre_part >= 0), 0, -1)
-    params = {"refine_epsilon": 3.0}
+    # the copies are separate pieces: component hypotheses off, the cluster alone
+    params = {"refine_epsilon": 3.0, "component_hypotheses": False}
     split, counts = find_symmetries(cloud.points, patches, labels,
                                     dict(params, split_rejected=True), solver=solver)  # fmt: skip
     whole, whole_counts = find_symmetries(cloud.points, patches, labels, params, solver=solver)
@@ -308,6 +331,21 @@ def test_find_symmetries_splits_or_rejects_a_mixed_cluster(scene):
     parts = [set(np.unique(cloud.part[r])) for r in split[0].regions]
     assert len(split[0].regions) == 3 and all(len(p) == 1 for p in parts)
     assert set().union(*parts) == {0, 1, 2}
+
+
+def test_find_symmetries_finds_separate_copies_without_clusters(scene):
+    # no cluster at all: the three copies are separate pieces, and the near miss
+    # (another bracket's proportions) is not one of them
+    cloud, solver, patches = scene
+    labels = np.full(len(patch_rows(patches)[0]), -1)
+    symmetries, counts = find_symmetries(cloud.points, patches, labels, solver=solver)
+    assert counts["hypotheses"] == 0 and counts["component_hypotheses"] == 1
+    (symmetry,) = symmetries
+    parts = [np.unique(cloud.part[r]).tolist() for r in symmetry.regions]
+    assert sorted(parts) == [[0], [1], [2]]
+    for region, part in zip(symmetry.regions, parts, strict=True):
+        assert len(region) == np.count_nonzero(cloud.part == part[0])  # the piece whole
+    assert np.nanmax(symmetry.pairwise) <= 0.005
 
 
 def test_split_groups_that_repeat_a_symmetry_are_dropped():
@@ -387,7 +425,9 @@ def test_detection_record_is_deterministic_json(detection, l_bracket):
     first = json.dumps(detection_record(detection), sort_keys=True, allow_nan=False)
     assert first == json.dumps(detection_record(again), sort_keys=True, allow_nan=False)
     record = json.loads(first)
-    assert record["counts"]["accepted"] == len(record["symmetries"]) >= 1
+    # accepted hypotheses, less those merged into whole symmetries, plus the merged groups
+    merged = record["counts"]["merge"]
+    assert record["counts"]["accepted"] - merged["merged"] + merged["groups"] == len(record["symmetries"]) >= 1
     for symmetry in record["symmetries"]:
         assert len(symmetry["transforms"]) == len(symmetry["regions"]) - 1
         assert all(max(r) < record["input"]["n_points"] for r in symmetry["regions"])

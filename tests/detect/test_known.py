@@ -316,6 +316,15 @@ def test_bracket_detection_passes(cases, small_detection):
     assert result.found == 2 and result.iou.mean() >= 0.5
 
 
+def test_scaled_pair_detection_passes(cases, small_detection):
+    # the large leg's patches never match the small one's (area ratio 2.56 between
+    # the patch sizes); the legs are separate pieces, found as such (detect.components)
+    detection = small_detection("scaled_pair")
+    score = score_detection(detection, cases["scaled_pair"])
+    assert score.passed, score.symmetries[0].as_dict()
+    assert detection.counts["component_hypotheses"] == 1
+
+
 def test_a_case_without_symmetry_passes_only_when_nothing_is_detected(cases):
     blob = cases["blob"]
     _, face = trimesh.sample.sample_surface(blob.mesh, 2000, seed=0)

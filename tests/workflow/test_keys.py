@@ -30,14 +30,15 @@ DEFAULT_KEYS = {
 DEFAULT_DETECT_KEYS = {
     "embed": {"symcl": "b56eb40473", "symml": "48ab974765", "untrained": "2c469eebce",
               "descriptor": "70dd1152da"},
-    "clusters": {"symcl": "470d00eabc", "symml": "d288749f4c", "untrained": "cf25b28cf2",
-                 "descriptor": "9abc3f8f23", "oracle": "5d9a175e37"},
-    # Moved on purpose when verification gained the merge of whole symmetries, and
-    # again with detect.compose_pairs.
-    "symmetries": {"symcl": "9f329bea45", "symml": "5307c09007", "untrained": "4b7cca5879",
-                   "descriptor": "29fa08de53", "oracle": "c39613a5f8"},
-    "grown": {"symcl": "8784d396df", "symml": "8144a3c9ed", "untrained": "b9a7a95df3",
-              "descriptor": "629adc3e28", "oracle": "512dfeb504"},
+    # Moved on purpose with detect.hdbscan.scale_with_patches.
+    "clusters": {"symcl": "de22f2cf5d", "symml": "a0492ded08", "untrained": "83cbd5723d",
+                 "descriptor": "1902544ade", "oracle": "85ee8373d1"},
+    # Moved on purpose when verification gained the merge of whole symmetries, again
+    # with detect.compose_pairs, and with detect.component_hypotheses.
+    "symmetries": {"symcl": "74c601ca69", "symml": "d2ca4e51e6", "untrained": "6fa1c63522",
+                   "descriptor": "c82ee72766", "oracle": "a267f3be82"},
+    "grown": {"symcl": "665b470695", "symml": "46733ce109", "untrained": "8ec61244e7",
+              "descriptor": "a42c87e447", "oracle": "70e767a9b3"},
 }  # fmt: skip
 
 

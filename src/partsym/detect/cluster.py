@@ -41,12 +41,37 @@ def cosine_distance_matrix(features: np.ndarray) -> np.ndarray:
     return distance
 
 
+#: Patches at the default scale (256 centres, 3 sizes), for which ``detect.hdbscan``'s
+#: sizes were chosen; :func:`scaled_sizes` scales them for more patches.
+REFERENCE_PATCHES = 768
+
+
+def scaled_sizes(min_cluster_size: int, min_samples: int, n_patches: int) -> tuple[int, int]:
+    """HDBSCAN's sizes for ``n_patches`` patches (``detect.hdbscan.scale_with_patches``).
+
+    A copy holds more patches as the centres get denser, so a cluster of copies
+    grows with the patch count, and sizes chosen for 768 patches split it into
+    many small clusters (683 on a chair at the paper's 10,240 patches, each one
+    hypothesis to verify and grow). Both sizes are multiplied by
+    ``sqrt(n_patches / REFERENCE_PATCHES)``, rounded, and never made smaller than
+    given: at the paper's scale ``(4, 2)`` becomes ``(15, 7)``, about the
+    authors' own ``min_cluster_size`` 15-20 and ``min_samples`` 5.
+
+    Returns
+    -------
+    (min_cluster_size, min_samples) : tuple of int
+    """
+    factor = max(1.0, float(np.sqrt(n_patches / REFERENCE_PATCHES)))
+    return int(round(min_cluster_size * factor)), int(round(min_samples * factor))
+
+
 def cluster_embeddings(
     features: np.ndarray,
     *,
     min_cluster_size: int = 4,
     min_samples: int = 2,
     cluster_selection_epsilon: float = 0.0,
+    scale_with_patches: bool = False,
 ) -> np.ndarray:
     """HDBSCAN labels of patch embeddings under the cosine distance.
 
@@ -55,6 +80,8 @@ def cluster_embeddings(
     features : (n, d) float
     min_cluster_size, min_samples, cluster_selection_epsilon
         HDBSCAN's parameters (the config's ``detect.hdbscan``).
+    scale_with_patches : bool
+        Scale the two sizes with the number of rows (:func:`scaled_sizes`).
 
     Returns
     -------
@@ -62,6 +89,8 @@ def cluster_embeddings(
         Cluster of each row, ``-1`` for noise; clusters are numbered 0.. in order
         of their first row, so the labelling depends on the data only.
     """
+    if scale_with_patches:
+        min_cluster_size, min_samples = scaled_sizes(min_cluster_size, min_samples, len(features))
     return cluster_distances(
         cosine_distance_matrix(features),
         min_cluster_size=min_cluster_size,

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from partsym.constants import DEFAULT_MODEL, config_defaults
+from partsym.detect.components import component_hypotheses
 from partsym.detect.grow import Growth, grow_regions
 from partsym.detect.merge import complete_orbits, merge_symmetries, region_transforms
 from partsym.detect.regions import (
@@ -199,7 +200,8 @@ def find_symmetries(
     symmetries : list of Symmetry
         Without growth.
     counts : dict
-        ``clusters``, ``hypotheses``, ``duplicates_merged``, ``accepted``,
+        ``clusters``, ``hypotheses`` (from the clusters), ``component_hypotheses``
+        (:mod:`partsym.detect.components`), ``duplicates_merged``, ``accepted``,
         ``rejected`` (reason -> count) and ``split`` (rejected hypotheses that
         ``split_rejected`` split into accepted groups, and those groups).
     """
@@ -215,8 +217,18 @@ def find_symmetries(
     rejected: Counter[str] = Counter()
     split = {"hypotheses": 0, "groups": 0, "covered": 0}
     symmetries: list[Symmetry] = []
-    bar = _progress_bar(len(hypotheses), "verify", progress)
     with ThreadPoolExecutor(max_workers=max(1, n_jobs)) as pool:
+        pieces: list[Hypothesis] = []
+        if params["component_hypotheses"]:
+            pieces = component_hypotheses(
+                solver,
+                min_points=min(patches.sizes),
+                delta_sim=float(params["delta_sim"]),
+                seed=int(params["seed"]),
+                pool=pool,
+            )
+            hypotheses = merge_duplicates(hypotheses + pieces)
+        bar = _progress_bar(len(hypotheses), "verify", progress)
         for hypothesis in hypotheses:
             outcome = verify_regions(
                 points,
@@ -288,7 +300,8 @@ def find_symmetries(
     counts = {
         "clusters": int(len(np.unique(labels[labels >= 0]))),
         "hypotheses": len(raw),
-        "duplicates_merged": len(raw) - len(hypotheses),
+        "component_hypotheses": len(pieces),
+        "duplicates_merged": len(raw) + len(pieces) - len(hypotheses),
         "regions_joined": sum(h is not j for h, j in zip(raw, joined, strict=True)),
         "accepted": accepted,
         "rejected": {reason: int(rejected.get(reason, 0)) for reason in REASONS[1:]},
@@ -485,7 +498,7 @@ def detect(
     from partsym.detect.cluster import cluster_embeddings
 
     labels = cluster_embeddings(features, **params["hdbscan"])
-    lap("cluster", f"{int(labels.max()) + 1} hypotheses")
+    lap("cluster", f"{int(labels.max()) + 1} clusters")
     symmetries, counts = find_symmetries(
         cloud.points, patches, labels, params, solver=solver, n_jobs=n_jobs, progress=progress
     )

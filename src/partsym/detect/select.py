@@ -9,7 +9,7 @@ for both where two symmetries are different (a chair's four legs under
 translations and its two mirror halves).
 
 **Rule.** Symmetries are ranked by the share of the shape their grown regions
-cover, times ``1 +`` the share of their region boundaries that lie on creases
+cover, times ``1 +`` the share of the boundaries between their regions that lie on creases
 (normals turning by more than :data:`CREASE_ANGLE` across the boundary; parts
 are delimited by creases, so on the cube the faces rank above the edge cells).
 In that order a symmetry is left out when a kept one *explains* it: at least
@@ -31,7 +31,8 @@ copies when each is a union of the kept copies that a symmetry of its own swaps
 (a gear's eight teeth rather than the sixteen half-teeth that its mirror planes
 also make copies); more, smaller copies when its maps include the kept ones and
 its copies are not such halves (the teeth rather than four quarters of the gear,
-related by turns by a tooth that move a quarter off itself).
+related by turns by a tooth that move a quarter off itself), provided those
+smaller copies are all of one size.
 """
 
 from __future__ import annotations
@@ -76,7 +77,11 @@ def _transforms(symmetry: Symmetry) -> np.ndarray:
 
 
 def crease_share(label: np.ndarray, normals: np.ndarray, neighbours: np.ndarray) -> float:
-    """Share of region boundary edges (k-NN pairs across labels) that are creases.
+    """Share of the boundary edges between two regions (k-NN pairs across two labels,
+    neither ``-1``) that are creases.
+
+    Edges to unclaimed points do not count: a symmetry that leaves whole faces out
+    would otherwise be rewarded for the creases around the gaps it leaves.
 
     Parameters
     ----------
@@ -89,7 +94,7 @@ def crease_share(label: np.ndarray, normals: np.ndarray, neighbours: np.ndarray)
     """
     u = np.repeat(np.arange(len(label)), neighbours.shape[1] - 1)
     v = neighbours[:, 1:].ravel()
-    boundary = (label[u] != label[v]) & ((label[u] >= 0) | (label[v] >= 0))
+    boundary = (label[u] != label[v]) & (label[u] >= 0) & (label[v] >= 0)
     if not boundary.any():
         return 0.0
     cosine = np.abs(np.sum(normals[u[boundary]] * normals[v[boundary]], axis=1))
@@ -160,7 +165,8 @@ def _prefer_candidate(points, candidate, kept, candidate_symmetry, kept_symmetry
     half-teeth); the finer one when its maps include the coarser one's (a
     subgroup: a gear's turns by a quarter among its turns by a tooth) and its
     copies do not split the coarser ones so (teeth over quarters, however the
-    quarters are cut).
+    quarters are cut), and its maps are isometries (copies at other scales say less
+    than the coarser exact copies).
     """
     if candidate.max() == kept.max():
         return False
@@ -168,11 +174,20 @@ def _prefer_candidate(points, candidate, kept, candidate_symmetry, kept_symmetry
         return _purity(candidate, kept) >= PURE and _split_by_own_symmetry(
             points, candidate, kept, _transforms(kept_symmetry), tolerance
         )
-    return _maps_include(
-        points, _transforms(candidate_symmetry), _transforms(kept_symmetry), tolerance
+    # finer copies at other scales (a bracket's arms and half-bases, alike once scaled)
+    # are a looser statement than the kept isometries, never the copies to report
+    finer = _transforms(candidate_symmetry)
+    return _isometric(finer) and _maps_include(
+        points, finer, _transforms(kept_symmetry), tolerance
     ) and not _split_by_own_symmetry(
         points, kept, candidate, _transforms(candidate_symmetry), tolerance
     )
+
+
+def _isometric(transforms: np.ndarray) -> bool:
+    """Whether every map (``(R, 4, 4)``) keeps sizes, within ``SCALE_TOL``."""
+    scale = np.cbrt(np.abs(np.linalg.det(transforms[:, :3, :3])))
+    return bool(np.all(np.abs(scale - 1.0) < SCALE_TOL))
 
 
 def _maps_include(points, larger, smaller, tolerance) -> bool:

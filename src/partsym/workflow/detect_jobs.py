@@ -106,6 +106,16 @@ def embed_job(
     return run_job(output, str(cloud_path), work)
 
 
+def _hdbscan_used(hdbscan: dict[str, Any], n_patches: int) -> dict[str, int]:
+    """HDBSCAN's sizes as applied to ``n_patches`` rows (``scale_with_patches``)."""
+    from partsym.detect.cluster import scaled_sizes
+
+    sizes = (int(hdbscan["min_cluster_size"]), int(hdbscan["min_samples"]))
+    if hdbscan.get("scale_with_patches", False):
+        sizes = scaled_sizes(*sizes, n_patches)
+    return {"min_cluster_size": sizes[0], "min_samples": sizes[1]}
+
+
 def cluster_job(
     embed_path: str | os.PathLike,
     patches_path: str | os.PathLike,
@@ -126,7 +136,9 @@ def cluster_job(
             raise InputError(embed_path, f"{len(features)} embeddings for {len(size)} patches")
         labels = cluster_embeddings(features, **hdbscan)
         table = _cluster_table(labels, size, patches.centres[position])
-        write_clusters(output, table, {"hdbscan": hdbscan, "n_clusters": int(labels.max() + 1)})
+        metadata = {"hdbscan": hdbscan, "hdbscan_used": _hdbscan_used(hdbscan, len(features)),
+                    "n_clusters": int(labels.max() + 1)}  # fmt: skip
+        write_clusters(output, table, metadata)
 
     return run_job(output, str(embed_path), work)
 
@@ -166,13 +178,17 @@ def oracle_cluster_job(
             method=icp["method"],
             n_jobs=n_jobs,
         )
-        subset_labels = cluster_distances(distance, **hdbscan)
+        used = _hdbscan_used(hdbscan, len(distance))
+        subset_labels = cluster_distances(
+            distance, cluster_selection_epsilon=hdbscan["cluster_selection_epsilon"], **used
+        )
         labels = np.full(len(size_of_row), -1, dtype=np.int64)
         rows = np.flatnonzero((size_of_row == size) & (position < n_patches))
         labels[rows[np.argsort(position[rows])]] = subset_labels
         table = _cluster_table(labels, size_of_row, patches.centres[position])
         metadata = {
             "hdbscan": hdbscan,
+            "hdbscan_used": used,
             "oracle": {"patches": n_patches, "size": size, "icp": icp},
             "n_clusters": int(labels.max() + 1),
         }

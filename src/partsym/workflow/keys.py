@@ -82,6 +82,7 @@ STAGE_PARAMS: dict[str, Spec] = {
         "refine_epsilon",
         "delta_sim",
         "compose_pairs",
+        "component_hypotheses",
         "max_regions",
         "split_rejected",
         "split_cover_iou",
