@@ -35,6 +35,7 @@ localrules:
     gt,
     pspsb,
     psb,
+    psb_grown,
     report,
     untrained_model,
 

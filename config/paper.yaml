@@ -28,7 +28,8 @@ train:
     temperature: 0.1
     warmup_epochs: 5
   symml:
-    init: symcl
+    # The paper trains SymML as its own model (§3.3), not from SymCL's weights.
+    init: scratch
     epochs: 50
     batch_patches: 16
     batches_per_shape: 1
@@ -36,6 +37,12 @@ train:
     lr: 0.0005
     warmup_epochs: 1
 
+# HDBSCAN: detect.hdbscan.scale_with_patches (the default) scales min_cluster_size 4
+# and min_samples 2 (chosen for 768 patches) by sqrt(10240 / 768) to 15 and 7 here,
+# about the authors' 15-20 and 5 (partsym.detect.cluster.scaled_sizes).
+
 bench:
   # The oracle's patch d_ICP matrix, as the ICP stage's (64 patches).
   oracle_patches: 64
+  # PSPSB thresholds: swept on train+val, as in the default run; the paper's fixed
+  # values are the overlay config/paper_thresholds.yaml.

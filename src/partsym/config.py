@@ -113,7 +113,7 @@ class DatasetConfig(_Section):
     root: str | None
     categories: tuple[str, ...]
     splits: tuple[str, ...]
-    per_category: int
+    per_category: int | Mapping[str, int]
     seed: int
 
 

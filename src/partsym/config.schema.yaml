@@ -43,10 +43,15 @@ properties:
         minItems: 1
         default: [train, val, test]
       per_category:
-        type: integer
-        minimum: 1
+        oneOf:
+          - {type: integer, minimum: 1}
+          - type: object
+            minProperties: 1
+            additionalProperties: {type: integer, minimum: 0}
         default: 6
-        description: shapes per category (synthetic generator only)
+        description: >-
+          shapes per category (synthetic generator only): one count, or a count per
+          category with "default" for the others, e.g. {Chair: 120, default: 40}
       seed:
         type: integer
         minimum: 0

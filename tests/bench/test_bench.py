@@ -272,6 +272,56 @@ def test_summary_aggregates_over_shapes_with_predictions():
     assert ml["gt_icp"] == pytest.approx(cl["gt_icp"])
 
 
+def test_bootstrap_interval_of_a_mean():
+    from partsym.bench.tables import bootstrap_interval
+
+    assert bootstrap_interval(np.full(9, 0.25)) == (0.25, 0.25)
+    assert all(math.isnan(v) for v in bootstrap_interval(np.full(4, np.nan)))
+    # the normal theory interval of a mean: mean +- 1.96 sd / sqrt(n), within 10 %
+    values = np.random.default_rng(5).normal(0.5, 0.1, size=400)
+    lo, hi = bootstrap_interval(values)
+    half = 1.96 * values.std() / np.sqrt(len(values))
+    assert lo < values.mean() < hi
+    assert (hi - lo) / 2 == pytest.approx(half, rel=0.1)
+    assert (lo, hi) == bootstrap_interval(values)  # deterministic
+    # shapes that do not count (NaN) widen it: fewer values in each resample
+    sparse = np.where(np.arange(400) % 4 == 0, values, np.nan)
+    lo_sparse, hi_sparse = bootstrap_interval(sparse)
+    assert hi_sparse - lo_sparse > 1.5 * (hi - lo)
+
+
+def test_summary_intervals_bracket_the_means():
+    summary = summarize(_per_shape())
+    cl, ml = summary.iloc[0], summary.iloc[1]
+    for metric in ("ICP", "IoU", "COV"):
+        assert cl[f"{metric}_lo"] <= cl[metric] <= cl[f"{metric}_hi"]
+        assert math.isnan(ml[f"{metric}_lo"]) and math.isnan(ml[f"{metric}_hi"])
+    # IoU of symcl over s1, s2, s4 is 1.0, 0.5, 0.0: a resample can hold only s1
+    assert cl["IoU_lo"] == 0.0 and cl["IoU_hi"] == 1.0
+
+
+def test_table1_and_all_categories_layouts():
+    from partsym.bench.tables import all_categories, table1
+
+    chairs = _per_shape()
+    tables = table1({"PSPSB": summarize(chairs), "PSB": summarize(chairs)})
+    assert list(tables.columns) == ["PSPSB symcl", "PSPSB symml", "PSB symcl", "PSB symml"]
+    assert list(tables.index[:4]) == ["ICP", "IoU", "COV", "#Models"]
+    assert tables.loc["#Models", "PSB symcl"] == 3
+    assert tables.loc["IoU", "PSPSB symcl"] == pytest.approx(0.5)
+    # two categories: the chairs, and the same shapes again as "tables" with IoU halved
+    other = chairs.assign(iou=chairs["iou"] / 2, sid=chairs["sid"] + "t")
+    frame = all_categories({"PSB": {"chair": chairs, "table": other}})
+    symcl = frame[frame["model"] == "symcl"].set_index("category")
+    assert list(symcl.index) == ["chair", "table", "All (mean)", "All (pooled)"]
+    assert symcl.loc["All (mean)", "IoU"] == pytest.approx((0.5 + 0.25) / 2)
+    assert symcl.loc["All (mean)", "#Models"] == 6
+    # pooled over the 8 shapes, 6 of them with predictions
+    assert symcl.loc["All (pooled)", "IoU"] == pytest.approx((1.0 + 0.5 + 0.0 + 0.5 + 0.25 + 0.0) / 6)
+    assert symcl.loc["All (pooled)", "n_shapes"] == 8
+    assert symcl.loc["All (pooled)", "IoU_lo"] <= symcl.loc["All (pooled)", "IoU"]
+
+
 def test_writers_round_trip(tmp_path):
     per_shape = _per_shape()
     summary = summarize(per_shape)

@@ -133,6 +133,21 @@ def test_plan_is_stable_when_it_grows():
     assert plan(per_category=2, seed=4)[0].seed != small[0].seed
 
 
+def test_plan_counts_per_category():
+    mixed = plan(categories=("Chair", "Table", "Bed"), per_category={"Chair": 7, "default": 3}, seed=3)
+    counts = {c: sum(s.category == c for s in mixed) for c in ("Chair", "Table", "Bed")}
+    assert counts == {"Chair": 7, "Table": 3, "Bed": 3}
+    # the shapes of each category are those of that count alone
+    assert [s for s in mixed if s.category == "Chair"] == plan(["Chair"], per_category=7, seed=3)
+    assert [s for s in mixed if s.category == "Bed"] == plan(["Bed"], per_category=3, seed=3)
+    with pytest.raises(ValueError, match="no count for 'Table'"):
+        plan(["Chair", "Table"], per_category={"Chair": 2})
+    # the bench config's counts: 24 test chairs, at least 8 test shapes elsewhere
+    bench = plan(per_category={"Chair": 112, "default": 41}, seed=0)
+    tests = {c: sum(s.category == c and s.split == "test" for s in bench) for c in CATEGORIES}
+    assert tests["Chair"] >= 24 and min(tests.values()) >= 8
+
+
 def test_plan_splits():
     for n in (1, 2, 3, 8):
         for category in CATEGORIES:

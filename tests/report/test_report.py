@@ -131,7 +131,7 @@ def test_write_report(tmp_path):
     )
     markdown = out["markdown"].read_text()
     page = out["html"].read_text()
-    assert "## PSPSB (pre-segmented)" in markdown and "## PSB (full shape)" in markdown
+    assert "## PSPSB (pre-segmented)" in markdown and "## PSB (full shape, verified" in markdown
     assert "| model | ICP | IoU | COV | #Models |" in markdown
     assert "| symcl | 0.0015 | 1.0000 | 1.0000 | 1 |" in markdown
     assert "![GT vs SymCL vs SymML](figures/render.png)" in markdown

@@ -276,10 +276,11 @@ def test_tiny_end_to_end_benchmark(snakemake, tiny_e2e_run, read_png):
     test_chairs = [sid for sid, shape in generated(e2e_config["dataset"]).items()
                    if sid.startswith("chair") and shape.spec.split == "test"]  # fmt: skip
     assert test_chairs == ["chair_0000"]
-    for bench in ("pspsb", "psb"):
+    for bench in ("pspsb", "psb", "psb_grown"):
         table = pd.read_csv(workdir / f"results/e2e/{bench}_chair.csv")
         assert list(table["model"]) == models
-        assert {"ICP", "IoU", "COV", "#Models", "gt_icp", "n_shapes_with_gt"} <= set(table.columns)
+        assert {"ICP", "IoU", "COV", "#Models", "gt_icp", "n_shapes_with_gt",
+                "IoU_lo", "IoU_hi", "ICP_lo", "COV_hi"} <= set(table.columns)  # fmt: skip
         assert (table["n_shapes"] == len(test_chairs)).all()
         assert (table["n_shapes_with_gt"] == len(test_chairs)).all()  # it has groups of copies
         for column in ("IoU", "COV"):
@@ -292,8 +293,21 @@ def test_tiny_end_to_end_benchmark(snakemake, tiny_e2e_run, read_png):
         assert set(per_shape["sid"]) == set(test_chairs)
     pspsb = pd.read_csv(workdir / "results/e2e/pspsb_chair.csv")
     assert pspsb["threshold"].notna().all()
+    # PSB scores the verified hypotheses (the paper's); psb_grown the grown regions
+    verified = pd.read_parquet(workdir / "results/e2e/psb_chair.parquet")
+    grown = pd.read_parquet(workdir / "results/e2e/psb_grown_chair.parquet")
+    assert len(verified) == len(grown) == len(models)
+    layout = pd.read_csv(workdir / "results/e2e/table1.csv", index_col="metric")
+    assert list(layout.index[:4]) == ["ICP", "IoU", "COV", "#Models"]
+    assert set(layout.columns) == {f"{b} {m}" for b in ("PSPSB", "PSB") for m in models}
+    overview = pd.read_csv(workdir / "results/e2e/all_categories.csv")
+    assert set(overview["benchmark"]) == {"PSPSB", "PSB", "PSB grown"}
+    assert {"Chair", "All (mean)", "All (pooled)"} == set(overview["category"])
     report = (workdir / "results/e2e/report.md").read_text()
-    assert "## PSPSB (pre-segmented)" in report and "## PSB (full shape)" in report
+    assert "## PSPSB (pre-segmented)" in report
+    assert "## PSB (full shape, verified hypotheses: the paper's protocol)" in report
+    assert "## PSB on the grown regions (ours)" in report and "## Table 1 layout (Chair)" in report
+    assert "## All categories" in report and "smoke-size run" in report
     for model in models:
         assert re.search(rf"^\| {model} \|", report, re.M), model
     # Figures: a threshold sweep per model and one shape's groups (bench.render_shapes 1).
@@ -303,8 +317,9 @@ def test_tiny_end_to_end_benchmark(snakemake, tiny_e2e_run, read_png):
         assert read_png(workdir / "results/e2e/figures" / name).distinct_colours > 100, name
         assert f"](figures/{name})" in report, name
     page = (workdir / "results/e2e/report.html").read_text()
-    # Tables: PSPSB, PSB, the sweep's choices, runtimes, parameters; every figure inlined.
-    assert page.count("<table") == 5 and page.count("data:image/png;base64,") == len(figures)
+    # Tables: Table 1, PSPSB, PSB, PSB grown, all categories, the sweep's choices,
+    # runtimes, parameters; every figure inlined.
+    assert page.count("<table") == 8 and page.count("data:image/png;base64,") == len(figures)
     # Every stage's artefacts are cached: a second request has nothing to do.
     again = snakemake(workdir, "-n", "results/e2e/report.md", config=e2e_config)
     assert "Nothing to be done" in again.stdout + again.stderr

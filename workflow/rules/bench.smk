@@ -33,7 +33,7 @@ rule pspsb:
 
 rule psb:
     input:
-        shapes=lambda wc: psb_inputs(wc.category),
+        shapes=lambda wc: psb_inputs(wc.category, PSB_STAGES["psb"]),
     output:
         table=f"{RUN_DIR}/psb_{{category}}.csv",
         per_shape=f"{RUN_DIR}/psb_{{category}}.parquet",
@@ -48,8 +48,32 @@ rule psb:
         mem_mb=2000,
     params:
         category=lambda wc: CATEGORY_BY_SLUG[wc.category],
-        detections=lambda wc: psb_entries(wc.category),
-        psb=stage_params(config, "psb"),
+        detections=lambda wc: psb_entries(wc.category, PSB_STAGES["psb"]),
+        grown=False,
+    script:
+        "../scripts/psb.py"
+
+
+# The grown regions scored by the same protocol (ours; only with detect.grow).
+rule psb_grown:
+    input:
+        shapes=lambda wc: psb_inputs(wc.category, "grown"),
+    output:
+        table=f"{RUN_DIR}/psb_grown_{{category}}.csv",
+        per_shape=f"{RUN_DIR}/psb_grown_{{category}}.parquet",
+    log:
+        f"{LOGS}/psb/{config['run']}/{{category}}.grown.log",
+    benchmark:
+        f"{LOGS}/psb/{config['run']}/{{category}}.grown.benchmark.tsv"
+    conda:
+        ENV
+    threads: 1
+    resources:
+        mem_mb=2000,
+    params:
+        category=lambda wc: CATEGORY_BY_SLUG[wc.category],
+        detections=lambda wc: psb_entries(wc.category, "grown"),
+        grown=True,
     script:
         "../scripts/psb.py"
 
@@ -58,12 +82,14 @@ rule report:
     input:
         tables=expand(
             f"{RUN_DIR}/{{bench}}_{{category}}.csv",
-            bench=["pspsb", "psb"],
+            bench=["pspsb", *PSB_STAGES],
             category=REPORT_SLUGS,
         ),
     output:
         markdown=f"{RUN_DIR}/report.md",
         html=f"{RUN_DIR}/report.html",
+        table1=f"{RUN_DIR}/table1.csv",
+        all_categories=f"{RUN_DIR}/all_categories.csv",
     log:
         f"{LOGS}/report/{config['run']}.log",
     conda:

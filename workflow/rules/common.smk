@@ -220,7 +220,12 @@ def bench_inputs(category_slug_name, splits):
     return manifests("parts", sids) + manifests("gt", sids)
 
 
+# PSB scores the verified hypotheses, as the paper (§4.1); with region growing on,
+# psb_grown scores the grown regions too. The renders show the grown regions.
 DETECTION_STAGE = "grown" if config["detect"]["grow"] else "symmetries"
+PSB_STAGES = {"psb": "symmetries"} | (
+    {"psb_grown": "grown"} if config["detect"]["grow"] else {}
+)
 
 
 def psb_test_sids(category_slug_name, model):
@@ -229,15 +234,15 @@ def psb_test_sids(category_slug_name, model):
     return sids[: config["bench"]["oracle_shapes"]] if model == "oracle" else sids
 
 
-def psb_entries(category_slug_name):
-    """Model -> ShapePaths (cloud, parts, gt, detection record) per test shape."""
+def psb_entries(category_slug_name, stage=DETECTION_STAGE):
+    """Model -> ShapePaths (cloud, parts, gt, detection record of ``stage``) per test shape."""
     return {
         model: shape_paths(
             psb_test_sids(category_slug_name, model),
             cloud=of("sample"),
             parts=of("parts"),
             gt=of("gt"),
-            detection=detected(DETECTION_STAGE, model),
+            detection=detected(stage, model),
         )
         for model in config["bench"]["models"]
     }
@@ -268,20 +273,20 @@ def report_categories():
         ]
         entries[CATEGORY_BY_SLUG[slug]] = {
             "pspsb": f"{RUN_DIR}/pspsb_{slug}.csv",
-            "psb": f"{RUN_DIR}/psb_{slug}.csv",
+            **{table: f"{RUN_DIR}/{table}_{slug}.csv" for table in PSB_STAGES},
             "sweeps": f"{RUN_DIR}/pspsb_sweeps_{slug}.csv",
             "renders": renders,
         }
     return entries
 
 
-def psb_inputs(category_slug_name):
+def psb_inputs(category_slug_name, stage=DETECTION_STAGE):
     """Batch manifests behind psb_entries: test shapes' clouds, parts, GT, detections."""
     sids = test_sids_of(category_slug_name)
     paths = manifests("sample", sids) + manifests("parts", sids) + manifests("gt", sids)
     for model in config["bench"]["models"]:
         paths += detect_manifests(
-            DETECTION_STAGE, model, psb_test_sids(category_slug_name, model)
+            stage, model, psb_test_sids(category_slug_name, model)
         )
     return paths
 

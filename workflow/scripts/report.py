@@ -11,4 +11,6 @@ report_job(
     logs=snakemake.params.logs,
     benchmarks=list(snakemake.params.benchmarks),
     params=dict(snakemake.params.settings),
+    table1_path=snakemake.output.table1,
+    all_categories_path=snakemake.output.all_categories,
 )

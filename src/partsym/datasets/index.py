@@ -71,7 +71,7 @@ def plan_dataset(dataset: dict, root: str | os.PathLike | None = None) -> list[P
 
         specs = synthetic.plan(
             categories=tuple(dataset["categories"]),
-            per_category=int(dataset["per_category"]),
+            per_category=dataset["per_category"],
             seed=int(dataset["seed"]),
         )
         return [PlannedShape(s.anno_id, s.category, s.split) for s in specs if s.split in splits]

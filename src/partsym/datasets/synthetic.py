@@ -23,7 +23,7 @@ import json
 import os
 import re
 import zlib
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -222,9 +222,21 @@ def _split_of(category: str, index: int, fractions: Sequence[float]) -> str:
     return "val" if u < (train + val) / total else "test"
 
 
+def category_count(per_category: int | Mapping[str, int], category: str) -> int:
+    """Shapes of ``category`` under ``per_category`` (an int, or a mapping with an
+    optional ``"default"``; see :func:`plan`)."""
+    if isinstance(per_category, Mapping):
+        if category in per_category:
+            return int(per_category[category])
+        if "default" not in per_category:
+            raise ValueError(f"per_category names no count for {category!r} and no 'default'")
+        return int(per_category["default"])
+    return int(per_category)
+
+
 def plan(
     categories: Iterable[str] = CATEGORIES,
-    per_category: int = 8,
+    per_category: int | Mapping[str, int] = 8,
     seed: int = 0,
     split_fractions: Sequence[float] = (0.7, 0.1, 0.2),
 ) -> list[ShapeSpec]:
@@ -238,8 +250,9 @@ def plan(
     ----------
     categories : iterable of str
         Names from :data:`CATEGORIES` or :data:`EXTRA_CATEGORIES`.
-    per_category : int
-        Shapes per category.
+    per_category : int or mapping of str to int
+        Shapes per category; a mapping names a count per category, ``"default"``
+        for the others (``{"Chair": 120, "default": 40}``).
     seed : int
         Dataset seed (non-negative).
     split_fractions : (3,) float
@@ -250,7 +263,9 @@ def plan(
     list of ShapeSpec
         Category by category, in index order.
     """
-    if per_category < 0:
+    categories = tuple(categories)
+    counts = {c: category_count(per_category, c) for c in categories}
+    if min(counts.values(), default=0) < 0:
         raise ValueError(f"per_category must be >= 0, got {per_category}")
     if len(split_fractions) != 3 or min(split_fractions) < 0 or sum(split_fractions) <= 0:
         raise ValueError(f"split_fractions must be 3 non-negative numbers, got {split_fractions}")
@@ -260,7 +275,7 @@ def plan(
             known = ", ".join(CATEGORIES + EXTRA_CATEGORIES)
             raise ValueError(f"unknown category {category!r}; known: {known}")
         key = category_key(category)
-        for index in range(per_category):
+        for index in range(counts[category]):
             shape_seed, model_id = _shape_identity(seed, category, index)
             specs.append(
                 ShapeSpec(
@@ -390,7 +405,7 @@ def write_shape(shape: SyntheticShape, root: str | os.PathLike) -> Path:
 def write_dataset(
     root: str | os.PathLike,
     categories: Iterable[str] = CATEGORIES,
-    per_category: int = 8,
+    per_category: int | Mapping[str, int] = 8,
     seed: int = 0,
     split_fractions: Sequence[float] = (0.7, 0.1, 0.2),
     progress: bool = False,

@@ -103,6 +103,10 @@ def write_report(
     *,
     pspsb_tables: Mapping[str, pd.DataFrame] | None = None,
     psb_tables: Mapping[str, pd.DataFrame] | None = None,
+    psb_grown_tables: Mapping[str, pd.DataFrame] | None = None,
+    table1: pd.DataFrame | None = None,
+    table1_category: str | None = None,
+    all_categories: pd.DataFrame | None = None,
     sweeps: Mapping[str, pd.DataFrame] | None = None,
     runtimes: pd.DataFrame | None = None,
     figures: Mapping[str, str | os.PathLike] | Sequence[tuple[str, str | os.PathLike]] = (),
@@ -117,7 +121,15 @@ def write_report(
     out_dir : path
         Created if needed; figures are copied to ``out_dir/figures/``.
     pspsb_tables, psb_tables : mapping of str to DataFrame, optional
-        Category -> per-model summary (:func:`partsym.bench.summarize`).
+        Category -> per-model summary (:func:`partsym.bench.summarize`); PSB on
+        the verified hypotheses (the paper's protocol).
+    psb_grown_tables : mapping of str to DataFrame, optional
+        The same for PSB on the grown regions (ours).
+    table1 : DataFrame, optional
+        One category in the paper's Table 1 layout (:func:`partsym.bench.tables.table1`),
+        of ``table1_category``.
+    all_categories : DataFrame, optional
+        :func:`partsym.bench.tables.all_categories`.
     sweeps : mapping of str to DataFrame, optional
         Name (e.g. ``"symcl / chair"``) -> threshold sweep
         (:func:`partsym.bench.sweep_thresholds`); each is plotted and its choice
@@ -143,9 +155,13 @@ def write_report(
     sections: list[tuple[str, list]] = []  # (heading, [("table", df) | ("figure", caption, path)])
     items: list[tuple[Any, ...]]
 
+    if table1 is not None and len(table1):
+        sections.append((f"Table 1 layout ({table1_category})",
+                         [("table", table1.reset_index())]))  # fmt: skip
     for heading, tables in (
         ("PSPSB (pre-segmented)", pspsb_tables),
-        ("PSB (full shape)", psb_tables),
+        ("PSB (full shape, verified hypotheses: the paper's protocol)", psb_tables),
+        ("PSB on the grown regions (ours)", psb_grown_tables),
     ):
         items = []
         for category, table in (tables or {}).items():
@@ -153,6 +169,8 @@ def write_report(
             items.append(("table", table))
         if items:
             sections.append((heading, items))
+    if all_categories is not None and len(all_categories):
+        sections.append(("All categories", [("table", all_categories)]))
 
     if sweeps:
         items = [("table", _sweep_summary(sweeps))]

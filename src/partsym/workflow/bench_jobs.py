@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from partsym.errors import InputError
-from partsym.io.store import ShapeFailed
+from partsym.io.store import ShapeFailed, atomic_path
 from partsym.workflow.batches import ShapePaths
 
 log = logging.getLogger(__name__)
@@ -244,6 +244,8 @@ def report_job(
     params: dict,
     benchmarks: list[str] | None = None,
     render_models: tuple[str, ...] = ("symcl", "symml"),
+    table1_path: str | os.PathLike | None = None,
+    all_categories_path: str | os.PathLike | None = None,
 ) -> dict:
     """``report.md`` and ``report.html``: the benchmark tables, the PSPSB threshold sweeps,
     GT vs SymCL vs SymML renders, region-growing d_ICP curves and per-rule runtimes.
@@ -253,9 +255,11 @@ def report_job(
     out_dir : path
         The run folder (``results/`` or ``results/<run>/``).
     categories : dict
-        Category name -> ``pspsb`` (table path), ``psb`` (table path), ``sweeps``
-        (sweep CSV path), ``renders``: one ShapePaths per shape to draw, with
-        ``sid``, ``cloud``, ``gt`` and ``detections`` ({model: detection record}).
+        Category name -> ``pspsb`` (table path), ``psb`` (table path, the verified
+        hypotheses), optionally ``psb_grown`` (table path, the grown regions),
+        ``sweeps`` (sweep CSV path), ``renders``: one ShapePaths per shape to draw,
+        with ``sid``, ``cloud``, ``gt`` and ``detections`` ({model: detection
+        record}). Each table's per-shape Parquet file lies beside it.
     logs : path
         Folder of the Snakemake ``benchmark:`` files (``<rule>/.../*.tsv``).
     params : dict
@@ -264,19 +268,33 @@ def report_job(
         Only these folders (searched recursively) or files, relative to ``logs``:
         this run's stage keys, so that other configs' jobs in the same ``logs``
         stay out of its runtime table. Default: all of ``logs``.
+    table1_path, all_categories_path : path, optional
+        Where to write the first category's table in the paper's Table 1 layout
+        (:func:`partsym.bench.tables.table1`) and the all-categories table
+        (:func:`partsym.bench.tables.all_categories`) as CSV.
     """
     import tempfile
 
+    from partsym.bench.tables import all_categories, read_per_shape, table1
     from partsym.io.artefacts import load_cloud, read_ground_truth, read_symmetries
     from partsym.report.figures import plot_group_panels, plot_growth_curves
     from partsym.report.page import write_report
 
     logs = Path(logs)
-    pspsb, psb, sweeps, figures = {}, {}, {}, []
+    pspsb: dict[str, pd.DataFrame] = {}
+    psb: dict[str, pd.DataFrame] = {}
+    psb_grown: dict[str, pd.DataFrame] = {}
+    sweeps: dict[str, pd.DataFrame] = {}
+    figures: list[tuple[str, Path]] = []
+    per_shape: dict[str, dict[str, pd.DataFrame]] = {"PSPSB": {}, "PSB": {}, "PSB grown": {}}
     with tempfile.TemporaryDirectory() as scratch:
         for category, entry in categories.items():
-            pspsb[category] = pd.read_csv(entry["pspsb"])
-            psb[category] = pd.read_csv(entry["psb"])
+            for name, key, tables in (("PSPSB", "pspsb", pspsb), ("PSB", "psb", psb),
+                                      ("PSB grown", "psb_grown", psb_grown)):  # fmt: skip
+                if key not in entry:
+                    continue
+                tables[category] = pd.read_csv(entry[key])
+                per_shape[name][category] = read_per_shape(Path(entry[key]).with_suffix(".parquet"))[0]
             sweep_table = (
                 pd.read_csv(entry["sweeps"])
                 if Path(entry["sweeps"]).stat().st_size > 1
@@ -328,12 +346,48 @@ def report_job(
                                        title=f"Region growing, {category} {sid}")  # fmt: skip
                     figures.append((f"{category} {sid}: max pairwise d_ICP over growth", curve_png))
         runtimes = _run_benchmarks(logs, benchmarks)
+        first = next(iter(categories), None)
+        layout = None
+        if first is not None:
+            layout = table1({name: tables[first] for name, tables in
+                             (("PSPSB", pspsb), ("PSB", psb)) if first in tables})  # fmt: skip
+        overview = all_categories({name: frames for name, frames in per_shape.items() if frames})
+        if table1_path is not None and layout is not None:
+            with atomic_path(table1_path) as tmp:
+                layout.to_csv(tmp, float_format="%.6g")
+        if all_categories_path is not None:
+            with atomic_path(all_categories_path) as tmp:
+                overview.to_csv(tmp, index=False, float_format="%.6g")
         return write_report(
             out_dir,
             pspsb_tables=pspsb,
             psb_tables=psb,
+            psb_grown_tables=psb_grown,
+            table1=layout,
+            table1_category=first,
+            all_categories=overview,
             sweeps=sweeps,
             runtimes=runtimes,
             figures=figures,
             params=params,
+            notes=_size_note(psb or pspsb),
         )
+
+
+#: Fewer test shapes per category than this make a smoke-size run (issue 16: the
+#: bench config's 24 test chairs).
+BENCHMARK_SHAPES = 24
+
+
+def _size_note(tables: dict[str, pd.DataFrame]) -> str | None:
+    """The report's line on how many test shapes its tables rest on."""
+    if not tables:
+        return None
+    counts = {c: int(t["n_shapes"].max()) if len(t) else 0 for c, t in tables.items()}
+    listed = ", ".join(f"{c} {n}" for c, n in counts.items())
+    if min(counts.values()) >= BENCHMARK_SHAPES:
+        return f"Test shapes per category: {listed}. Intervals are bootstrap 95 % over shapes."
+    return (f"Test shapes per category: {listed}. This is a smoke-size run (fewer than "
+            f"{BENCHMARK_SHAPES} test shapes in a category), not a benchmark: its figures "
+            "rest on a few shapes, as the bootstrap 95 % intervals (columns _lo, _hi) show; "
+            "config/bench.yaml gives the headline figures (docs/benchmark.md).")  # fmt: skip

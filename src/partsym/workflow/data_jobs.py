@@ -42,14 +42,14 @@ def build_dataset(
         from partsym.datasets import synthetic
 
         log.info(
-            "generating %d shapes per category for %s",
+            "generating %s shapes per category for %s",
             dataset["per_category"],
             dataset["categories"],
         )
         synthetic.write_dataset(
             root,
             categories=tuple(dataset["categories"]),
-            per_category=int(dataset["per_category"]),
+            per_category=dataset["per_category"],
             seed=int(dataset["seed"]),
             progress=True,
         )
