@@ -289,3 +289,25 @@ def test_selection_reports_a_gears_teeth_not_half_teeth_or_quarters(order):
         ))  # fmt: skip
     kept, explained = select_symmetries(points, normals, symmetries)
     assert explained == 2 and len(kept) == 1 and len(kept[0].regions) == 8
+
+
+def test_nearest_within_matches_a_kdtree():
+    from scipy.spatial import cKDTree
+
+    from partsym.detect.grow import NearestWithin
+
+    rng = np.random.default_rng(3)
+    # a surface-like cloud (a sphere) with an elongated bounding box: many empty cells
+    points = rng.normal(size=(3000, 3))
+    points /= np.linalg.norm(points, axis=1, keepdims=True)
+    points *= (4.0, 1.0, 0.5)
+    radius = 0.08
+    grid = NearestWithin(points, radius)
+    queries = points + rng.normal(scale=0.05, size=points.shape)
+    queries = np.concatenate([queries, rng.uniform(-6, 6, size=(500, 3))])  # mostly far off
+    for r in (radius, 0.03):
+        distance, index = cKDTree(points).query(queries, distance_upper_bound=r)
+        expected = np.where(np.isfinite(distance), index, -1)
+        np.testing.assert_array_equal(grid.query(queries, r), expected)
+    with pytest.raises(ValueError, match="exceeds"):
+        grid.query(queries, 2 * radius)

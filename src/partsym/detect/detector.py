@@ -229,16 +229,22 @@ def find_symmetries(
             )
             hypotheses = merge_duplicates(hypotheses + pieces)
         bar = _progress_bar(len(hypotheses), "verify", progress)
-        for hypothesis in hypotheses:
-            outcome = verify_regions(
+
+        def verify(hypothesis: Hypothesis):
+            # one hypothesis per thread, its pairs one at a time: every core busy
+            # whatever the hypotheses' sizes, and a false one stops at its first
+            # failing pair; results in hypothesis order, so n_jobs changes nothing
+            return verify_regions(
                 points,
                 hypothesis.regions,
                 delta_sim=float(params["delta_sim"]),
                 max_regions=int(params["max_regions"]),
                 seed=int(params["seed"]),
-                pool=pool,
+                n_jobs=1,
                 compose_pairs=bool(params["compose_pairs"]),
             )
+
+        for hypothesis, outcome in zip(hypotheses, pool.map(verify, hypotheses), strict=True):
             bar.update(1)
             if outcome.accepted:
                 symmetries.append(

@@ -184,15 +184,97 @@ def growth_field(solver: GeodesicSolver, regions: list[np.ndarray]) -> GrowthFie
     return GrowthField(distance, owner, float(finite.max()) if len(finite) else 0.0)
 
 
-def _images(nodes: np.ndarray, tree: cKDTree, transforms: np.ndarray, tolerance: float):
+#: Cells per axis of :class:`NearestWithin`'s grid, at most (cells grow beyond the radius).
+GRID_CELLS = 128
+
+
+@njit(cache=True, nogil=True)
+def _nearest_within(
+    queries, points, cell_start, origin, inverse_cell, dims, radius
+):  # pragma: no cover - compiled
+    """Row of the nearest point within ``radius`` of each query, ``-1`` for none.
+
+    ``points`` are sorted by grid cell (cells at least ``radius`` wide), so a
+    point within ``radius`` lies in the query's cell or one of its 26 neighbours.
+    Of equally near points the first scanned wins (deterministic).
+    """
+    n = queries.shape[0]
+    found = np.full(n, -1, np.int64)
+    radius2 = radius * radius
+    for k in range(n):
+        qx, qy, qz = queries[k, 0], queries[k, 1], queries[k, 2]
+        cx = int(np.floor((qx - origin[0]) * inverse_cell))
+        cy = int(np.floor((qy - origin[1]) * inverse_cell))
+        cz = int(np.floor((qz - origin[2]) * inverse_cell))
+        best = radius2
+        best_row = -1
+        for ix in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+            for iy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+                for iz in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+                    cell = (ix * dims[1] + iy) * dims[2] + iz
+                    for row in range(cell_start[cell], cell_start[cell + 1]):
+                        d2 = (
+                            (points[row, 0] - qx) ** 2
+                            + (points[row, 1] - qy) ** 2
+                            + (points[row, 2] - qz) ** 2
+                        )
+                        if d2 < best:  # strictly within, as SciPy's distance_upper_bound
+                            best = d2
+                            best_row = row
+        found[k] = best_row
+    return found
+
+
+class NearestWithin:
+    """Nearest node within a fixed radius, on a uniform grid (compiled).
+
+    Consistent growth asks for the nearest node to every node's image under every
+    transform, several times per symmetry: 16k queries per transform, which cost
+    a k-d tree (SciPy, ``distance_upper_bound``) about 12 ms each; scanning the 27
+    grid cells around a query costs a few times less. Exact: the nearest node
+    strictly within the radius, as the tree's, ``-1`` beyond.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    radius : float
+        The largest radius of the queries.
+    """
+
+    def __init__(self, points: np.ndarray, radius: float) -> None:
+        points = np.asarray(points, dtype=np.float64)
+        self.radius = float(radius)
+        low, high = points.min(axis=0), points.max(axis=0)
+        cell = max(self.radius, float((high - low).max()) / GRID_CELLS, 1e-12)
+        self.origin = low
+        self.inverse_cell = 1.0 / cell
+        self.dims = np.maximum(np.floor((high - low) * self.inverse_cell).astype(np.int64) + 1, 1)
+        index = np.floor((points - low) * self.inverse_cell).astype(np.int64)
+        index = np.minimum(index, self.dims - 1)
+        flat = (index[:, 0] * self.dims[1] + index[:, 1]) * self.dims[2] + index[:, 2]
+        self.order = np.argsort(flat, kind="stable")
+        self.sorted = np.ascontiguousarray(points[self.order])
+        counts = np.bincount(flat, minlength=int(np.prod(self.dims)))
+        self.cell_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+
+    def query(self, queries: np.ndarray, radius: float | None = None) -> np.ndarray:
+        """``(q,)`` int64: the nearest point's index within ``radius`` (default: the
+        grid's) of each query, ``-1`` for none."""
+        radius = self.radius if radius is None else float(radius)
+        if radius > self.radius:
+            raise ValueError(f"radius {radius} exceeds the grid's {self.radius}")
+        rows = _nearest_within(
+            np.ascontiguousarray(queries, dtype=np.float64), self.sorted, self.cell_start,
+            self.origin, self.inverse_cell, self.dims, radius,
+        )  # fmt: skip
+        return np.where(rows >= 0, self.order[np.maximum(rows, 0)], -1)
+
+
+def _images(nodes: np.ndarray, grid: NearestWithin, transforms: np.ndarray, tolerance: float):
     """(R-1, n) int64: nearest node to each node's image under ``transforms[1:]``, -1 off the surface."""
     images = np.full((len(transforms) - 1, len(nodes)), -1, dtype=np.int64)
     for j in range(1, len(transforms)):
-        distance, index = tree.query(
-            apply_affine(transforms[j], nodes), distance_upper_bound=tolerance, workers=2
-        )
-        hit = np.isfinite(distance)
-        images[j - 1, hit] = index[hit]
+        images[j - 1] = grid.query(apply_affine(transforms[j], nodes), tolerance)
     return images
 
 
@@ -306,13 +388,15 @@ def consistent_points(
     seed_label = np.full(len(nodes), -1, dtype=np.int64)
     for index in range(n_regions - 1, -1, -1):  # reversed: the first region wins
         seed_label[solver.inverse[np.asarray(regions[index], dtype=np.int64)]] = index
-    tree = cKDTree(nodes)
-    nearest, _ = tree.query(nodes, 2)
-    tolerance = match_spacings * float(np.median(nearest[:, 1]))
+    nearest, _ = cKDTree(nodes).query(nodes, 2)
+    spacing = float(np.median(nearest[:, 1]))
+    tolerance = match_spacings * spacing
+    fill_radius = FILL_SPACINGS * spacing
+    grid = NearestWithin(nodes, max(tolerance, fill_radius))
     graph = solver.graph.maximum(solver.graph.T).tocsr()
     order = _claim_order(solver, graph, seed_label, normals)
     for round_ in range(refine_rounds + 1):
-        images = _images(nodes, tree, transforms, tolerance)
+        images = _images(nodes, grid, transforms, tolerance)
         label = _claim(graph.indptr, graph.indices, order, images, seed_label)
         if round_ == refine_rounds:
             break
@@ -333,10 +417,9 @@ def consistent_points(
             transforms[j] = fit_similarity(
                 nodes[pairs], nodes[images[j - 1, pairs]], determinant < 0, fixed
             )
-    fill_radius = FILL_SPACINGS * tolerance / match_spacings
-    claim = _CentreClaim(solver, graph, nodes, tree, tolerance, seed_label, normals, fill_radius)
+    claim = _CentreClaim(solver, graph, nodes, grid, tolerance, seed_label, normals, fill_radius)
     from_centre = claim(transforms)
-    label = from_centre if from_centre is not None else _fill(nodes, tree, label, transforms, fill_radius)
+    label = from_centre if from_centre is not None else _fill(nodes, grid, label, transforms, fill_radius)
     label, transforms = _pin_by_partition(graph, nodes, claim, label, transforms)
     return label[solver.inverse], transforms
 
@@ -370,7 +453,7 @@ def _claim_order(
     return order[np.isfinite(distance[order]) & (seed_label[order] == -1)]
 
 
-def _fill(nodes, tree, label, transforms, radius):
+def _fill(nodes, grid, label, transforms, radius):
     """Give the free nodes whose preimage lies on region 0 to their copy (in place; returned).
 
     A node that no image hit joins region ``j`` when its preimage under ``T_j``
@@ -385,8 +468,8 @@ def _fill(nodes, tree, label, transforms, radius):
         if not len(free):
             break
         preimage = apply_affine(np.linalg.inv(transforms[j]), nodes[free])
-        gap, index = tree.query(preimage, distance_upper_bound=radius)
-        hit = np.isfinite(gap)
+        index = grid.query(preimage, radius)
+        hit = index >= 0
         hit[hit] = label[index[hit]] == 0
         label[free[hit]] = j
     return label
@@ -497,12 +580,12 @@ class _CentreClaim:
     are not distinct points on the shape.
     """
 
-    def __init__(self, solver, graph, nodes, tree, tolerance, seed_label, normals, fill_radius):
+    def __init__(self, solver, graph, nodes, grid, tolerance, seed_label, normals, fill_radius):
         seed = np.flatnonzero(seed_label == 0)
         self.centre = int(
             seed[np.argmin(np.linalg.norm(nodes[seed] - nodes[seed].mean(axis=0), axis=1))]
         )
-        self.graph, self.nodes, self.tree, self.tolerance = graph, nodes, tree, tolerance
+        self.graph, self.nodes, self.grid, self.tolerance = graph, nodes, grid, tolerance
         self.fill_radius = fill_radius
         start = np.full(len(nodes), -1, dtype=np.int64)
         start[self.centre] = 0
@@ -510,7 +593,7 @@ class _CentreClaim:
         self.order = _claim_order(solver, graph, start, normals)
 
     def __call__(self, transforms: np.ndarray) -> np.ndarray | None:
-        images = _images(self.nodes, self.tree, transforms, self.tolerance)
+        images = _images(self.nodes, self.grid, transforms, self.tolerance)
         targets = images[:, self.centre]
         if (targets < 0).any() or len({*targets.tolist(), self.centre}) < len(transforms):
             return None
@@ -519,7 +602,7 @@ class _CentreClaim:
         start[targets] = np.arange(1, len(transforms))
         order = self.order[start[self.order] == -1]
         label = _claim(self.graph.indptr, self.graph.indices, order, images, start)
-        return _fill(self.nodes, self.tree, label, transforms, self.fill_radius)
+        return _fill(self.nodes, self.grid, label, transforms, self.fill_radius)
 
 
 def _regions_at(

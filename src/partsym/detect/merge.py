@@ -33,6 +33,7 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from partsym.detect.regions import region_overlap
 from partsym.icp.align import DELTA_SIM, Alignment, PreparedCloud, chamfer_distance, prepare
@@ -166,6 +167,7 @@ def merge_symmetries(
     nodes = [(s, r) for s, sym in enumerate(symmetries) for r in range(len(sym.regions))]
     node_of = {node: i for i, node in enumerate(nodes)}
     shapes = [[_RegionShape(points[r]) for r in sym.regions] for sym in symmetries]
+    cloud = _CloudIndex(points)
     # Links (i, region of i, j, region of j): the same copy (overlap), else parts of
     # one copy carried onto each other by one hypothesis's transforms (correspondence).
     links: dict[tuple[int, int], list[tuple[int, int]]] = {}
@@ -204,7 +206,8 @@ def merge_symmetries(
                 for b in trial[a_index + 1 :]:
                     for ra, rb in links.get((a, b), []):
                         copies.union(node_of[(a, ra)], node_of[(b, rb)])
-            merged = _merge_component(points, symmetries, trial, nodes, node_of, copies, delta_sim)
+            merged = _merge_component(points, symmetries, trial, nodes, node_of, copies, delta_sim,
+                                      cloud)  # fmt: skip
             if merged is not None:
                 groups[index] = (trial, merged)
                 placed = True
@@ -227,7 +230,7 @@ def merge_symmetries(
 TRANSFER_SPACINGS = 2.0
 
 
-def _complete_copies(points, symmetries, component, nodes, classes, copy_ids, regions, to_copy):
+def _complete_copies(cloud, symmetries, component, nodes, classes, copy_ids, regions, to_copy):
     """Carry each member's part to the copies that lack it, along the composed maps.
 
     Copies joined from disjoint parts (tips from one hypothesis, bases from another)
@@ -243,8 +246,6 @@ def _complete_copies(points, symmetries, component, nodes, classes, copy_ids, re
     completed : list of bool
         Which copies gained points.
     """
-    from scipy.spatial import cKDTree
-
     owner = {}  # (member, copy) -> that member's region in that copy
     for k, c in enumerate(copy_ids):
         for node in classes[c]:
@@ -254,9 +255,8 @@ def _complete_copies(points, symmetries, component, nodes, classes, copy_ids, re
     completed = [False] * len(copy_ids)
     if not missing:
         return regions, completed
-    tree = cKDTree(points)
-    spacing = float(np.median(tree.query(points[:: max(1, len(points) // 4096)], k=2)[0][:, 1]))
-    radius = TRANSFER_SPACINGS * spacing
+    points, tree = cloud.points, cloud.tree
+    radius = TRANSFER_SPACINGS * cloud.spacing
     regions = list(regions)
     for s, k in missing:
         a = min(kk for (ss, kk) in owner if ss == s)
@@ -320,8 +320,6 @@ def complete_orbits(
     added : int
         Copies added over all symmetries.
     """
-    from scipy.spatial import cKDTree
-
     points = np.asarray(points, dtype=np.float64)
     tree = cKDTree(points)
     spacing = float(np.median(tree.query(points[:: max(1, len(points) // 4096)], k=2)[0][:, 1]))
@@ -500,8 +498,6 @@ def refine_symmetric(
     -------
     (4, 4) float64
     """
-    from scipy.spatial import cKDTree
-
     source = np.asarray(source, dtype=np.float64)
     target = np.asarray(target, dtype=np.float64)
     source = source[:: max(1, -(-len(source) // SYMMETRIC_REFINE_POINTS))]
@@ -547,8 +543,6 @@ TOUCH_SPACINGS = 3.0
 
 def _touching(a: np.ndarray, b: np.ndarray) -> bool:
     """Whether two point sets touch (closest points within TOUCH_SPACINGS spacings)."""
-    from scipy.spatial import cKDTree
-
     spacing = max(float(np.median(cKDTree(cloud).query(cloud, k=2)[0][:, 1])) for cloud in (a, b))
     gap = float(cKDTree(b).query(a, k=1)[0].min())
     return gap <= TOUCH_SPACINGS * spacing
@@ -589,7 +583,31 @@ def _correspondence(points, symmetries, shapes, i, j, delta_sim) -> list[tuple[i
     return pairs
 
 
-def _merge_component(points, symmetries, component, nodes, node_of, copies, delta_sim):
+class _CloudIndex:
+    """The cloud's k-d tree and median point spacing, built on first use and shared
+    by every merge attempt (a tree of a 16k-point cloud costs tens of milliseconds,
+    and merging tries tens of components)."""
+
+    def __init__(self, points: np.ndarray) -> None:
+        self.points = points
+        self._tree: cKDTree | None = None
+        self._spacing: float | None = None
+
+    @property
+    def tree(self) -> cKDTree:
+        if self._tree is None:
+            self._tree = cKDTree(self.points)
+        return self._tree
+
+    @property
+    def spacing(self) -> float:
+        if self._spacing is None:
+            probe = self.points[:: max(1, len(self.points) // 4096)]
+            self._spacing = float(np.median(self.tree.query(probe, k=2)[0][:, 1]))
+        return self._spacing
+
+
+def _merge_component(points, symmetries, component, nodes, node_of, copies, delta_sim, cloud):
     # The copies: classes of matched regions (the same copy, or parts of one copy).
     classes: dict[int, list[int]] = {}
     for s in component:
@@ -635,7 +653,7 @@ def _merge_component(points, symmetries, component, nodes, node_of, copies, delt
                 to_copy[other] = m @ to_copy[k]
                 queue.append(other)
     regions = [region_of[c] for c in copy_ids]
-    regions, completed = _complete_copies(points, symmetries, component, nodes, classes,
+    regions, completed = _complete_copies(cloud, symmetries, component, nodes, classes,
                                           copy_ids, regions, to_copy)  # fmt: skip
     if regions is None:
         return None

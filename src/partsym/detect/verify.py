@@ -126,9 +126,13 @@ def verify_regions(
     except InputError:
         # fewer than 3 distinct points or collinear: nothing to compare
         return Verification(False, "degenerate region", pairwise)
-    own_pool = pool is None
-    pool = pool or ThreadPoolExecutor(max_workers=max(1, n_jobs))
-    workers = max(1, getattr(pool, "_max_workers", n_jobs))
+    own_pool = pool is None and n_jobs > 1
+    runner: ThreadPoolExecutor | _Inline
+    if pool is not None:
+        runner = pool
+    else:
+        runner = ThreadPoolExecutor(max_workers=n_jobs) if own_pool else _INLINE
+    workers = max(1, getattr(runner, "_max_workers", n_jobs))
     try:
 
         def align(pair: tuple[int, int]) -> Alignment:
@@ -140,7 +144,7 @@ def verify_regions(
         # one pair per worker at a time: a false hypothesis usually fails its first pairs
         for start in range(0, len(first), workers):
             pairs = first[start : start + workers]
-            for (_, j), alignment in zip(pairs, pool.map(align, pairs), strict=True):
+            for (_, j), alignment in zip(pairs, runner.map(align, pairs), strict=True):
                 pairwise[0, j] = pairwise[j, 0] = alignment.distance
                 alignments.append(alignment)
             if np.nanmax(pairwise) > delta_sim:
@@ -151,14 +155,31 @@ def verify_regions(
             rest = _composed_pairs(points, regions, prepared, alignments, rest, pairwise, delta_sim)
         for start in range(0, len(rest), block):
             pairs = rest[start : start + block]
-            for (i, j), alignment in zip(pairs, pool.map(align, pairs), strict=True):
+            for (i, j), alignment in zip(pairs, runner.map(align, pairs), strict=True):
                 pairwise[i, j] = pairwise[j, i] = alignment.distance
             if np.nanmax(pairwise) > delta_sim:
                 return Verification(False, "d_icp above delta_sim", pairwise, alignments)
     finally:
         if own_pool:
-            pool.shutdown()
+            runner.shutdown()
     return Verification(True, "accepted", pairwise, alignments)
+
+
+class _Inline:
+    """An executor that runs ``map`` in the calling thread (``n_jobs=1``, no pool):
+    one pair at a time, so a false hypothesis stops at its first failing pair."""
+
+    _max_workers = 1
+
+    @staticmethod
+    def map(function, items):
+        return map(function, items)
+
+    def shutdown(self) -> None:
+        pass
+
+
+_INLINE = _Inline()
 
 
 def _composed_pairs(
