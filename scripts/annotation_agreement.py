@@ -1,13 +1,17 @@
 """Agreement of the d_ICP part ground truth with the generator's constructed groups.
 
-Run: .venv/bin/python scripts/annotation_agreement.py [--per-category 2] [--seed 0] [--delta D]
+Run: .venv/bin/python scripts/annotation_agreement.py [--per-category 6] [--seed 0]
+     [--categories Chair,Table] [--delta D] [--jobs 2]
 
 For each synthetic shape: sample every leaf part (``annotate.points_per_part``
-points, the config default), compute the part d_ICP matrix, group parts at
-``--delta`` (connected components, docs/design.md §5; default δ_sim,
-:data:`partsym.constants.DELTA_SIM`) and print pairwise precision/recall against
-``gt_groups.json``; then the threshold of a sweep over the config's
-``annotate.calibration_grid`` that maximises the pooled F1 over all shapes printed.
+points, the config default), compute the part d_ICP matrix and compare the
+threshold groups (connected components, docs/design.md §5) with ``gt_groups.json``.
+Per category, δ_sym is calibrated on the train + val shapes as the workflow does
+(best pooled pairwise F1 over the config's ``annotate.calibration_grid``, or
+``--delta`` for every category), and the pooled pairwise precision / recall are
+printed per split, with the *margin*: the smallest between-group d_ICP minus the
+largest within-group d_ICP over the split's shapes (positive: one threshold
+separates every constructed group exactly).
 """
 
 from __future__ import annotations
@@ -17,46 +21,79 @@ import tempfile
 
 import numpy as np
 
-from partsym.annotate.groups import calibrate_threshold, pair_scores, threshold_groups
+from partsym.annotate.groups import (
+    PairScores,
+    calibrate_threshold,
+    pair_scores,
+    separation_margin,
+    threshold_groups,
+)
 from partsym.annotate.parts import constructed_groups, sample_part_clouds
-from partsym.constants import DELTA_SIM, config_defaults
+from partsym.constants import config_defaults
 from partsym.datasets import synthetic
 from partsym.icp.align import icp_distance_matrix
 from partsym.io import load_partnet_shape
 
+SPLITS = ("train", "val", "test")
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--per-category", type=int, default=2)
+    parser.add_argument("--per-category", type=int, default=6)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--delta", type=float, default=DELTA_SIM)
+    parser.add_argument("--categories", default=",".join(synthetic.CATEGORIES))
+    parser.add_argument("--delta", type=float, default=None, help="fixed δ_sym (default: calibrate)")
+    parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args()
     annotate = config_defaults("annotate")
     grid = annotate["calibration_grid"]
+    candidates = np.geomspace(grid["start"], grid["stop"], grid["num"])
 
-    matrices, truths = [], []
+    records: dict[str, list[tuple[str, np.ndarray, list[list[int]]]]] = {}
     with tempfile.TemporaryDirectory() as root:
-        for spec in synthetic.plan(per_category=args.per_category, seed=args.seed):
+        specs = synthetic.plan(
+            args.categories.split(","), per_category=args.per_category, seed=args.seed
+        )
+        for spec in specs:
             directory = synthetic.write_shape(synthetic.generate_shape(spec), root)
             shape = load_partnet_shape(directory)
             truth = constructed_groups(directory, shape.part_ids)
             clouds = sample_part_clouds(shape, annotate["points_per_part"], seed=0)
-            matrix = icp_distance_matrix(clouds, n_jobs=2)
-            scores = pair_scores(threshold_groups(matrix, args.delta), truth)
+            matrix = icp_distance_matrix(clouds, n_jobs=args.jobs)
+            records.setdefault(spec.category, []).append((spec.split, matrix, truth))
+            within, between = separation_margin(matrix, truth)
             print(
-                f"{spec.anno_id:26s} parts {len(shape.part_ids):3d}  "
-                f"precision {scores.precision:.2f}  recall {scores.recall:.2f}"
+                f"{spec.anno_id:26s} {spec.split:5s} parts {len(shape.part_ids):3d}  "
+                f"within max {within:.4f}  between min {between:.4f}",
+                flush=True,
             )
-            matrices.append(matrix)
-            truths.append(truth)
-    threshold, sweep = calibrate_threshold(
-        matrices, truths, np.geomspace(grid["start"], grid["stop"], grid["num"])
-    )
-    best = next(row for row in sweep if row["threshold"] == threshold)
-    print(
-        f"best pooled F1 {best['f1']:.2f} at delta {threshold:.4f} "
-        f"(precision {best['precision']:.2f}, recall {best['recall']:.2f})"
-    )
+    print()
+    print("category          δ_sym   split  shapes precision recall  within  between  margin")
+    for category, rows in records.items():
+        calibration = [(m, t) for split, m, t in rows if split != "test"]
+        if args.delta is not None:
+            delta = args.delta
+        elif calibration:
+            delta, _ = calibrate_threshold(
+                [m for m, _ in calibration], [t for _, t in calibration], candidates
+            )
+        else:
+            delta = float("nan")
+        for split in SPLITS:
+            chosen = [(m, t) for s, m, t in rows if s == split]
+            if not chosen:
+                continue
+            total = PairScores(0, 0, 0)
+            for matrix, truth in chosen:
+                total = total + pair_scores(threshold_groups(matrix, delta), truth)
+            margins = [separation_margin(m, t) for m, t in chosen]
+            within = max(w for w, _ in margins)
+            between = min(b for _, b in margins)
+            print(
+                f"{category:17s} {delta:.4f}  {split:5s}  {len(chosen):6d} "
+                f"{total.precision:9.2f} {total.recall:6.2f}  {within:.4f}  {between:.4f}  "
+                f"{between - within:+.4f}"
+            )
 
 
 if __name__ == "__main__":

@@ -235,3 +235,36 @@ def ground_truth(parts: PartSet, delta_sym: float, *, sid: str = "", category: s
             "false_negative": scores.false_negative,
         }
     return record
+
+
+def separation_margin(distances: np.ndarray, truth: list[list[int]]) -> tuple[float, float]:
+    """The largest within-group and the smallest between-group distance of one shape.
+
+    A threshold separates the constructed groups exactly (pairwise precision and
+    recall 1) when it lies in ``[within, between)``; ``between - within`` is the margin.
+
+    Parameters
+    ----------
+    distances : (n, n) float
+        Symmetric part d_ICP matrix.
+    truth : list of list of int
+        Constructed groups (part indices); parts in none are single.
+
+    Returns
+    -------
+    within : float
+        Largest distance of two parts of one group; 0 when there is no group.
+    between : float
+        Smallest distance of two parts not in one group; ``inf`` when there is none.
+    """
+    distances = np.asarray(distances, dtype=np.float64)
+    n = len(distances)
+    label = -1 - np.arange(n)  # singles get labels of their own
+    for g, members in enumerate(truth):
+        label[members] = g
+    upper = np.triu(np.ones((n, n), dtype=bool), 1)
+    same = (label[:, None] == label[None, :]) & upper
+    other = ~(label[:, None] == label[None, :]) & upper
+    within = float(distances[same].max()) if same.any() else 0.0
+    between = float(distances[other].min()) if other.any() else float("inf")
+    return within, between

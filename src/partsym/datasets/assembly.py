@@ -21,10 +21,27 @@ from typing import cast
 import numpy as np
 
 from partsym.datasets.meshes import TriMesh, concatenate
+from partsym.datasets.separation import (
+    ADJUST_ROUNDS,
+    MIN_ROD_RATIO,
+    ROD_RATIO,
+    THICKEN_FACTOR,
+    THIN_FACTOR,
+    SeparationLimits,
+    SeparationReport,
+    between_distances,
+    check_separation,
+    cross_section_scaling,
+    elongation,
+    spanned_pairs,
+    violations,
+    within_distances,
+)
 
 __all__ = [
     "Assembly",
     "CoincidentTemplates",
+    "InseparableParts",
     "NearMiss",
     "Node",
     "SymmetryGroup",
@@ -48,6 +65,10 @@ NOISE_MULTIPLE = 5.0
 
 class CoincidentTemplates(RuntimeError):
     """Two parts meant to differ came out (nearly) congruent; the builder retries."""
+
+
+class InseparableParts(CoincidentTemplates):
+    """d_ICP would not separate the constructed groups; the builder retries."""
 
 
 @dataclass(eq=False)
@@ -279,10 +300,22 @@ class Assembly:
         noise never shifts the shape's parameters).
     perturbation : float
         Relative sigma of :func:`perturb`.
+    separation : SeparationLimits, optional
+        d_ICP limits that the perturbed parts must meet
+        (:func:`partsym.datasets.separation.check_separation`); none checked when
+        ``None``.
     """
 
-    def __init__(self, root_name: str, noise_rng: np.random.Generator, perturbation: float):
+    def __init__(
+        self,
+        root_name: str,
+        noise_rng: np.random.Generator,
+        perturbation: float,
+        separation: SeparationLimits | None = None,
+    ):
         self.root = Node(root_name, _text(root_name))
+        self.separation = separation
+        self.separation_report: SeparationReport | None = None
         self.noise_rng = noise_rng
         self.perturbation = perturbation
         self._groups: list[tuple[list[Node], np.ndarray, list[TriMesh]]] = []
@@ -385,6 +418,99 @@ class Assembly:
                 if _nearly_congruent(descriptors[i], descriptors[j], floor):
                     raise CoincidentTemplates(f"templates {i} and {j} are nearly congruent")
 
+    def _representatives(self) -> tuple[list[TriMesh], list[list[int]]]:
+        """The first copy of every group, then every single part (unperturbed), and
+        the representative indices that each near-miss spans."""
+        meshes = [
+            concatenate(cast("list[TriMesh]", leaves[0].pieces)) for leaves, _, _ in self._groups
+        ]
+        meshes += [concatenate(cast("list[TriMesh]", leaf.pieces)) for leaf in self._singles]
+        return meshes, self._near_miss_spans()
+
+    def _near_miss_spans(self) -> list[list[int]]:
+        representative = {}
+        for g, (leaves, _, _) in enumerate(self._groups):
+            representative.update({id(leaf): g for leaf in leaves})
+        for s, leaf in enumerate(self._singles):
+            representative[id(leaf)] = len(self._groups) + s
+        return [
+            sorted({representative[id(leaf)] for leaf in leaves}) for leaves, _ in self._near_misses
+        ]
+
+    def _rescale(self, index: int, factor: float) -> None:
+        """Scale representative ``index``'s cross-section (a group's template and all
+        its copies, or a single part) by ``factor``; the copies stay copies."""
+        if index < len(self._groups):
+            leaves, transforms, template = self._groups[index]
+            scaling = cross_section_scaling(concatenate(template), factor)
+            template = [piece.transformed(scaling) for piece in template]
+            for leaf, placement in zip(leaves, transforms, strict=True):
+                leaf.pieces = [piece.transformed(placement) for piece in template]
+            self._groups[index] = (leaves, transforms, template)
+        else:
+            leaf = self._singles[index - len(self._groups)]
+            pieces = cast("list[TriMesh]", leaf.pieces)
+            scaling = cross_section_scaling(concatenate(pieces), factor)
+            leaf.pieces = [piece.transformed(scaling) for piece in pieces]
+
+    def separate(self, limits: SeparationLimits) -> None:
+        """Rescale rod cross-sections until no two representatives are too close.
+
+        Thin parts of different templates (legs, rails, stretchers) look alike once
+        d_ICP has normalised them; changing the slenderness of one of a close pair
+        moves them apart. Only rods (:data:`~partsym.datasets.separation.ROD_RATIO`)
+        are rescaled, each at most once per round; what stays too close is caught by
+        :meth:`check_separation` after the perturbation.
+        """
+        for _ in range(ADJUST_ROUNDS):
+            meshes, spans = self._representatives()
+            between = between_distances(meshes)
+            close = violations(between, spanned_pairs(len(meshes), spans), limits)
+            if not close:
+                return
+            ratios = [elongation(mesh)[0] for mesh in meshes]
+            changed: set[int] = set()
+            for i, j in close:
+                if i in changed or j in changed:
+                    continue
+                thinner, thicker = (i, j) if ratios[i] <= ratios[j] else (j, i)
+                if ratios[thinner] >= ROD_RATIO:
+                    continue  # neither is a rod: left to the re-draw
+                if ratios[thinner] * THIN_FACTOR >= MIN_ROD_RATIO:
+                    self._rescale(thinner, THIN_FACTOR)
+                    changed.add(thinner)
+                elif ratios[thicker] < ROD_RATIO:
+                    self._rescale(thicker, THICKEN_FACTOR)
+                    changed.add(thicker)
+            if not changed:
+                return
+
+    def check_separation(self, limits: SeparationLimits) -> None:
+        """Raise :class:`InseparableParts` if d_ICP cannot tell the groups apart.
+
+        Measures the perturbed parts: two copies per group must be within
+        ``limits.within``, the representatives pairwise at least ``limits.between``
+        (``limits.near_miss`` for a declared near-miss); the report is kept in
+        :attr:`separation_report`.
+        """
+        copies = [
+            (
+                concatenate(cast("list[TriMesh]", leaves[0].perturbed)),
+                concatenate(cast("list[TriMesh]", leaves[1].perturbed)),
+            )
+            for leaves, _, _ in self._groups
+        ]
+        meshes = [first for first, _ in copies]
+        meshes += [concatenate(cast("list[TriMesh]", leaf.perturbed)) for leaf in self._singles]
+        self.separation_report = SeparationReport(
+            within_distances(copies),
+            between_distances(meshes),
+            spanned_pairs(len(meshes), self._near_miss_spans()),
+        )
+        reason = check_separation(self.separation_report, limits)
+        if reason is not None:
+            raise InseparableParts(reason)
+
     def finalize(
         self, name_rng: np.random.Generator
     ) -> tuple[dict, dict[int, SyntheticPart], list[SymmetryGroup], list[TriMesh], list[NearMiss]]:
@@ -406,11 +532,15 @@ class Assembly:
         near_misses : list of NearMiss
         """
         self.check_distinct()
+        if self.separation is not None:
+            self.separate(self.separation)
         # Perturb only once the draw is accepted (it is the costly step), in creation
         # order so the noise of a part does not depend on the tree's layout.
         for leaf in self._leaves:
             assert leaf.pieces is not None  # made by _leaf, always with pieces
             leaf.perturbed = perturb(leaf.pieces, self.perturbation, self.noise_rng)
+        if self.separation is not None:
+            self.check_separation(self.separation)
         counters = {"original": 0, "new": 0}
         parts: dict[int, SyntheticPart] = {}
         next_id = 0

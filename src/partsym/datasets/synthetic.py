@@ -23,7 +23,7 @@ import json
 import os
 import re
 import zlib
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +41,7 @@ from partsym.datasets.chairs import build_chair
 from partsym.datasets.lamps import build_lamp
 from partsym.datasets.mechanical import build_mechanical
 from partsym.datasets.meshes import TriMesh
+from partsym.datasets.separation import SEPARATION_LIMITS
 from partsym.datasets.storage import build_storage
 from partsym.datasets.tables import build_table
 
@@ -68,6 +69,10 @@ GENERATOR_VERSION = 1
 PERTURBATION_RANGE = (0.001, 0.003)
 SPLITS = ("train", "val", "test")
 _MAX_ATTEMPTS = 64
+#: Categories generated with the d_ICP separation check by default. Empty: with the
+#: present templates most chair, bed and storage draws have several rods or boards
+#: of near-equal slenderness, so the check re-draws them for minutes (issue 19).
+SEPARATED_CATEGORIES: frozenset[str] = frozenset()
 # The SymPartNet protocol skips shapes with more leaf parts; draws above it are redone.
 MAX_PARTS = 30
 _GOLDEN = 0.6180339887498949
@@ -289,7 +294,9 @@ def plan(
     return specs
 
 
-def generate_shape(spec: ShapeSpec) -> SyntheticShape:
+def generate_shape(
+    spec: ShapeSpec, separate: Collection[str] = SEPARATED_CATEGORIES
+) -> SyntheticShape:
     """Build one shape in memory.
 
     The shape's parameters come from ``spec.seed``; when two templates that are meant
@@ -300,6 +307,11 @@ def generate_shape(spec: ShapeSpec) -> SyntheticShape:
     Parameters
     ----------
     spec : ShapeSpec
+    separate : collection of str
+        Categories whose draws must also pass the d_ICP separation check
+        (:mod:`partsym.datasets.separation`: copies within, other parts beyond the
+        category's :data:`~partsym.datasets.separation.SEPARATION_LIMITS`); rod
+        cross-sections are rescaled first, and a draw that still fails is re-drawn.
 
     Returns
     -------
@@ -310,7 +322,12 @@ def generate_shape(spec: ShapeSpec) -> SyntheticShape:
         params, noise, names = np.random.SeedSequence([spec.seed, attempt]).spawn(3)
         rng = np.random.default_rng(params)
         perturbation = float(rng.uniform(*PERTURBATION_RANGE))
-        asm = Assembly(root_name, np.random.default_rng(noise), perturbation)
+        asm = Assembly(
+            root_name,
+            np.random.default_rng(noise),
+            perturbation,
+            SEPARATION_LIMITS.get(root_name) if spec.category in separate else None,
+        )
         builder(asm, rng)
         if asm.n_parts > MAX_PARTS:
             continue
