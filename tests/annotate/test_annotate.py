@@ -142,3 +142,37 @@ def test_delta_sym_choice_and_ground_truth(chair_parts):
     real = type(parts)(**{**parts.__dict__, "constructed": None})
     with pytest.raises(InputError, match="set annotate.delta_sym"):
         choose_delta_sym("Chair", [real])
+
+
+def test_separation_margin_is_the_gap_between_groups():
+    from partsym.annotate.groups import separation_margin
+
+    # D's groups [[0, 1, 2], [3, 4]]: within pairs 0.002, 0.004, 0.02, 0.003; the rest 0.1.
+    within, between = separation_margin(D, [[0, 1, 2], [3, 4]])
+    assert within == 0.02 and between == 0.1
+    assert separation_margin(D, []) == (0.0, 0.002)
+    assert separation_margin(np.zeros((1, 1)), []) == (0.0, float("inf"))
+
+
+def test_separated_table_agrees_with_its_constructed_groups(tmp_path):
+    """A shape generated with the separation check: one threshold recovers its groups."""
+    from partsym.annotate.groups import separation_margin
+    from partsym.datasets import synthetic
+    from partsym.datasets.separation import SEPARATION_LIMITS
+    from partsym.icp.align import icp_distance_matrix
+    from partsym.io import load_partnet_shape
+
+    spec = synthetic.plan(categories=("Table",), per_category=1, seed=0)[0]
+    directory = synthetic.write_shape(
+        synthetic.generate_shape(spec, separate={"Table"}), tmp_path
+    )
+    shape = load_partnet_shape(directory)
+    truth = constructed_groups(directory, shape.part_ids)
+    matrix = icp_distance_matrix(sample_part_clouds(shape, 1024, seed=0), n_jobs=2)
+    within, between = separation_margin(matrix, truth)
+    limits = SEPARATION_LIMITS["table"]
+    # The check sampled other points than these; allow 25 % for resampling.
+    assert within <= 1.25 * limits.within and between >= 0.75 * limits.between
+    delta = 0.5 * (within + between)
+    scores = pair_scores(threshold_groups(matrix, delta), truth)
+    assert scores.precision == 1.0 and scores.recall == 1.0
