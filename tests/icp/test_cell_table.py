@@ -25,7 +25,18 @@ def _reference(points: np.ndarray, cell_size: float, band: int):
         centre = lo + (np.array([ix, iy, iz]) + 0.5) * cell_size
         distance2 = ((points - centre) ** 2).sum(axis=1)
         limit = (np.sqrt(distance2.min()) + np.sqrt(3.0) * cell_size) ** 2 * (1 + 1e-9)
-        lists[int((ix * dims[1] + iy) * dims[2] + iz)] = np.flatnonzero(distance2 <= limit)
+        listed = np.flatnonzero(distance2 <= limit)
+        # rival pruning: drop p when a rival (one of the RIVALS points nearest to the
+        # centre) is nearer than p at all eight corners of the cell (|q-p|^2 - |q-r|^2
+        # is linear in q, so the corners decide)
+        rivals = np.argsort(distance2, kind="stable")[: kernels.RIVALS]
+        corners = centre + 0.5 * cell_size * np.array(
+            [[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
+        )
+        to_corner = ((corners[None, :, :] - points[:, None, :]) ** 2).sum(axis=2)  # (n, 8)
+        gaps = (to_corner[listed, None, :] - to_corner[None, rivals, :]).min(axis=2)
+        keep = (gaps <= 1e-9 * (1.0 + distance2[listed, None])).all(axis=1)
+        lists[int((ix * dims[1] + iy) * dims[2] + iz)] = listed[keep]
     return dims, lists
 
 
@@ -45,3 +56,23 @@ def test_candidate_lists_match_a_brute_force_scan(n_points):
     for cell, expected in want.items():
         got = candidates[cell_start[cell] : cell_start[cell + 1]]
         np.testing.assert_array_equal(got, expected)  # the same rows, ascending
+
+
+@pytest.mark.parametrize("n_points", [40, 300])
+def test_every_query_in_a_cell_finds_its_nearest_point_in_the_list(n_points):
+    """Exactness of the pruned lists: brute force over random queries in every cell."""
+    rng = np.random.default_rng(100 + n_points)
+    uv = rng.uniform(-1, 1, size=(n_points, 2))
+    points = np.column_stack([uv, 0.3 * np.sin(2 * uv[:, 0]) * uv[:, 1]])
+    cell_size, band = 0.2, 3
+    frame, dims, cell_start, candidates = kernels.build_cell_table(points, cell_size, band)
+    counts = np.diff(cell_start)
+    assert counts[counts > 0].mean() < 8  # pruning keeps a few candidates per cell (~2-7)
+    for cell in np.flatnonzero(counts > 0):
+        ix, rest = divmod(int(cell), int(dims[1] * dims[2]))
+        iy, iz = divmod(rest, int(dims[2]))
+        low = frame[:3] + np.array([ix, iy, iz]) * cell_size
+        queries = low + rng.uniform(0, cell_size, size=(8, 3))
+        distance2 = ((queries[:, None, :] - points[None, :, :]) ** 2).sum(axis=2)
+        listed = candidates[cell_start[cell] : cell_start[cell + 1]]
+        np.testing.assert_array_equal(distance2[:, listed].min(axis=1), distance2.min(axis=1))

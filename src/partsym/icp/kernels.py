@@ -30,6 +30,9 @@ STACK_DEPTH = 64  # far more than the depth of a tree over a few thousand points
 TABLE_BLOCK = 3  # cells per block edge in build_cell_table (see there)
 
 
+RIVALS = 4  # points nearest to a cell's centre that prune its candidate list
+
+
 def build_kdtree(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
     """Build a k-d tree with bounding boxes over a small cloud.
 
@@ -226,6 +229,7 @@ def build_cell_table(points, cell_size, band):
     block_half = 0.5 * np.sqrt(3.0) * block * cell_size
     kept = np.empty(n, np.int64)
     dist2 = np.empty(n)
+    rivals = np.empty(RIVALS, np.int64)  # rows of `kept` nearest to the cell centre
     total = 0
     lists = np.empty(max(16 * n, 64), np.int32)
     list_start = np.full(n_cells, -1, np.int64)
@@ -264,11 +268,21 @@ def build_cell_table(points, cell_size, band):
                             qy = lo[1] + (iy + 0.5) * cell_size
                             qz = lo[2] + (iz + 0.5) * cell_size
                             cell_nearest2 = np.inf
+                            n_rivals = 0
                             for k in range(n_kept):
                                 p = kept[k]
                                 d2 = (xs[p] - qx) ** 2 + (ys[p] - qy) ** 2 + (zs[p] - qz) ** 2
                                 dist2[k] = d2
                                 cell_nearest2 = min(cell_nearest2, d2)
+                                # keep the RIVALS points nearest to the centre, sorted
+                                slot = n_rivals
+                                while slot > 0 and d2 < dist2[rivals[slot - 1]]:
+                                    if slot < RIVALS:
+                                        rivals[slot] = rivals[slot - 1]
+                                    slot -= 1
+                                if slot < RIVALS:
+                                    rivals[slot] = k
+                                    n_rivals = min(n_rivals + 1, RIVALS)
                             # a relative slack keeps rounding from dropping the true answer
                             limit = (np.sqrt(cell_nearest2) + reach) ** 2 * (1.0 + 1e-9)
                             if total + n_kept > lists.shape[0]:
@@ -279,8 +293,28 @@ def build_cell_table(points, cell_size, band):
                             list_start[cell] = total
                             count = 0
                             for k in range(n_kept):
-                                if dist2[k] <= limit:
-                                    lists[total + count] = kept[k]
+                                if dist2[k] > limit:
+                                    continue
+                                # Drop p if some rival r is nearer than p everywhere in the
+                                # cell: |q - p|^2 - |q - r|^2 is linear in q, and its minimum
+                                # over the cell is its value at the centre minus
+                                # cell_size * sum_i |p_i - r_i|. If p is the nearest point
+                                # of some q in the cell that minimum is <= 0 for every r,
+                                # so the exact answer is never dropped.
+                                p = kept[k]
+                                possible = True
+                                for m in range(n_rivals):
+                                    r = kept[rivals[m]]
+                                    if r == p:
+                                        continue
+                                    spread = (abs(xs[p] - xs[r]) + abs(ys[p] - ys[r])
+                                              + abs(zs[p] - zs[r]))  # fmt: skip
+                                    gap = dist2[k] - dist2[rivals[m]] - cell_size * spread
+                                    if gap > 1e-9 * (1.0 + dist2[k]):
+                                        possible = False
+                                        break
+                                if possible:
+                                    lists[total + count] = p
                                     count += 1
                             counts[cell] = count
                             total += count
