@@ -333,6 +333,76 @@ def build_cell_table(points, cell_size, band):
 
 
 @njit(cache=True, nogil=True)
+def orthogonal_factor(matrix):
+    """The orthogonal matrix nearest to a 3×3 matrix: ``U @ Vt`` of its SVD.
+
+    This is orthogonal Procrustes *without* determinant correction (reflections
+    allowed). Computed by scaled Newton iteration on the polar decomposition,
+    ``X <- (g X + X^-T / g) / 2`` with Higham's Frobenius scaling ``g``, which
+    converges quadratically to ``U @ Vt`` for a nonsingular matrix in a handful
+    of steps of scalar 3×3 algebra; LAPACK's SVD through numba costs ~5 µs a
+    call, more than a coarse ICP pass's queries. A (nearly) singular matrix,
+    whose factor is not unique (a flat patch's cross-covariance), goes to the SVD.
+
+    Parameters
+    ----------
+    matrix : (3, 3) float64
+
+    Returns
+    -------
+    (3, 3) float64
+        Orthogonal.
+    """
+    x = matrix.copy()
+    norm2 = 0.0
+    for i in range(3):
+        for j in range(3):
+            norm2 += x[i, j] * x[i, j]
+    inverse_t = np.empty((3, 3))
+    converged = False
+    for _ in range(30):
+        # cofactors: X^-T = cofactor(X) / det(X)
+        c00 = x[1, 1] * x[2, 2] - x[1, 2] * x[2, 1]
+        c01 = x[1, 2] * x[2, 0] - x[1, 0] * x[2, 2]
+        c02 = x[1, 0] * x[2, 1] - x[1, 1] * x[2, 0]
+        det = x[0, 0] * c00 + x[0, 1] * c01 + x[0, 2] * c02
+        size2 = 0.0
+        for i in range(3):
+            for j in range(3):
+                size2 += x[i, j] * x[i, j]
+        # relative to |X|^3: the smallest singular value is below ~1e-7 of the largest
+        if not (abs(det) > 1e-7 * size2 * np.sqrt(size2)):
+            break
+        inverse_t[0, 0] = c00 / det
+        inverse_t[0, 1] = c01 / det
+        inverse_t[0, 2] = c02 / det
+        inverse_t[1, 0] = (x[0, 2] * x[2, 1] - x[0, 1] * x[2, 2]) / det
+        inverse_t[1, 1] = (x[0, 0] * x[2, 2] - x[0, 2] * x[2, 0]) / det
+        inverse_t[1, 2] = (x[0, 1] * x[2, 0] - x[0, 0] * x[2, 1]) / det
+        inverse_t[2, 0] = (x[0, 1] * x[1, 2] - x[0, 2] * x[1, 1]) / det
+        inverse_t[2, 1] = (x[0, 2] * x[1, 0] - x[0, 0] * x[1, 2]) / det
+        inverse_t[2, 2] = (x[0, 0] * x[1, 1] - x[0, 1] * x[1, 0]) / det
+        inverse2 = 0.0
+        for i in range(3):
+            for j in range(3):
+                inverse2 += inverse_t[i, j] * inverse_t[i, j]
+        gamma = np.sqrt(np.sqrt(inverse2 / size2))
+        change = 0.0
+        for i in range(3):
+            for j in range(3):
+                new = 0.5 * (gamma * x[i, j] + inverse_t[i, j] / gamma)
+                change += (new - x[i, j]) ** 2
+                x[i, j] = new
+        if change <= 1e-20:  # error now ~ change^2: machine precision
+            converged = True
+            break
+    if converged:
+        return x
+    u, _, vt = np.linalg.svd(matrix)
+    return u @ vt
+
+
+@njit(cache=True, nogil=True)
 def _match(
     source,
     used,
@@ -363,6 +433,11 @@ def _match(
     weight = 1.0 / used.shape[0]
     error = 0.0
     unchanged = True
+    # accumulate in locals (registers), not in the output arrays: the compiler cannot
+    # keep array elements in registers across the loop, and the stores cost more than
+    # the table lookup
+    spx = spy = spz = sbx = sby = sbz = 0.0
+    cxx = cxy = cxz = cyx = cyy = cyz = czx = czy = czz = 0.0
     for k in range(used.shape[0]):
         i = used[k]
         sx = source[i, 0]
@@ -403,21 +478,36 @@ def _match(
             px, py, pz, bx, by, bz = sx, sy, sz, tx, ty, tz
         else:
             px, py, pz, bx, by, bz = tx, ty, tz, sx, sy, sz
-        sums_a[0] += weight * px
-        sums_a[1] += weight * py
-        sums_a[2] += weight * pz
-        sums_b[0] += weight * bx
-        sums_b[1] += weight * by
-        sums_b[2] += weight * bz
-        cross[0, 0] += weight * bx * px
-        cross[0, 1] += weight * bx * py
-        cross[0, 2] += weight * bx * pz
-        cross[1, 0] += weight * by * px
-        cross[1, 1] += weight * by * py
-        cross[1, 2] += weight * by * pz
-        cross[2, 0] += weight * bz * px
-        cross[2, 1] += weight * bz * py
-        cross[2, 2] += weight * bz * pz
+        spx += px
+        spy += py
+        spz += pz
+        sbx += bx
+        sby += by
+        sbz += bz
+        cxx += bx * px
+        cxy += bx * py
+        cxz += bx * pz
+        cyx += by * px
+        cyy += by * py
+        cyz += by * pz
+        czx += bz * px
+        czy += bz * py
+        czz += bz * pz
+    sums_a[0] += weight * spx
+    sums_a[1] += weight * spy
+    sums_a[2] += weight * spz
+    sums_b[0] += weight * sbx
+    sums_b[1] += weight * sby
+    sums_b[2] += weight * sbz
+    cross[0, 0] += weight * cxx
+    cross[0, 1] += weight * cxy
+    cross[0, 2] += weight * cxz
+    cross[1, 0] += weight * cyx
+    cross[1, 1] += weight * cyy
+    cross[1, 2] += weight * cyz
+    cross[2, 0] += weight * czx
+    cross[2, 1] += weight * czy
+    cross[2, 2] += weight * czz
     return error * weight, unchanged
 
 
@@ -478,8 +568,7 @@ def _pass(
     for r in range(3):
         for c in range(3):
             cross[r, c] -= n_sides * mean_b[r] * mean_a[c]
-    u, _, vt = np.linalg.svd(cross)
-    R_next = u @ vt
+    R_next = orthogonal_factor(cross)
     return energy, unchanged, R_next, mean_b - R_next @ mean_a
 
 
@@ -732,8 +821,7 @@ def run_icp_accelerated(
                 dG[:, c] = g_history[c + 1] - g_history[c]
             gamma = _least_squares(dF, f)
             proposal = g - dG @ gamma
-            u, _, vt = np.linalg.svd(proposal[:9].copy().reshape(3, 3))
-            proposal[:9] = (u @ vt).ravel()
+            proposal[:9] = orthogonal_factor(proposal[:9].copy().reshape(3, 3)).ravel()
             x = proposal
             accelerated = True
             plain_follow = False
