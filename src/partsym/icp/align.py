@@ -14,13 +14,14 @@ Two methods compute it (``method=``):
 
 ``"fast"`` (default)
     The same 30 initial matrices plus the eight sign choices of the principal-
-    axis frame alignment, each refined by *symmetric* ICP, whose pair energy is
-    the Chamfer distance itself, so that no iteration raises the score; first
-    on 64-point farthest-point prefixes of both clouds, then the best 8 distinct
-    results on all 512 points with Anderson acceleration; the best is polished
-    by one-sided then symmetric ICP. It finds distances at most Open3D's run of
-    the definition (+1e-5) on 99 % of benchmark pairs and typically 10 % smaller,
-    3-4× faster per pair than the literal method here (``docs/icp.md``).
+    axis frame alignment (tried first), each refined by *symmetric* ICP, whose
+    pair energy is the Chamfer distance itself, so that no iteration raises the
+    score; first on 64-point farthest-point prefixes of both clouds, then the
+    best 8 distinct results on all 512 points to a loose tolerance and the best
+    of those to a tight one, all with Anderson acceleration and abandoning runs
+    far above the best; the result is polished by one-sided then symmetric ICP.
+    Within 5 % of a two-way 60-restart reference on >= 99 % of benchmark pairs,
+    ~4× faster per pair than the 2026-12-13 engine (``docs/icp.md``).
 ``"literal"``
     docs/design.md §3 verbatim (one-sided ICP from the 30 matrices, each run to an exact
     fixed point or 100 iterations, Chamfer-scored): the reference.
@@ -65,22 +66,26 @@ SIGN_MATRICES = np.array(
 METHODS = ("fast", "literal")
 
 
-# The "fast" schedule, chosen on 300 patch pairs against Open3D running the
-# definition (docs/icp.md): stage 0 refines every start on 64-point prefixes
-# until the Chamfer energy falls by < 0.1 % in an iteration; stage 1 refines
-# the 8 best results that differ by >= 0.1 in [R | t] on all points,
-# Anderson-accelerated, until it falls by < 0.001 %, abandoning a run still
-# above 1.5 × the best so far after 5 passes.
-_STAGE_POINTS = np.array([64, ICP_POINTS], dtype=np.int64)
+# The "fast" schedule, chosen on 150 synthetic and 150 real patch pairs against a
+# two-way 60-restart reference (docs/icp.md). Every stage is symmetric ICP with
+# Anderson acceleration. Stage 0 refines every start on 64-point prefixes until
+# the Chamfer energy falls by < 0.1 % in an iteration; stage 1 refines the 8 best
+# results that differ by >= 0.1 in [R | t] on all points to the same 0.1 %; stage
+# 2 takes the best of those on to < 0.001 %. A run still above 1.5 × its stage's
+# best after 5 passes is abandoned; the principal-axis starts go first, so that
+# the best so far is low early and the abandoning bites. (The earlier schedule
+# ran stage 0 unaccelerated and all 8 stage-1 runs to 0.001 %: twice the
+# queries for the same quality.)
+_STAGE_POINTS = np.array([64, ICP_POINTS, ICP_POINTS], dtype=np.int64)
 
 
-_STAGE_KEEP = np.array([1 << 30, 8], dtype=np.int64)
+_STAGE_KEEP = np.array([1 << 30, 8, 1], dtype=np.int64)
 
 
-_STAGE_TOL = np.array([1e-3, 1e-5])
+_STAGE_TOL = np.array([1e-3, 1e-3, 1e-5])
 
 
-_STAGE_MEMORY = np.array([0, 5], dtype=np.int64)
+_STAGE_MEMORY = np.array([5, 5, 5], dtype=np.int64)
 
 
 _DISTINCT = 0.1
@@ -444,7 +449,7 @@ def _align_prepared(
             a_points, a_tree, a_table, b_points, b_tree, b_table, initial, max_iter
         )
     else:
-        starts = np.concatenate([initial, _principal_starts(a, b)])
+        starts = np.concatenate([_principal_starts(a, b), initial])  # see _STAGE_POINTS
         distance, matrix, shift, _ = kernels.search_pair(
             a_points,
             a_tree,
