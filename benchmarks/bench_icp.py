@@ -1,27 +1,48 @@
-"""Benchmark: a 64×64 d_ICP matrix by partsym against an Open3D loop of the definition.
+"""Benchmark: 64×64 d_ICP matrices by partsym against an Open3D loop and a reference.
 
-Builds four furniture-like shapes from trimesh primitives (a chair, a table, a
-three-legged stool, a shelf, all with repeated parts), samples each
-area-uniformly, and cuts 64 patches of 1024 points (farthest-point centres,
-their nearest neighbours). Half of each shape's centres are images of the
-other half under a symmetry of the shape (a mirror plane or a 120° turn), so
-many pairs are true copies up to resampling.
+Two patch sets, 64 patches each:
 
-(a) partsym: :func:`partsym.icp.icp_distance_matrix` on all 2016 pairs, 2 threads.
-(b) Open3D: docs/design.md §3 literally, on a random subset of the pairs (``--pairs``,
-    or all with ``--full``) and extrapolated: the same 512-point normalised
-    clouds and the same 30 initial matrices, each applied to A, then
-    ``registration_icp`` point-to-point (rigid: the initial matrix supplies
-    the reflection) with every point a correspondence and at most 100
-    iterations, then the Chamfer distance of the result.
+* synthetic: four furniture-like shapes from trimesh primitives (a chair, a
+  table, a three-legged stool, a shelf, all with repeated parts), sampled
+  area-uniformly, 16 patches of 1024 points each (farthest-point centres and
+  their nearest neighbours); half of each shape's centres are images of the
+  other half under a symmetry of the shape (a mirror plane or a 120° turn), so
+  many pairs are true copies up to resampling;
+* real: 16 meshes of the project's real-mesh set (:mod:`partsym.datasets.real`:
+  OpenSCAD's examples, assimp's test models, pymeshlab's meshes; spread over its
+  manifest), each sampled as the workflow does (16384 points) with the 4
+  patches of size 1024 around its first FPS centres.
+
+In one run, each figure against a baseline measured in the same run so that the
+load of a shared machine mostly cancels:
+
+(a) partsym: :func:`partsym.icp.icp_distance_matrix` on all 2016 pairs of each
+    set, ``--n-jobs`` threads; wall and CPU time.
+(b) Open3D: docs/design.md §3 literally, on ``--pairs`` random pairs of each set
+    (all with ``--full``) and extrapolated to the matrix: the same 512-point
+    normalised clouds and the same 30 initial matrices, each applied to A, then
+    ``registration_icp`` point-to-point (rigid: the initial matrix supplies the
+    reflection) with every point a correspondence and at most 100 iterations,
+    then the Chamfer distance of the result.
+(c) ``--baseline-src DIR``: another checkout's ``src`` (e.g. ``git archive`` of
+    an earlier commit) computes the same matrices in a subprocess: before/after.
+(d) quality: on ``--reference-pairs`` random pairs of each set, a reference
+    d_ICP computed in this run, the minimum over both directions of three
+    searches with ``--reference-restarts`` (60) restarts: the literal method,
+    the fast method, and the fast kernels on the earlier (2026-12-13) schedule.
+    Printed: the fraction of pairs with partsym <= 1.05 × reference (the target
+    is >= 99 % of real pairs), the median and worst ratio.
 
 Run::
 
-    .venv/bin/python benchmarks/bench_icp.py            # 300 Open3D pairs
-    .venv/bin/python benchmarks/bench_icp.py --full     # all 2016 (about 20 min)
+    .venv/bin/python benchmarks/bench_icp.py --real-cache results/cache/real
+    git archive ff2eb21 src | tar -x -C /tmp/base    # the engine before issue 17
+    .venv/bin/python benchmarks/bench_icp.py --baseline-src /tmp/base/src
 
-Prints both times, their ratio, the fraction of pairs where partsym <= Open3D
-+ 1e-5, the median relative difference, and the true-copy distances.
+The real-mesh set is read from ``--real-cache`` (default ``results/cache/real``,
+which ``benchmarks/bench_retrieval.py --real`` builds); without its manifest it is
+built there first (OpenSCAD renders: minutes), and without any real mesh the
+real set is skipped with a message. ``--out`` writes every figure and value as JSON.
 """
 
 from __future__ import annotations
@@ -29,19 +50,42 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
+import sys
+import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
+from itertools import repeat
+from pathlib import Path
 
 import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
+import partsym.icp.kernels as kernels
 from partsym import icp
 from partsym.constants import ICP_MAX_ITER, ICP_RESTARTS
+from partsym.errors import InputError
 from partsym.geometry.sampling import farthest_point_sampling
+
+REPO = Path(__file__).resolve().parents[1]
 
 PATCH_SIZE = 1024
 CLOUD_POINTS = 16384
 PATCHES_PER_SHAPE = 16
+REAL_MESHES = 16
+PATCHES_PER_MESH = 4
+
+# The fast method's schedule before issue 17 (docs/icp.md), run on today's kernels
+# as a third, differently scheduled search of the reference: stage 0 plain on
+# 64-point prefixes to 0.1 %, the 8 best on all points to 0.001 % accelerated,
+# definition's starts first.
+EARLIER_SCHEDULE = (
+    np.array([64, icp.ICP_POINTS], dtype=np.int64),
+    np.array([1 << 30, 8], dtype=np.int64),
+    np.array([1e-3, 1e-5]),
+    np.array([0, 5], dtype=np.int64),
+)
 
 
 def _box(extents: list[float], centre: list[float]) -> trimesh.Trimesh:
@@ -168,10 +212,143 @@ def open3d_distance(
     return best
 
 
+def real_patches(cache: Path) -> tuple[list[np.ndarray], list[str]]:
+    """64 patches of 512 points from 16 meshes spread over the real-mesh set.
+
+    Returns
+    -------
+    patches : list of (512, 3) float64
+        The FPS points of each 1024-point patch, 4 per mesh.
+    names : list of str
+        The meshes used (an empty list when the set has no mesh).
+    """
+    from partsym.datasets.real import build_real_meshes, read_manifest
+    from partsym.geometry.cloud import sample_shape
+    from partsym.geometry.patches import compute_patches
+    from partsym.io import load_any
+
+    try:
+        manifest = read_manifest(cache)
+    except InputError:
+        print(f"real-mesh set: no manifest in {cache}; building it (OpenSCAD renders: minutes)")
+        manifest = build_real_meshes(cache)
+    entries = manifest.meshes
+    patches: list[np.ndarray] = []
+    names: list[str] = []
+    # every k-th mesh of the manifest, so that all three sources take part
+    for entry in entries[:: max(len(entries) // REAL_MESHES, 1)]:
+        if len(names) == REAL_MESHES:
+            break
+        try:
+            cloud = sample_shape(load_any(cache / entry["file"]), CLOUD_POINTS, 32, seed=0)
+            found = compute_patches(
+                cloud.points, cloud.centres[:PATCHES_PER_MESH], [PATCH_SIZE], n_jobs=1
+            )
+        except InputError as error:
+            print(f"  {entry['name']}: skipped ({error.problem})")
+            continue
+        patches += list(cloud.points[found.index[PATCH_SIZE]].astype(np.float64))
+        names.append(entry["name"])
+    return patches, names
+
+
+def earlier_schedule_distance(
+    a: icp.PreparedCloud, b: icp.PreparedCloud, initial: np.ndarray
+) -> float:
+    """d_ICP by today's kernels on the schedule of before issue 17 (:data:`EARLIER_SCHEDULE`)."""
+    from partsym.icp.align import _principal_starts
+
+    starts = np.concatenate([initial, _principal_starts(a, b)])
+    distance = kernels.search_pair(
+        *a.kernel_args, *b.kernel_args, starts, *EARLIER_SCHEDULE, ICP_MAX_ITER, 0.1, 1.5, 5, 1
+    )[0]
+    return float(max(distance, 0.0))
+
+
+def reference_distance(
+    a: icp.PreparedCloud, b: icp.PreparedCloud, restarts: int, seed: int
+) -> float:
+    """The quality reference: the minimum over both directions of three searches.
+
+    The literal method, the fast method and the earlier schedule
+    (:func:`earlier_schedule_distance`), each from ``restarts`` initial matrices.
+    Every value is the Chamfer distance of some alignment, so the minimum is the
+    best upper bound on the true d_ICP that any of them found.
+    """
+    initial = icp.initial_matrices(restarts, seed)
+    values = []
+    for first, second in ((a, b), (b, a)):
+        for method in ("literal", "fast"):
+            values.append(
+                icp.icp_distance(first, second, restarts=restarts, seed=seed, method=method)
+            )
+        values.append(earlier_schedule_distance(first, second, initial))
+    return min(values)
+
+
+BASELINE_SCRIPT = """
+import json, sys, time
+import numpy as np
+from partsym import icp
+data = np.load(sys.argv[1])
+n_jobs, seed = int(sys.argv[2]), int(sys.argv[3])
+out = {}
+for name in data.files:
+    patches = list(data[name])
+    icp.icp_distance(patches[0], patches[1])  # compile or load the kernels first
+    started, cpu = time.perf_counter(), time.process_time()
+    matrix = icp.icp_distance_matrix(patches, n_jobs=n_jobs, seed=seed)
+    out[name] = {"wall": time.perf_counter() - started, "cpu": time.process_time() - cpu,
+                 "upper": matrix[np.triu_indices(len(patches), 1)].tolist()}
+print(json.dumps(out))
+"""
+
+
+def baseline_matrices(source: str, sets: dict, n_jobs: int, seed: int) -> dict:
+    """Time :func:`icp_distance_matrix` of another checkout's ``src`` on the same patches."""
+    with tempfile.TemporaryDirectory() as folder:
+        stored = Path(folder) / "patches.npz"
+        np.savez(stored, **{name: np.array(patches) for name, patches in sets.items()})
+        environment = {**os.environ, "PYTHONPATH": str(Path(source).resolve())}
+        done = subprocess.run(
+            [sys.executable, "-c", BASELINE_SCRIPT, str(stored), str(n_jobs), str(seed)],
+            env=environment,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def timed_matrix(
+    patches: list[np.ndarray], n_jobs: int, seed: int
+) -> tuple[np.ndarray, float, float]:
+    """``(matrix, wall s, CPU s)`` of one :func:`icp_distance_matrix` call (patches as given)."""
+    started, cpu_started = time.perf_counter(), time.process_time()
+    matrix = icp.icp_distance_matrix(patches, n_jobs=n_jobs, seed=seed)
+    return matrix, time.perf_counter() - started, time.process_time() - cpu_started
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--pairs", type=int, default=300, help="Open3D pairs to run (default 300)")
+    parser.add_argument("--pairs", type=int, default=150, help="Open3D pairs per set (default 150)")
     parser.add_argument("--full", action="store_true", help="run Open3D on all pairs")
+    parser.add_argument(
+        "--reference-pairs",
+        type=int,
+        default=200,
+        help="pairs per set given a reference (default 200)",
+    )
+    parser.add_argument("--reference-restarts", type=int, default=60)
+    parser.add_argument(
+        "--real-cache",
+        default=str(REPO / "results/cache/real"),
+        help="the real-mesh set (default results/cache/real)",
+    )
+    parser.add_argument("--no-real", action="store_true", help="synthetic patches only")
+    parser.add_argument(
+        "--baseline-src", help="another checkout's src/ to time on the same patches"
+    )
     parser.add_argument("--n-jobs", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
@@ -179,101 +356,150 @@ def main() -> None:
         action="store_true",
         help="also time partsym's literal method on the Open3D pairs",
     )
-    parser.add_argument("--out", help="write the figures and both matrices' values as JSON")
+    parser.add_argument("--out", help="write the figures and values as JSON")
     args = parser.parse_args()
 
-    patches, copies = make_patches(args.seed)
-    n = len(patches)
-    # compile (or load from the cache) the kernels before any timing
-    icp.icp_distance(patches[0], patches[1])
-
-    started = time.perf_counter()
-    cpu_started = time.process_time()
-    matrix = icp.icp_distance_matrix(patches, n_jobs=args.n_jobs, seed=args.seed)
-    partsym_wall = time.perf_counter() - started
-    partsym_cpu = time.process_time() - cpu_started
-
-    upper = [(i, j) for i in range(n) for j in range(i + 1, n)]
-    rng = np.random.default_rng(args.seed)
-    chosen = (
-        upper
-        if args.full
-        else [upper[k] for k in sorted(rng.choice(len(upper), args.pairs, replace=False))]
-    )
-    prepared = [icp.prepare(p) for p in patches]
-    initial = icp.initial_matrices(ICP_RESTARTS, args.seed)
-    started = time.perf_counter()
-    cpu_started = time.process_time()
-    reference = np.array([open3d_distance(prepared[i], prepared[j], initial) for i, j in chosen])
-    open3d_wall = time.perf_counter() - started
-    open3d_cpu = time.process_time() - cpu_started
-    open3d_matrix = open3d_wall / len(chosen) * len(upper)
-
-    ours = np.array([matrix[i, j] for i, j in chosen])
-    no_worse = float(np.mean(ours <= reference + 1e-5))
-    relative = (ours - reference) / reference
-    copy_values = np.array([matrix[i, j] for i, j in copies])
-
-    print(f"patches: {n} x {PATCH_SIZE} points, {len(upper)} pairs, {len(copies)} built copies")
+    sets: dict[str, list[np.ndarray]] = {}
+    sets["synthetic"], copies = make_patches(args.seed)
+    if not args.no_real:
+        real, names = real_patches(Path(args.real_cache))
+        if len(real) >= 2:
+            sets["real"] = real
+            print(f"real patches: {len(real)} from {len(names)} meshes ({', '.join(names)})")
+        else:
+            print("real patches: none (no real mesh; scripts/system-deps.sh --real)")
     print(
         f"threads: partsym n_jobs={args.n_jobs}; Open3D its own (OMP_NUM_THREADS="
-        f"{os.environ.get('OMP_NUM_THREADS', 'unset')})"
+        f"{os.environ.get('OMP_NUM_THREADS', 'unset')}); load average "
+        f"{os.getloadavg()[0]:.1f} at the start"
     )
-    print(
-        f"(a) partsym 64x64 matrix: {partsym_wall:.1f} s wall, {partsym_cpu:.1f} s CPU "
-        f"({partsym_wall / len(upper) * 1e3:.1f} ms/pair wall, "
-        f"{partsym_cpu / len(upper) * 1e3:.1f} ms/pair CPU)"
+    # compile (or load from the cache) the kernels before any timing
+    icp.icp_distance(sets["synthetic"][0], sets["synthetic"][1])
+    icp.icp_distance(sets["synthetic"][0], sets["synthetic"][1], method="literal")
+
+    figures: dict = {}
+    baseline = (
+        baseline_matrices(args.baseline_src, sets, args.n_jobs, args.seed)
+        if args.baseline_src
+        else {}
     )
-    extrapolated = "" if args.full else f" on {len(chosen)} pairs, extrapolated"
-    print(
-        f"(b) Open3D loop: {open3d_wall / len(chosen) * 1e3:.0f} ms/pair wall, "
-        f"{open3d_cpu / len(chosen) * 1e3:.0f} ms/pair CPU -> "
-        f"{open3d_matrix:.0f} s per matrix{extrapolated}"
-    )
-    # CPU seconds are less sensitive than wall time to other jobs on a shared machine
-    cpu_ratio = (open3d_cpu / len(chosen)) / (partsym_cpu / len(upper))
-    print(
-        f"speed-up (b)/(a): {open3d_matrix / partsym_wall:.1f}x wall, "
-        f"{cpu_ratio:.1f}x in CPU time per pair"
-    )
-    print(
-        f"partsym <= Open3D + 1e-5 on {no_worse * 100:.1f} % of {len(chosen)} pairs; "
-        f"median relative difference {np.median(relative) * 100:+.2f} %, "
-        f"worst {relative.max() * 100:+.2f} %"
-    )
-    print(
-        f"built copies: median d_ICP {np.median(copy_values):.5f}, "
-        f"max {copy_values.max():.5f} (delta_sim {icp.DELTA_SIM})"
-    )
-    figures = {
-        "partsym_wall_s": partsym_wall,
-        "partsym_cpu_s": partsym_cpu,
-        "open3d_ms_per_pair": open3d_wall / len(chosen) * 1e3,
-        "open3d_matrix_s": open3d_matrix,
-        "open3d_cpu_ms_per_pair": open3d_cpu / len(chosen) * 1e3,
-        "cpu_speedup": cpu_ratio,
-        "speedup": open3d_matrix / partsym_wall,
-        "fraction_no_worse": no_worse,
-        "median_relative_difference": float(np.median(relative)),
-        "copy_median": float(np.median(copy_values)),
-        "copy_max": float(copy_values.max()),
-    }
-    if args.literal:
-        started = time.perf_counter()
-        literal = np.array(
-            [icp.icp_distance(prepared[i], prepared[j], method="literal") for i, j in chosen]
-        )
-        literal_wall = time.perf_counter() - started
+    rng = np.random.default_rng(args.seed)
+    initial = icp.initial_matrices(ICP_RESTARTS, args.seed)
+    for name, patches in sets.items():
+        n = len(patches)
+        upper = [(i, j) for i in range(n) for j in range(i + 1, n)]
+        matrix, wall, cpu = timed_matrix(patches, args.n_jobs, args.seed)
+        print(f"\n== {name}: {n} patches, {len(upper)} pairs")
         print(
-            f"(c) partsym literal: {literal_wall / len(chosen) * 1e3:.0f} ms/pair; <= Open3D + "
-            f"1e-5 on {np.mean(literal <= reference + 1e-5) * 100:.1f} %, median relative "
-            f"{np.median((literal - reference) / reference) * 100:+.2f} %"
+            f"(a) partsym {n}x{n} matrix: {wall:.1f} s wall, {cpu:.1f} s CPU "
+            f"({wall / len(upper) * 1e3:.1f} ms/pair wall, {cpu / len(upper) * 1e3:.1f} "
+            f"ms/pair CPU)"
         )
-        figures["literal_ms_per_pair"] = literal_wall / len(chosen) * 1e3
+        entry = {"wall_s": wall, "cpu_s": cpu}
+        if name in baseline:
+            before = baseline[name]
+            same = np.array(before["upper"])
+            ours_upper = matrix[np.triu_indices(n, 1)]
+            print(
+                f"(c) baseline {args.baseline_src}: {before['wall']:.1f} s wall, "
+                f"{before['cpu']:.1f} s CPU -> speed-up {before['wall'] / wall:.2f}x wall, "
+                f"{before['cpu'] / cpu:.2f}x CPU; partsym/baseline distances: median "
+                f"{np.median(ours_upper / same):.3f}, <= 1.05 on "
+                f"{np.mean(ours_upper <= 1.05 * same) * 100:.1f} %"
+            )
+            entry.update(baseline_wall_s=before["wall"], baseline_cpu_s=before["cpu"])
+
+        prepared = [icp.prepare(p) for p in patches]
+        chosen = (
+            upper
+            if args.full
+            else [
+                upper[k]
+                for k in sorted(rng.choice(len(upper), min(args.pairs, len(upper)), replace=False))
+            ]
+        )
+        started, cpu_started = time.perf_counter(), time.process_time()
+        open3d = np.array([open3d_distance(prepared[i], prepared[j], initial) for i, j in chosen])
+        open3d_wall = (time.perf_counter() - started) / len(chosen)
+        open3d_cpu = (time.process_time() - cpu_started) / len(chosen)
+        ours = np.array([matrix[i, j] for i, j in chosen])
+        extrapolated = "" if args.full else f" on {len(chosen)} pairs, extrapolated"
+        print(
+            f"(b) Open3D loop: {open3d_wall * 1e3:.0f} ms/pair wall, {open3d_cpu * 1e3:.0f} "
+            f"ms/pair CPU -> {open3d_wall * len(upper):.0f} s per matrix{extrapolated}"
+        )
+        print(
+            f"    speed-up (b)/(a): {open3d_wall * len(upper) / wall:.1f}x wall, "
+            f"{open3d_cpu * len(upper) / cpu:.1f}x CPU; partsym <= Open3D + 1e-5 on "
+            f"{np.mean(ours <= open3d + 1e-5) * 100:.1f} %, median relative "
+            f"{np.median((ours - open3d) / open3d) * 100:+.2f} %"
+        )
+        entry.update(
+            open3d_ms_per_pair=open3d_wall * 1e3,
+            open3d_cpu_ms_per_pair=open3d_cpu * 1e3,
+            speedup=open3d_wall * len(upper) / wall,
+            cpu_speedup=open3d_cpu * len(upper) / cpu,
+        )
+
+        referenced = [
+            upper[k]
+            for k in sorted(
+                rng.choice(len(upper), min(args.reference_pairs, len(upper)), replace=False)
+            )
+        ]
+        started = time.perf_counter()
+        with ThreadPoolExecutor(max_workers=args.n_jobs) as pool:
+            reference = np.array(
+                list(
+                    pool.map(
+                        reference_distance,
+                        [prepared[i] for i, _ in referenced],
+                        [prepared[j] for _, j in referenced],
+                        repeat(args.reference_restarts),
+                        repeat(args.seed),
+                    )
+                )
+            )
+        ratio = np.array([matrix[i, j] for i, j in referenced]) / reference
+        print(
+            f"(d) quality against the reference ({args.reference_restarts} restarts, both "
+            f"directions, literal + fast + earlier schedule; {len(referenced)} pairs, "
+            f"{time.perf_counter() - started:.0f} s): partsym <= 1.05 x reference on "
+            f"{np.mean(ratio <= 1.05) * 100:.1f} %, <= 1.01 x on {np.mean(ratio <= 1.01) * 100:.1f} %; "
+            f"ratio median {np.median(ratio):.3f}, worst {ratio.max():.3f}"
+        )
+        entry.update(
+            within_5_percent=float(np.mean(ratio <= 1.05)),
+            ratio_median=float(np.median(ratio)),
+            ratio_max=float(ratio.max()),
+        )
+        if name == "synthetic":
+            copy_values = np.array([matrix[i, j] for i, j in copies])
+            print(
+                f"    built copies: median d_ICP {np.median(copy_values):.5f}, max "
+                f"{copy_values.max():.5f} (delta_sim {icp.DELTA_SIM})"
+            )
+        if args.literal:
+            started = time.perf_counter()
+            literal = np.array(
+                [icp.icp_distance(prepared[i], prepared[j], method="literal") for i, j in chosen]
+            )
+            literal_ms = (time.perf_counter() - started) / len(chosen) * 1e3
+            print(
+                f"    partsym literal: {literal_ms:.0f} ms/pair; <= Open3D + 1e-5 on "
+                f"{np.mean(literal <= open3d + 1e-5) * 100:.1f} %"
+            )
+            entry["literal_ms_per_pair"] = literal_ms
+        if args.out:
+            entry.update(
+                open3d_pairs=chosen,
+                open3d=open3d.tolist(),
+                reference_pairs=referenced,
+                reference=reference.tolist(),
+                partsym=matrix.tolist(),
+            )
+        figures[name] = entry
     if args.out:
-        figures["pairs"] = chosen
-        figures["open3d"] = reference.tolist()
-        figures["partsym"] = ours.tolist()
         with open(args.out, "w") as handle:
             json.dump(figures, handle, indent=1)
 
