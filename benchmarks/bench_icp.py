@@ -260,7 +260,7 @@ def earlier_schedule_distance(
 
     starts = np.concatenate([initial, _principal_starts(a, b)])
     distance = kernels.search_pair(
-        *a.kernel_args, *b.kernel_args, starts, *EARLIER_SCHEDULE, ICP_MAX_ITER, 0.1, 1.5, 5, 1
+        *a.kernel_args, *b.kernel_args, starts, *EARLIER_SCHEDULE, ICP_MAX_ITER, 0.1, 1.5, 5, 1, -np.inf
     )[0]
     return float(max(distance, 0.0))
 

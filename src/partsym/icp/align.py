@@ -97,9 +97,15 @@ _GIVE_UP_RATIO = 1.5
 _GIVE_UP_AFTER = 5
 
 
-# then the best result is re-run one-sided (the definition's ICP) and symmetric
-# again; kept only if lower (fixed 2 of the 4 benchmark pairs that lost to Open3D)
+# then the best result is re-run one-sided (the definition's ICP) until its energy
+# falls by < 0.01 % and symmetric again; kept only if lower (fixed 2 of the 4
+# benchmark pairs that lost to Open3D; running the one-sided ICP to its exact fixed
+# point costs 5 % more queries for the same distances, and a second one-sided run
+# the other way, B onto A, 20 % more for 1 pair in 150 that it brings within 1 %)
 _POLISH = 1
+
+
+_POLISH_TOL = 1e-4
 
 
 # Nearest-neighbour table: cells about one point spacing wide, lists out to
@@ -469,6 +475,7 @@ def _align_prepared(
             _GIVE_UP_RATIO,
             _GIVE_UP_AFTER,
             _POLISH,
+            _POLISH_TOL,
         )
     return float(max(distance, 0.0)), matrix, shift
 

@@ -925,6 +925,7 @@ def search_pair(
     give_up_ratio,
     give_up_after,
     polish,
+    polish_tol,
 ):
     """Multi-start, coarse-to-fine symmetric ICP of ``a`` onto ``b``.
 
@@ -939,8 +940,9 @@ def search_pair(
     is the Chamfer distance. In accelerated stages a run still above
     ``give_up_ratio`` times the stage's best energy so far after
     ``give_up_after`` passes is abandoned. Finally the ``polish`` best results
-    are re-run one-sided (the definition's ICP) and then symmetric again,
-    keeping whichever Chamfer distance is lower.
+    are re-run one-sided (the definition's ICP, until its energy falls by no more
+    than ``polish_tol``, relative; ``-inf``: to its fixed point) and then
+    symmetric again, keeping whichever Chamfer distance is lower.
 
     Returns ``(chamfer, rotation, translation, queries)`` of the best survivor.
     """
@@ -1044,7 +1046,7 @@ def search_pair(
             rotations[k],
             translations[k],
             max_iter,
-            -np.inf,
+            polish_tol,
             False,
         )
         queries += used
