@@ -41,3 +41,19 @@ def test_orthogonal_factor_of_ill_conditioned_matrices(condition):
     assert np.trace(factor.T @ matrix) == pytest.approx(best, abs=1e-12)
     if condition <= 1e5:
         np.testing.assert_allclose(factor, _svd_factor(matrix), atol=1e-9)
+
+
+def test_orthogonal_factor_breaks_rank_two_ties_towards_the_rotation():
+    """Two flat patches: rotation and reflection through the plane fit equally."""
+    rng = np.random.default_rng(5)
+    q1, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    q2, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    for flip in (1.0, -1.0):
+        # the same rank-2 matrix, with bases whose SVD factor has det +1 or -1
+        left = q1 @ np.diag([1.0, 1.0, flip])
+        matrix = left @ np.diag([1.0, 0.3, 0.0]) @ q2.T
+        factor = kernels.orthogonal_factor(matrix)
+        assert np.linalg.det(factor) == pytest.approx(1.0)
+        np.testing.assert_allclose(factor @ factor.T, np.eye(3), atol=1e-12)
+        best = np.trace(_svd_factor(matrix).T @ matrix)
+        assert np.trace(factor.T @ matrix) == pytest.approx(best, abs=1e-12)

@@ -70,19 +70,21 @@ METHODS = ("fast", "literal")
 # two-way 60-restart reference (docs/icp.md). Every stage is symmetric ICP with
 # Anderson acceleration. Stage 0 refines every start on 64-point prefixes until
 # the Chamfer energy falls by < 0.1 % in an iteration; stage 1 refines the 8 best
-# results that differ by >= 0.1 in [R | t] on all points to the same 0.1 %; stage
-# 2 takes the best of those on to < 0.001 %. A run still above 1.5 × its stage's
-# best after 5 passes is abandoned; the principal-axis starts go first, so that
-# the best so far is low early and the abandoning bites. (The earlier schedule
-# ran stage 0 unaccelerated and all 8 stage-1 runs to 0.001 %: twice the
-# queries for the same quality.)
+# results that differ by >= 0.1 in [R | t] on all points until it falls by
+# < 0.03 %; stage 2 takes the best of those on to < 0.001 %. A run still above
+# 1.5 × its stage's best after 5 passes is abandoned; the principal-axis starts
+# go first, so that the best so far is low early and the abandoning bites. (The
+# earlier schedule ran stage 0 unaccelerated and all 8 stage-1 runs to 0.001 %:
+# 1.7× the queries for the same quality. Stage 1 to 0.1 % saves another 13 % but
+# ranks basins within ~1 % of each other by chance: on the known cube it took a
+# face-to-face map 1.4 % above the best one and the detection lost its faces.)
 _STAGE_POINTS = np.array([64, ICP_POINTS, ICP_POINTS], dtype=np.int64)
 
 
 _STAGE_KEEP = np.array([1 << 30, 8, 1], dtype=np.int64)
 
 
-_STAGE_TOL = np.array([1e-3, 1e-3, 1e-5])
+_STAGE_TOL = np.array([1e-3, 3e-4, 1e-5])
 
 
 _STAGE_MEMORY = np.array([5, 5, 5], dtype=np.int64)

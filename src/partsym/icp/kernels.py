@@ -33,6 +33,9 @@ TABLE_BLOCK = 3  # cells per block edge in build_cell_table (see there)
 RIVALS = 4  # points nearest to a cell's centre that prune its candidate list
 
 
+TIE = 1e-10  # sigma_3 / sigma_1 below which orthogonal_factor prefers the rotation
+
+
 def build_kdtree(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
     """Build a k-d tree with bounding boxes over a small cloud.
 
@@ -342,7 +345,9 @@ def orthogonal_factor(matrix):
     converges quadratically to ``U @ Vt`` for a nonsingular matrix in a handful
     of steps of scalar 3×3 algebra; LAPACK's SVD through numba costs ~5 µs a
     call, more than a coarse ICP pass's queries. A (nearly) singular matrix,
-    whose factor is not unique (a flat patch's cross-covariance), goes to the SVD.
+    whose factor is not unique (a flat patch's cross-covariance), goes to the SVD;
+    for an (up to rounding) rank-2 matrix the rotation is returned of the two
+    equally good factors.
 
     Parameters
     ----------
@@ -398,8 +403,19 @@ def orthogonal_factor(matrix):
             break
     if converged:
         return x
-    u, _, vt = np.linalg.svd(matrix)
-    return u @ vt
+    u, sigma, vt = np.linalg.svd(matrix)
+    factor = u @ vt
+    if sigma[2] <= TIE * sigma[0] and np.linalg.det(factor) < 0:
+        # A rank-2 matrix (the cross-covariance of two flat patches): flipping the
+        # last singular direction changes trace(factor.T @ matrix), the Procrustes
+        # objective, by 2 sigma_3 ~ 0, so the rotation and the reflection through
+        # the plane fit equally. Which one the SVD returns depends on rounding;
+        # take the rotation, so that ties do not follow the last bits (detection
+        # grows a flat seed's copies along the map's normal component).
+        for i in range(3):
+            u[i, 2] = -u[i, 2]
+        factor = u @ vt
+    return factor
 
 
 @njit(cache=True, nogil=True)
