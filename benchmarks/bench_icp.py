@@ -235,8 +235,12 @@ def real_patches(cache: Path) -> tuple[list[np.ndarray], list[str]]:
     entries = manifest.meshes
     patches: list[np.ndarray] = []
     names: list[str] = []
-    # every k-th mesh of the manifest, so that all three sources take part
-    for entry in entries[:: max(len(entries) // REAL_MESHES, 1)]:
+    # meshes spread evenly over the manifest, so that all three sources take part
+    # (a mesh that cannot be sampled is replaced by the next one)
+    spread = np.unique(np.linspace(0, len(entries) - 1, REAL_MESHES).round().astype(int))
+    first = set(spread.tolist())
+    order = list(spread) + [k for k in range(len(entries)) if k not in first]
+    for entry in (entries[k] for k in order):
         if len(names) == REAL_MESHES:
             break
         try:
@@ -260,7 +264,16 @@ def earlier_schedule_distance(
 
     starts = np.concatenate([initial, _principal_starts(a, b)])
     distance = kernels.search_pair(
-        *a.kernel_args, *b.kernel_args, starts, *EARLIER_SCHEDULE, ICP_MAX_ITER, 0.1, 1.5, 5, 1, -np.inf
+        *a.kernel_args,
+        *b.kernel_args,
+        starts,
+        *EARLIER_SCHEDULE,
+        ICP_MAX_ITER,
+        0.1,
+        1.5,
+        5,
+        1,
+        -np.inf,
     )[0]
     return float(max(distance, 0.0))
 
