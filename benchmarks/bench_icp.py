@@ -248,10 +248,13 @@ def real_patches(cache: Path) -> tuple[list[np.ndarray], list[str]]:
             found = compute_patches(
                 cloud.points, cloud.centres[:PATCHES_PER_MESH], [PATCH_SIZE], n_jobs=1
             )
+            cut = list(cloud.points[found.index[PATCH_SIZE]].astype(np.float64))
+            for patch in cut:
+                icp.prepare(patch)  # d_ICP rejects degenerate patches (a few points, a line)
         except InputError as error:
             print(f"  {entry['name']}: skipped ({error.problem})")
             continue
-        patches += list(cloud.points[found.index[PATCH_SIZE]].astype(np.float64))
+        patches += cut
         names.append(entry["name"])
     return patches, names
 
@@ -328,8 +331,9 @@ def baseline_matrices(source: str, sets: dict, n_jobs: int, seed: int) -> dict:
             env=environment,
             capture_output=True,
             text=True,
-            check=True,
         )
+    if done.returncode:
+        sys.exit(f"bench_icp: the baseline in {source} failed:\n{done.stderr}")
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 

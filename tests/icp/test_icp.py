@@ -248,3 +248,20 @@ def test_bad_options_raise_value_error(clouds):
         icp.icp_distance_matrix(clouds, n_jobs=0)
     with pytest.raises(ValueError, match="out of range"):
         icp.icp_rows(clouds, [len(clouds)])
+
+
+def test_fast_method_is_near_an_independent_two_way_reference(clouds):
+    """The fast schedule against the literal definition, 60 restarts, both directions.
+
+    Every value is the Chamfer distance of some alignment (an upper bound on the
+    best one), so the reference is the best either direction of the literal
+    method found; the issue's criterion is within 5 % on >= 99 % of pairs.
+    """
+    pairs = [(i, j) for i in range(len(clouds)) for j in range(i + 1, len(clouds))]
+    for i, j in pairs:
+        fast = icp.icp_distance(clouds[i], clouds[j])
+        reference = min(
+            icp.icp_distance(clouds[i], clouds[j], restarts=60, method="literal"),
+            icp.icp_distance(clouds[j], clouds[i], restarts=60, method="literal"),
+        )
+        assert fast <= 1.05 * reference + 1e-9, (i, j, fast, reference)

@@ -75,7 +75,7 @@ METHODS = ("fast", "literal")
 # 1.5 × its stage's best after 5 passes is abandoned; the principal-axis starts
 # go first, so that the best so far is low early and the abandoning bites. (The
 # earlier schedule ran stage 0 unaccelerated and all 8 stage-1 runs to 0.001 %:
-# 1.7× the queries for the same quality. Stage 1 to 0.1 % saves another 13 % but
+# 1.8× the queries for the same quality. Stage 1 to 0.1 % saves another 13 % but
 # ranks basins within ~1 % of each other by chance: on the known cube it took a
 # face-to-face map 1.4 % above the best one and the detection lost its faces.)
 _STAGE_POINTS = np.array([64, ICP_POINTS, ICP_POINTS], dtype=np.int64)
@@ -103,7 +103,8 @@ _GIVE_UP_AFTER = 5
 # falls by < 0.01 % and symmetric again; kept only if lower (fixed 2 of the 4
 # benchmark pairs that lost to Open3D; running the one-sided ICP to its exact fixed
 # point costs 5 % more queries for the same distances, and a second one-sided run
-# the other way, B onto A, 20 % more for 1 pair in 150 that it brings within 1 %)
+# the other way, B onto A, 22 % more for the 1 synthetic and 3 real pairs in 150
+# each that it brings within 1 % of the reference)
 _POLISH = 1
 
 
