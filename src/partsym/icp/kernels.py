@@ -271,13 +271,22 @@ def build_cell_table(points, cell_size, band):
                             qy = lo[1] + (iy + 0.5) * cell_size
                             qz = lo[2] + (iz + 0.5) * cell_size
                             cell_nearest2 = np.inf
-                            n_rivals = 0
                             for k in range(n_kept):
                                 p = kept[k]
                                 d2 = (xs[p] - qx) ** 2 + (ys[p] - qy) ** 2 + (zs[p] - qz) ** 2
                                 dist2[k] = d2
                                 cell_nearest2 = min(cell_nearest2, d2)
-                                # keep the RIVALS points nearest to the centre, sorted
+                            # a relative slack keeps rounding from dropping the true answer
+                            limit = (np.sqrt(cell_nearest2) + reach) ** 2 * (1.0 + 1e-9)
+                            # The RIVALS points nearest to the centre, sorted, sought among
+                            # those within the limit only: a point beyond it is farther
+                            # from the centre than every listed p, so it is not nearer
+                            # than p all over the cell and could prune nothing.
+                            n_rivals = 0
+                            for k in range(n_kept):
+                                d2 = dist2[k]
+                                if d2 > limit:
+                                    continue
                                 slot = n_rivals
                                 while slot > 0 and d2 < dist2[rivals[slot - 1]]:
                                     if slot < RIVALS:
@@ -286,8 +295,6 @@ def build_cell_table(points, cell_size, band):
                                 if slot < RIVALS:
                                     rivals[slot] = k
                                     n_rivals = min(n_rivals + 1, RIVALS)
-                            # a relative slack keeps rounding from dropping the true answer
-                            limit = (np.sqrt(cell_nearest2) + reach) ** 2 * (1.0 + 1e-9)
                             if total + n_kept > lists.shape[0]:
                                 grown_lists = np.empty(2 * (total + n_kept), np.int32)
                                 grown_lists[:total] = lists[:total]
