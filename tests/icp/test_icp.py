@@ -265,3 +265,15 @@ def test_fast_method_is_near_an_independent_two_way_reference(clouds):
             icp.icp_distance(clouds[j], clouds[i], restarts=60, method="literal"),
         )
         assert fast <= 1.05 * reference + 1e-9, (i, j, fast, reference)
+
+
+def test_narrow_and_wide_tables_give_identical_alignments(clouds):
+    """The candidate table's band changes the time only: nearest neighbours are exact."""
+    for i, j in ((0, 1), (0, 2), (2, 4)):
+        narrow = icp.icp_align(icp.prepare(clouds[i]), icp.prepare(clouds[j]))
+        wide = icp.icp_align(icp.prepare(clouds[i]).widen(), icp.prepare(clouds[j]).widen())
+        assert narrow.distance == wide.distance
+        np.testing.assert_array_equal(narrow.matrix, wide.matrix)
+        np.testing.assert_array_equal(narrow.normalized_translation, wide.normalized_translation)
+    prepared = icp.prepare(clouds[0])
+    assert prepared.kernel_args[2][1].prod() < prepared.widen().kernel_args[2][1].prod()

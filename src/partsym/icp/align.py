@@ -112,11 +112,19 @@ _POLISH_TOL = 1e-4
 
 
 # Nearest-neighbour table: cells about one point spacing wide, lists out to
-# 8 cells from the cloud; queries farther out search the k-d tree.
+# 8 cells from the cloud where the cloud serves many pairs (the matrix functions)
+# and to 4 where it is built for one alignment; queries farther out search the
+# k-d tree. Nearest neighbours are exact either way, so the band changes only
+# the time: the wide table costs ~2× the narrow one to build (~31 ms against
+# ~14 ms) and saves ~3 ms per pair (fewer tree fallbacks); detection prepares
+# ~2 regions per alignment, a 64×64 matrix 64 clouds for 2016.
 _CELL_SPACINGS = 1.0
 
 
 _CELL_BAND = 8
+
+
+_CELL_BAND_NARROW = 4
 
 
 _MAX_CELLS_PER_AXIS = 96
@@ -149,6 +157,7 @@ class PreparedCloud:
     sample_indices: np.ndarray
     principal_axes: np.ndarray
     _search: tuple | None = field(default=None, repr=False)
+    _band: int = field(default=0, repr=False)
 
     @property
     def kernel_args(self) -> tuple:
@@ -157,13 +166,26 @@ class PreparedCloud:
         Built on first use and kept: the candidate table costs most of a
         :func:`prepare`, and a cloud that is only compared by its Chamfer
         distance under a known map (merging, the growth bound) never needs it.
+        The table is the narrow one unless :meth:`widen` was called.
         Two threads asking at once build the same arrays; either result is kept.
         """
         search = self._search
         if search is None:
-            search = _search_structures(self.points)
+            search = _search_structures(self.points, _CELL_BAND_NARROW)
             object.__setattr__(self, "_search", search)
+            object.__setattr__(self, "_band", _CELL_BAND_NARROW)
         return search
+
+    def widen(self) -> PreparedCloud:
+        """Give the cloud the wide candidate table, for a cloud that serves many pairs.
+
+        The distances do not change (nearest neighbours are exact with either
+        table), only the time. Returns the cloud itself.
+        """
+        if self._band < _CELL_BAND:
+            object.__setattr__(self, "_search", _search_structures(self.points, _CELL_BAND))
+            object.__setattr__(self, "_band", _CELL_BAND)
+        return self
 
 
 @dataclass(frozen=True)
@@ -343,8 +365,11 @@ def prepare(points: CloudLike, *, n_points: int = ICP_POINTS) -> PreparedCloud:
     )
 
 
-def _search_structures(normalized: np.ndarray) -> tuple:
-    """``(ordered points, k-d tree, cell table, FPS rows)`` of a prepared cloud's points."""
+def _search_structures(normalized: np.ndarray, band: int) -> tuple:
+    """``(ordered points, k-d tree, cell table, FPS rows)`` of a prepared cloud's points.
+
+    ``band``: cells of the table beyond the cloud (see ``_CELL_BAND``).
+    """
     ordered, order, tree = kernels.build_kdtree(normalized)
     fps_rows = np.empty(len(order), dtype=np.int64)
     fps_rows[order] = np.arange(len(order))  # row of `ordered` holding the k-th FPS sample
@@ -352,7 +377,7 @@ def _search_structures(normalized: np.ndarray) -> tuple:
     spacing = float(np.mean(cKDTree(normalized).query(normalized, k=2)[0][:, 1]))
     extent = float(np.max(normalized.max(axis=0) - normalized.min(axis=0)))
     cell_size = max(_CELL_SPACINGS * spacing, extent / _MAX_CELLS_PER_AXIS, 1e-9)
-    table = kernels.build_cell_table(ordered, cell_size, _CELL_BAND)
+    table = kernels.build_cell_table(ordered, cell_size, band)
     return ordered, tree, table, fps_rows
 
 
@@ -557,12 +582,17 @@ def icp_distance(
     return icp_align(a, b, restarts=restarts, max_iter=max_iter, seed=seed, method=method).distance
 
 
+def _prepare_wide(cloud: CloudLike) -> PreparedCloud:
+    return prepare(cloud).widen()
+
+
 def _prepare_all(clouds: Sequence[CloudLike], n_jobs: int) -> list[PreparedCloud]:
+    """Prepared clouds with wide tables: each takes part in several pairs."""
     clouds = list(clouds)
     if n_jobs == 1 or len(clouds) < 2:
-        return [prepare(cloud) for cloud in clouds]
+        return [_prepare_wide(cloud) for cloud in clouds]
     with ThreadPoolExecutor(max_workers=n_jobs) as pool:
-        return list(pool.map(prepare, clouds))
+        return list(pool.map(_prepare_wide, clouds))
 
 
 def _pair_distances(
