@@ -248,3 +248,32 @@ def test_bad_options_raise_value_error(clouds):
         icp.icp_distance_matrix(clouds, n_jobs=0)
     with pytest.raises(ValueError, match="out of range"):
         icp.icp_rows(clouds, [len(clouds)])
+
+
+def test_fast_method_is_near_an_independent_two_way_reference(clouds):
+    """The fast schedule against the literal definition, 60 restarts, both directions.
+
+    Every value is the Chamfer distance of some alignment (an upper bound on the
+    best one), so the reference is the best either direction of the literal
+    method found; the issue's criterion is within 5 % on >= 99 % of pairs.
+    """
+    pairs = [(i, j) for i in range(len(clouds)) for j in range(i + 1, len(clouds))]
+    for i, j in pairs:
+        fast = icp.icp_distance(clouds[i], clouds[j])
+        reference = min(
+            icp.icp_distance(clouds[i], clouds[j], restarts=60, method="literal"),
+            icp.icp_distance(clouds[j], clouds[i], restarts=60, method="literal"),
+        )
+        assert fast <= 1.05 * reference + 1e-9, (i, j, fast, reference)
+
+
+def test_narrow_and_wide_tables_give_identical_alignments(clouds):
+    """The candidate table's band changes the time only: nearest neighbours are exact."""
+    for i, j in ((0, 1), (0, 2), (2, 4)):
+        narrow = icp.icp_align(icp.prepare(clouds[i]), icp.prepare(clouds[j]))
+        wide = icp.icp_align(icp.prepare(clouds[i]).widen(), icp.prepare(clouds[j]).widen())
+        assert narrow.distance == wide.distance
+        np.testing.assert_array_equal(narrow.matrix, wide.matrix)
+        np.testing.assert_array_equal(narrow.normalized_translation, wide.normalized_translation)
+    prepared = icp.prepare(clouds[0])
+    assert prepared.kernel_args[2][1].prod() < prepared.widen().kernel_args[2][1].prod()

@@ -14,13 +14,14 @@ Two methods compute it (``method=``):
 
 ``"fast"`` (default)
     The same 30 initial matrices plus the eight sign choices of the principal-
-    axis frame alignment, each refined by *symmetric* ICP, whose pair energy is
-    the Chamfer distance itself, so that no iteration raises the score; first
-    on 64-point farthest-point prefixes of both clouds, then the best 8 distinct
-    results on all 512 points with Anderson acceleration; the best is polished
-    by one-sided then symmetric ICP. It finds distances at most Open3D's run of
-    the definition (+1e-5) on 99 % of benchmark pairs and typically 10 % smaller,
-    3-4× faster per pair than the literal method here (``docs/icp.md``).
+    axis frame alignment (tried first), each refined by *symmetric* ICP, whose
+    pair energy is the Chamfer distance itself, so that no iteration raises the
+    score; first on 64-point farthest-point prefixes of both clouds, then the
+    best 8 distinct results on all 512 points to a loose tolerance and the best
+    of those to a tight one, all with Anderson acceleration and abandoning runs
+    far above the best; the result is polished by one-sided then symmetric ICP.
+    Within 5 % of a two-way 60-restart reference on >= 99 % of benchmark pairs,
+    2.5-4× faster per matrix than the engine before issue 17 (``docs/icp.md``).
 ``"literal"``
     docs/design.md §3 verbatim (one-sided ICP from the 30 matrices, each run to an exact
     fixed point or 100 iterations, Chamfer-scored): the reference.
@@ -65,22 +66,28 @@ SIGN_MATRICES = np.array(
 METHODS = ("fast", "literal")
 
 
-# The "fast" schedule, chosen on 300 patch pairs against Open3D running the
-# definition (docs/icp.md): stage 0 refines every start on 64-point prefixes
-# until the Chamfer energy falls by < 0.1 % in an iteration; stage 1 refines
-# the 8 best results that differ by >= 0.1 in [R | t] on all points,
-# Anderson-accelerated, until it falls by < 0.001 %, abandoning a run still
-# above 1.5 × the best so far after 5 passes.
-_STAGE_POINTS = np.array([64, ICP_POINTS], dtype=np.int64)
+# The "fast" schedule, chosen on 150 synthetic and 150 real patch pairs against a
+# two-way 60-restart reference (docs/icp.md). Every stage is symmetric ICP with
+# Anderson acceleration. Stage 0 refines every start on 64-point prefixes until
+# the Chamfer energy falls by < 0.1 % in an iteration; stage 1 refines the 8 best
+# results that differ by >= 0.1 in [R | t] on all points until it falls by
+# < 0.03 %; stage 2 takes the best of those on to < 0.001 %. A run still above
+# 1.5 × its stage's best after 5 passes is abandoned; the principal-axis starts
+# go first, so that the best so far is low early and the abandoning bites. (The
+# earlier schedule ran stage 0 unaccelerated and all 8 stage-1 runs to 0.001 %:
+# 1.8× the queries for the same quality. Stage 1 to 0.1 % saves another 13 % but
+# ranks basins within ~1 % of each other by chance: on the known cube it took a
+# face-to-face map 1.4 % above the best one and the detection lost its faces.)
+_STAGE_POINTS = np.array([64, ICP_POINTS, ICP_POINTS], dtype=np.int64)
 
 
-_STAGE_KEEP = np.array([1 << 30, 8], dtype=np.int64)
+_STAGE_KEEP = np.array([1 << 30, 8, 1], dtype=np.int64)
 
 
-_STAGE_TOL = np.array([1e-3, 1e-5])
+_STAGE_TOL = np.array([1e-3, 3e-4, 1e-5])
 
 
-_STAGE_MEMORY = np.array([0, 5], dtype=np.int64)
+_STAGE_MEMORY = np.array([5, 5, 5], dtype=np.int64)
 
 
 _DISTINCT = 0.1
@@ -92,17 +99,32 @@ _GIVE_UP_RATIO = 1.5
 _GIVE_UP_AFTER = 5
 
 
-# then the best result is re-run one-sided (the definition's ICP) and symmetric
-# again; kept only if lower (fixed 2 of the 4 benchmark pairs that lost to Open3D)
+# then the best result is re-run one-sided (the definition's ICP) until its energy
+# falls by < 0.01 % and symmetric again; kept only if lower (fixed 2 of the 4
+# benchmark pairs that lost to Open3D; running the one-sided ICP to its exact fixed
+# point costs 5 % more queries for the same distances, and a second one-sided run
+# the other way, B onto A, 22 % more for the 1 synthetic and 3 real pairs in 150
+# each that it brings within 1 % of the reference)
 _POLISH = 1
 
 
+_POLISH_TOL = 1e-4
+
+
 # Nearest-neighbour table: cells about one point spacing wide, lists out to
-# 8 cells from the cloud; queries farther out search the k-d tree.
+# 8 cells from the cloud where the cloud serves many pairs (the matrix functions)
+# and to 4 where it is built for one alignment; queries farther out search the
+# k-d tree. Nearest neighbours are exact either way, so the band changes only
+# the time: the wide table costs ~2× the narrow one to build (~31 ms against
+# ~14 ms) and saves ~3 ms per pair (fewer tree fallbacks); detection prepares
+# ~2 regions per alignment, a 64×64 matrix 64 clouds for 2016.
 _CELL_SPACINGS = 1.0
 
 
 _CELL_BAND = 8
+
+
+_CELL_BAND_NARROW = 4
 
 
 _MAX_CELLS_PER_AXIS = 96
@@ -135,6 +157,7 @@ class PreparedCloud:
     sample_indices: np.ndarray
     principal_axes: np.ndarray
     _search: tuple | None = field(default=None, repr=False)
+    _band: int = field(default=0, repr=False)
 
     @property
     def kernel_args(self) -> tuple:
@@ -143,13 +166,26 @@ class PreparedCloud:
         Built on first use and kept: the candidate table costs most of a
         :func:`prepare`, and a cloud that is only compared by its Chamfer
         distance under a known map (merging, the growth bound) never needs it.
+        The table is the narrow one unless :meth:`widen` was called.
         Two threads asking at once build the same arrays; either result is kept.
         """
         search = self._search
         if search is None:
-            search = _search_structures(self.points)
+            search = _search_structures(self.points, _CELL_BAND_NARROW)
             object.__setattr__(self, "_search", search)
+            object.__setattr__(self, "_band", _CELL_BAND_NARROW)
         return search
+
+    def widen(self) -> PreparedCloud:
+        """Give the cloud the wide candidate table, for a cloud that serves many pairs.
+
+        The distances do not change (nearest neighbours are exact with either
+        table), only the time. Returns the cloud itself.
+        """
+        if self._band < _CELL_BAND:
+            object.__setattr__(self, "_search", _search_structures(self.points, _CELL_BAND))
+            object.__setattr__(self, "_band", _CELL_BAND)
+        return self
 
 
 @dataclass(frozen=True)
@@ -329,8 +365,11 @@ def prepare(points: CloudLike, *, n_points: int = ICP_POINTS) -> PreparedCloud:
     )
 
 
-def _search_structures(normalized: np.ndarray) -> tuple:
-    """``(ordered points, k-d tree, cell table, FPS rows)`` of a prepared cloud's points."""
+def _search_structures(normalized: np.ndarray, band: int) -> tuple:
+    """``(ordered points, k-d tree, cell table, FPS rows)`` of a prepared cloud's points.
+
+    ``band``: cells of the table beyond the cloud (see ``_CELL_BAND``).
+    """
     ordered, order, tree = kernels.build_kdtree(normalized)
     fps_rows = np.empty(len(order), dtype=np.int64)
     fps_rows[order] = np.arange(len(order))  # row of `ordered` holding the k-th FPS sample
@@ -338,7 +377,7 @@ def _search_structures(normalized: np.ndarray) -> tuple:
     spacing = float(np.mean(cKDTree(normalized).query(normalized, k=2)[0][:, 1]))
     extent = float(np.max(normalized.max(axis=0) - normalized.min(axis=0)))
     cell_size = max(_CELL_SPACINGS * spacing, extent / _MAX_CELLS_PER_AXIS, 1e-9)
-    table = kernels.build_cell_table(ordered, cell_size, _CELL_BAND)
+    table = kernels.build_cell_table(ordered, cell_size, band)
     return ordered, tree, table, fps_rows
 
 
@@ -444,7 +483,7 @@ def _align_prepared(
             a_points, a_tree, a_table, b_points, b_tree, b_table, initial, max_iter
         )
     else:
-        starts = np.concatenate([initial, _principal_starts(a, b)])
+        starts = np.concatenate([_principal_starts(a, b), initial])  # see _STAGE_POINTS
         distance, matrix, shift, _ = kernels.search_pair(
             a_points,
             a_tree,
@@ -464,6 +503,7 @@ def _align_prepared(
             _GIVE_UP_RATIO,
             _GIVE_UP_AFTER,
             _POLISH,
+            _POLISH_TOL,
         )
     return float(max(distance, 0.0)), matrix, shift
 
@@ -542,12 +582,17 @@ def icp_distance(
     return icp_align(a, b, restarts=restarts, max_iter=max_iter, seed=seed, method=method).distance
 
 
+def _prepare_wide(cloud: CloudLike) -> PreparedCloud:
+    return prepare(cloud).widen()
+
+
 def _prepare_all(clouds: Sequence[CloudLike], n_jobs: int) -> list[PreparedCloud]:
+    """Prepared clouds with wide tables: each takes part in several pairs."""
     clouds = list(clouds)
     if n_jobs == 1 or len(clouds) < 2:
-        return [prepare(cloud) for cloud in clouds]
+        return [_prepare_wide(cloud) for cloud in clouds]
     with ThreadPoolExecutor(max_workers=n_jobs) as pool:
-        return list(pool.map(prepare, clouds))
+        return list(pool.map(_prepare_wide, clouds))
 
 
 def _pair_distances(

@@ -30,6 +30,12 @@ STACK_DEPTH = 64  # far more than the depth of a tree over a few thousand points
 TABLE_BLOCK = 3  # cells per block edge in build_cell_table (see there)
 
 
+RIVALS = 4  # points nearest to a cell's centre that prune its candidate list
+
+
+TIE = 1e-10  # sigma_3 / sigma_1 below which orthogonal_factor prefers the rotation
+
+
 def build_kdtree(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
     """Build a k-d tree with bounding boxes over a small cloud.
 
@@ -226,6 +232,7 @@ def build_cell_table(points, cell_size, band):
     block_half = 0.5 * np.sqrt(3.0) * block * cell_size
     kept = np.empty(n, np.int64)
     dist2 = np.empty(n)
+    rivals = np.empty(RIVALS, np.int64)  # rows of `kept` nearest to the cell centre
     total = 0
     lists = np.empty(max(16 * n, 64), np.int32)
     list_start = np.full(n_cells, -1, np.int64)
@@ -271,6 +278,23 @@ def build_cell_table(points, cell_size, band):
                                 cell_nearest2 = min(cell_nearest2, d2)
                             # a relative slack keeps rounding from dropping the true answer
                             limit = (np.sqrt(cell_nearest2) + reach) ** 2 * (1.0 + 1e-9)
+                            # The RIVALS points nearest to the centre, sorted, sought among
+                            # those within the limit only: a point beyond it is farther
+                            # from the centre than every listed p, so it is not nearer
+                            # than p all over the cell and could prune nothing.
+                            n_rivals = 0
+                            for k in range(n_kept):
+                                d2 = dist2[k]
+                                if d2 > limit:
+                                    continue
+                                slot = n_rivals
+                                while slot > 0 and d2 < dist2[rivals[slot - 1]]:
+                                    if slot < RIVALS:
+                                        rivals[slot] = rivals[slot - 1]
+                                    slot -= 1
+                                if slot < RIVALS:
+                                    rivals[slot] = k
+                                    n_rivals = min(n_rivals + 1, RIVALS)
                             if total + n_kept > lists.shape[0]:
                                 grown_lists = np.empty(2 * (total + n_kept), np.int32)
                                 grown_lists[:total] = lists[:total]
@@ -279,8 +303,28 @@ def build_cell_table(points, cell_size, band):
                             list_start[cell] = total
                             count = 0
                             for k in range(n_kept):
-                                if dist2[k] <= limit:
-                                    lists[total + count] = kept[k]
+                                if dist2[k] > limit:
+                                    continue
+                                # Drop p if some rival r is nearer than p everywhere in the
+                                # cell: |q - p|^2 - |q - r|^2 is linear in q, and its minimum
+                                # over the cell is its value at the centre minus
+                                # cell_size * sum_i |p_i - r_i|. If p is the nearest point
+                                # of some q in the cell that minimum is <= 0 for every r,
+                                # so the exact answer is never dropped.
+                                p = kept[k]
+                                possible = True
+                                for m in range(n_rivals):
+                                    r = kept[rivals[m]]
+                                    if r == p:
+                                        continue
+                                    spread = (abs(xs[p] - xs[r]) + abs(ys[p] - ys[r])
+                                              + abs(zs[p] - zs[r]))  # fmt: skip
+                                    gap = dist2[k] - dist2[rivals[m]] - cell_size * spread
+                                    if gap > 1e-9 * (1.0 + dist2[k]):
+                                        possible = False
+                                        break
+                                if possible:
+                                    lists[total + count] = p
                                     count += 1
                             counts[cell] = count
                             total += count
@@ -296,6 +340,89 @@ def build_cell_table(points, cell_size, band):
             candidates[cell_start[cell] : cell_start[cell + 1]] = lists[source : source + counts[cell]]
     frame = np.array([lo[0], lo[1], lo[2], 1.0 / cell_size])
     return frame, dims, cell_start, candidates
+
+
+@njit(cache=True, nogil=True)
+def orthogonal_factor(matrix):
+    """The orthogonal matrix nearest to a 3×3 matrix: ``U @ Vt`` of its SVD.
+
+    This is orthogonal Procrustes *without* determinant correction (reflections
+    allowed). Computed by scaled Newton iteration on the polar decomposition,
+    ``X <- (g X + X^-T / g) / 2`` with Higham's Frobenius scaling ``g``, which
+    converges quadratically to ``U @ Vt`` for a nonsingular matrix in a handful
+    of steps of scalar 3×3 algebra; LAPACK's SVD through numba costs ~5 µs a
+    call, more than a coarse ICP pass's queries. A (nearly) singular matrix,
+    whose factor is not unique (a flat patch's cross-covariance), goes to the SVD;
+    for an (up to rounding) rank-2 matrix the rotation is returned of the two
+    equally good factors.
+
+    Parameters
+    ----------
+    matrix : (3, 3) float64
+
+    Returns
+    -------
+    (3, 3) float64
+        Orthogonal.
+    """
+    x = matrix.copy()
+    norm2 = 0.0
+    for i in range(3):
+        for j in range(3):
+            norm2 += x[i, j] * x[i, j]
+    inverse_t = np.empty((3, 3))
+    converged = False
+    for _ in range(30):
+        # cofactors: X^-T = cofactor(X) / det(X)
+        c00 = x[1, 1] * x[2, 2] - x[1, 2] * x[2, 1]
+        c01 = x[1, 2] * x[2, 0] - x[1, 0] * x[2, 2]
+        c02 = x[1, 0] * x[2, 1] - x[1, 1] * x[2, 0]
+        det = x[0, 0] * c00 + x[0, 1] * c01 + x[0, 2] * c02
+        size2 = 0.0
+        for i in range(3):
+            for j in range(3):
+                size2 += x[i, j] * x[i, j]
+        # relative to |X|^3: the smallest singular value is below ~1e-7 of the largest
+        if not (abs(det) > 1e-7 * size2 * np.sqrt(size2)):
+            break
+        inverse_t[0, 0] = c00 / det
+        inverse_t[0, 1] = c01 / det
+        inverse_t[0, 2] = c02 / det
+        inverse_t[1, 0] = (x[0, 2] * x[2, 1] - x[0, 1] * x[2, 2]) / det
+        inverse_t[1, 1] = (x[0, 0] * x[2, 2] - x[0, 2] * x[2, 0]) / det
+        inverse_t[1, 2] = (x[0, 1] * x[2, 0] - x[0, 0] * x[2, 1]) / det
+        inverse_t[2, 0] = (x[0, 1] * x[1, 2] - x[0, 2] * x[1, 1]) / det
+        inverse_t[2, 1] = (x[0, 2] * x[1, 0] - x[0, 0] * x[1, 2]) / det
+        inverse_t[2, 2] = (x[0, 0] * x[1, 1] - x[0, 1] * x[1, 0]) / det
+        inverse2 = 0.0
+        for i in range(3):
+            for j in range(3):
+                inverse2 += inverse_t[i, j] * inverse_t[i, j]
+        gamma = np.sqrt(np.sqrt(inverse2 / size2))
+        change = 0.0
+        for i in range(3):
+            for j in range(3):
+                new = 0.5 * (gamma * x[i, j] + inverse_t[i, j] / gamma)
+                change += (new - x[i, j]) ** 2
+                x[i, j] = new
+        if change <= 1e-20:  # error now ~ change^2: machine precision
+            converged = True
+            break
+    if converged:
+        return x
+    u, sigma, vt = np.linalg.svd(matrix)
+    factor = u @ vt
+    if sigma[2] <= TIE * sigma[0] and np.linalg.det(factor) < 0:
+        # A rank-2 matrix (the cross-covariance of two flat patches): flipping the
+        # last singular direction changes trace(factor.T @ matrix), the Procrustes
+        # objective, by 2 sigma_3 ~ 0, so the rotation and the reflection through
+        # the plane fit equally. Which one the SVD returns depends on rounding;
+        # take the rotation, so that ties do not follow the last bits (detection
+        # grows a flat seed's copies along the map's normal component).
+        for i in range(3):
+            u[i, 2] = -u[i, 2]
+        factor = u @ vt
+    return factor
 
 
 @njit(cache=True, nogil=True)
@@ -329,6 +456,11 @@ def _match(
     weight = 1.0 / used.shape[0]
     error = 0.0
     unchanged = True
+    # accumulate in locals (registers), not in the output arrays: the compiler cannot
+    # keep array elements in registers across the loop, and the stores cost more than
+    # the table lookup
+    spx = spy = spz = sbx = sby = sbz = 0.0
+    cxx = cxy = cxz = cyx = cyy = cyz = czx = czy = czz = 0.0
     for k in range(used.shape[0]):
         i = used[k]
         sx = source[i, 0]
@@ -369,21 +501,36 @@ def _match(
             px, py, pz, bx, by, bz = sx, sy, sz, tx, ty, tz
         else:
             px, py, pz, bx, by, bz = tx, ty, tz, sx, sy, sz
-        sums_a[0] += weight * px
-        sums_a[1] += weight * py
-        sums_a[2] += weight * pz
-        sums_b[0] += weight * bx
-        sums_b[1] += weight * by
-        sums_b[2] += weight * bz
-        cross[0, 0] += weight * bx * px
-        cross[0, 1] += weight * bx * py
-        cross[0, 2] += weight * bx * pz
-        cross[1, 0] += weight * by * px
-        cross[1, 1] += weight * by * py
-        cross[1, 2] += weight * by * pz
-        cross[2, 0] += weight * bz * px
-        cross[2, 1] += weight * bz * py
-        cross[2, 2] += weight * bz * pz
+        spx += px
+        spy += py
+        spz += pz
+        sbx += bx
+        sby += by
+        sbz += bz
+        cxx += bx * px
+        cxy += bx * py
+        cxz += bx * pz
+        cyx += by * px
+        cyy += by * py
+        cyz += by * pz
+        czx += bz * px
+        czy += bz * py
+        czz += bz * pz
+    sums_a[0] += weight * spx
+    sums_a[1] += weight * spy
+    sums_a[2] += weight * spz
+    sums_b[0] += weight * sbx
+    sums_b[1] += weight * sby
+    sums_b[2] += weight * sbz
+    cross[0, 0] += weight * cxx
+    cross[0, 1] += weight * cxy
+    cross[0, 2] += weight * cxz
+    cross[1, 0] += weight * cyx
+    cross[1, 1] += weight * cyy
+    cross[1, 2] += weight * cyz
+    cross[2, 0] += weight * czx
+    cross[2, 1] += weight * czy
+    cross[2, 2] += weight * czz
     return error * weight, unchanged
 
 
@@ -444,8 +591,7 @@ def _pass(
     for r in range(3):
         for c in range(3):
             cross[r, c] -= n_sides * mean_b[r] * mean_a[c]
-    u, _, vt = np.linalg.svd(cross)
-    R_next = u @ vt
+    R_next = orthogonal_factor(cross)
     return energy, unchanged, R_next, mean_b - R_next @ mean_a
 
 
@@ -698,8 +844,7 @@ def run_icp_accelerated(
                 dG[:, c] = g_history[c + 1] - g_history[c]
             gamma = _least_squares(dF, f)
             proposal = g - dG @ gamma
-            u, _, vt = np.linalg.svd(proposal[:9].copy().reshape(3, 3))
-            proposal[:9] = (u @ vt).ravel()
+            proposal[:9] = orthogonal_factor(proposal[:9].copy().reshape(3, 3)).ravel()
             x = proposal
             accelerated = True
             plain_follow = False
@@ -803,6 +948,7 @@ def search_pair(
     give_up_ratio,
     give_up_after,
     polish,
+    polish_tol,
 ):
     """Multi-start, coarse-to-fine symmetric ICP of ``a`` onto ``b``.
 
@@ -817,8 +963,9 @@ def search_pair(
     is the Chamfer distance. In accelerated stages a run still above
     ``give_up_ratio`` times the stage's best energy so far after
     ``give_up_after`` passes is abandoned. Finally the ``polish`` best results
-    are re-run one-sided (the definition's ICP) and then symmetric again,
-    keeping whichever Chamfer distance is lower.
+    are re-run one-sided (the definition's ICP, until its energy falls by no more
+    than ``polish_tol``, relative; ``-inf``: to its fixed point) and then
+    symmetric again, keeping whichever Chamfer distance is lower.
 
     Returns ``(chamfer, rotation, translation, queries)`` of the best survivor.
     """
@@ -922,7 +1069,7 @@ def search_pair(
             rotations[k],
             translations[k],
             max_iter,
-            -np.inf,
+            polish_tol,
             False,
         )
         queries += used
