@@ -20,8 +20,9 @@ PACKAGE = SRC / "partsym"
 LAYERS = (
     ("partsym.errors", "partsym.constants", "partsym.compat"),
     ("partsym.io.mesh", "partsym.io.ply", "partsym.io.partnet", "partsym.io.store", "partsym.io"),
-    ("partsym.datasets",),
     ("partsym.geometry", "partsym.icp", "partsym.nn"),
+    # the generator checks its parts' separation by d_ICP (datasets.separation)
+    ("partsym.datasets",),
     ("partsym.train", "partsym.detect", "partsym.annotate", "partsym.bench", "partsym.report"),
     ("partsym.io.artefacts",),
     ("partsym.config", "partsym.workflow"),

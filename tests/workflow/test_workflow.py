@@ -312,7 +312,10 @@ def test_tiny_end_to_end_benchmark(snakemake, tiny_e2e_run, read_png):
         assert re.search(rf"^\| {model} \|", report, re.M), model
     # Figures: a threshold sweep per model and one shape's groups (bench.render_shapes 1).
     figures = {f"sweep_{model}___Chair.png" for model in models} | {f"groups_{test_chairs[0]}.png"}
-    assert {p.name for p in (workdir / "results/e2e/figures").iterdir()} == figures
+    # and its growth curves when a rendered model's grown symmetry has one
+    written = {p.name for p in (workdir / "results/e2e/figures").iterdir()}
+    assert figures <= written <= figures | {f"growth_{test_chairs[0]}.png"}
+    figures = written
     for name in sorted(figures):
         assert read_png(workdir / "results/e2e/figures" / name).distinct_colours > 100, name
         assert f"](figures/{name})" in report, name
