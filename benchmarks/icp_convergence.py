@@ -140,6 +140,7 @@ def main() -> None:
                           label=f"{method}, 90th percentile")  # fmt: skip
             axis.axvline(30, color="grey", lw=0.8, ls=":")
             axis.set_xscale("log", base=2)
+            axis.set_yscale("log")
             axis.set_xlabel("random restarts N")
             axis.set_ylabel("d_ICP / best found")
             axis.set_title(f"{name} pairs ({len(reference)})")
