@@ -341,3 +341,16 @@ def test_sweep_takes_the_middle_of_a_plateau():
     shape = _calibration_shape({(0, 1): 0.01, (0, 2): 0.3, (1, 2): 0.3}, 3, [[0, 1]])
     threshold, _ = sweep_thresholds([shape], candidates=[0.02, 0.03, 0.04, 0.05, 0.5])
     assert threshold == 0.03
+
+
+def test_the_report_says_when_it_is_smoke_size():
+    from partsym.workflow.bench_jobs import _size_note
+
+    def tables(**shapes):
+        return {c: pd.DataFrame({"model": ["symcl"], "n_shapes": [n]}) for c, n in shapes.items()}
+
+    assert "smoke-size" in _size_note(tables(Chair=2))
+    assert "smoke-size" in _size_note(tables(Chair=24, Table=7))
+    bench = _size_note(tables(Chair=24, Table=8, Lamp=9))
+    assert "smoke-size" not in bench and "Chair 24, Table 8, Lamp 9" in bench
+    assert _size_note({}) is None

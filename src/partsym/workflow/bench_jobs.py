@@ -374,9 +374,9 @@ def report_job(
         )
 
 
-#: Fewer test shapes per category than this make a smoke-size run (issue 16: the
-#: bench config's 24 test chairs).
-BENCHMARK_SHAPES = 24
+#: Test shapes a benchmark table needs per category (issue 16: 24 test chairs, 8
+#: of every other category, as config/bench.yaml has); fewer make a smoke-size run.
+BENCHMARK_SHAPES = {"Chair": 24, "default": 8}
 
 
 def _size_note(tables: dict[str, pd.DataFrame]) -> str | None:
@@ -385,9 +385,12 @@ def _size_note(tables: dict[str, pd.DataFrame]) -> str | None:
         return None
     counts = {c: int(t["n_shapes"].max()) if len(t) else 0 for c, t in tables.items()}
     listed = ", ".join(f"{c} {n}" for c, n in counts.items())
-    if min(counts.values()) >= BENCHMARK_SHAPES:
+    short = [c for c, n in counts.items()
+             if n < BENCHMARK_SHAPES.get(c, BENCHMARK_SHAPES["default"])]  # fmt: skip
+    if not short:
         return f"Test shapes per category: {listed}. Intervals are bootstrap 95 % over shapes."
     return (f"Test shapes per category: {listed}. This is a smoke-size run (fewer than "
-            f"{BENCHMARK_SHAPES} test shapes in a category), not a benchmark: its figures "
-            "rest on a few shapes, as the bootstrap 95 % intervals (columns _lo, _hi) show; "
-            "config/bench.yaml gives the headline figures (docs/benchmark.md).")  # fmt: skip
+            f"{BENCHMARK_SHAPES['Chair']} test chairs or {BENCHMARK_SHAPES['default']} of another "
+            "category), not a benchmark: its figures rest on a few shapes, as the bootstrap "
+            "95 % intervals (columns _lo, _hi) show; config/bench.yaml gives the headline "
+            "figures (docs/benchmark.md).")  # fmt: skip
