@@ -11,6 +11,7 @@ of its face: the issue's criterion), which must keep passing.
 
 from __future__ import annotations
 
+import json
 from types import SimpleNamespace
 
 import numpy as np
@@ -323,6 +324,17 @@ def test_scaled_pair_detection_passes(cases, small_detection):
     score = score_detection(detection, cases["scaled_pair"])
     assert score.passed, score.symmetries[0].as_dict()
     assert detection.counts["component_hypotheses"] == 1
+
+
+def test_detection_does_not_depend_on_the_number_of_jobs(cases, small_detection):
+    # verification and growth run one hypothesis per forked worker; their results
+    # come back in order, so one process gives the same record, byte for byte
+    from partsym.detect.detector import detect
+    from partsym.detect.records import detection_record
+
+    alone = detect(cases["scaled_pair"].shape, model="descriptor", seed=0, n_jobs=1, **SMALL)
+    parallel = small_detection("scaled_pair")
+    assert json.dumps(detection_record(alone)) == json.dumps(detection_record(parallel))
 
 
 def test_a_case_without_symmetry_passes_only_when_nothing_is_detected(cases):

@@ -54,7 +54,7 @@ from partsym.detect.verify import REASONS, split_regions, verify_regions
 from partsym.errors import InputError
 from partsym.geometry.cloud import Cloud, sample_shape
 from partsym.geometry.geodesic import GeodesicSolver
-from partsym.geometry.patches import PatchSet, compute_patches
+from partsym.geometry.patches import WORKER_STATE, PatchSet, compute_patches, run_tasks
 from partsym.icp.align import Alignment
 
 log = logging.getLogger(__name__)
@@ -229,22 +229,13 @@ def find_symmetries(
             )
             hypotheses = merge_duplicates(hypotheses + pieces)
         bar = _progress_bar(len(hypotheses), "verify", progress)
-
-        def verify(hypothesis: Hypothesis):
-            # one hypothesis per thread, its pairs one at a time: every core busy
-            # whatever the hypotheses' sizes, and a false one stops at its first
-            # failing pair; results in hypothesis order, so n_jobs changes nothing
-            return verify_regions(
-                points,
-                hypothesis.regions,
-                delta_sim=float(params["delta_sim"]),
-                max_regions=int(params["max_regions"]),
-                seed=int(params["seed"]),
-                n_jobs=1,
-                compose_pairs=bool(params["compose_pairs"]),
-            )
-
-        for hypothesis, outcome in zip(hypotheses, pool.map(verify, hypotheses), strict=True):
+        # one hypothesis per forked process, its pairs one at a time: every core
+        # busy whatever the hypotheses' sizes (threads were held to ~1.2 cores of 2
+        # by the GIL), and a false one stops at its first failing pair; results in
+        # hypothesis order, so n_jobs changes nothing
+        state = {"points": points, "hypotheses": hypotheses, "params": params}
+        outcomes = run_tasks(_verify_task, range(len(hypotheses)), n_jobs, state)
+        for hypothesis, outcome in zip(hypotheses, outcomes, strict=True):
             bar.update(1)
             if outcome.accepted:
                 symmetries.append(
@@ -318,6 +309,20 @@ def find_symmetries(
     return symmetries, counts
 
 
+def _verify_task(index: int):
+    """:func:`verify_regions` of hypothesis ``index`` (a :func:`run_tasks` worker)."""
+    params = WORKER_STATE["params"]
+    return verify_regions(
+        WORKER_STATE["points"],
+        WORKER_STATE["hypotheses"][index].regions,
+        delta_sim=float(params["delta_sim"]),
+        max_regions=int(params["max_regions"]),
+        seed=int(params["seed"]),
+        n_jobs=1,
+        compose_pairs=bool(params["compose_pairs"]),
+    )
+
+
 def drop_covered_groups(
     symmetries: list[Symmetry], min_iou: float = 0.5
 ) -> tuple[list[Symmetry], int]:
@@ -378,33 +383,41 @@ def grow_symmetries(
     """
     params = detection_params(params)
     bar = _progress_bar(len(symmetries), "grow", progress)
-
-    def grow(symmetry: Symmetry) -> Growth:
-        # each symmetry on its own thread, its ICP runs (rare: the bound usually
-        # settles a growth) in that thread, so no worker waits on the pool it holds
-        return grow_regions(
-            solver,
-            symmetry.regions,
-            steps=int(params["grow_steps"]),
-            grow_delta=float(params["grow_delta"]),
-            search=search,
-            initial_pairwise=symmetry.pairwise,
-            seed=int(params["seed"]),
-            n_jobs=1,
-            method=str(params["grow_method"]),
-            transforms=region_transforms(symmetry.alignments),
-            normals=normals,
-        )
-
-    # symmetries grow independently (read-only solver; NumPy, SciPy and the
-    # compiled claiming release the GIL), in order, so the result does not
-    # depend on n_jobs
-    with ThreadPoolExecutor(max_workers=max(1, n_jobs)) as pool:
-        for symmetry, growth in zip(symmetries, pool.map(grow, symmetries), strict=True):
-            symmetry.growth = growth
-            bar.update(1)
+    # symmetries grow independently, each in a forked process (read-only solver,
+    # inherited; threads were held to ~1.2 cores of 2 by the GIL), its ICP runs
+    # (rare: the bound usually settles a growth) in that process; results in
+    # order, so they do not depend on n_jobs
+    state = {
+        "solver": solver,
+        "symmetries": symmetries,
+        "params": params,
+        "search": search,
+        "normals": normals,
+    }
+    growths = run_tasks(_grow_task, range(len(symmetries)), n_jobs, state)
+    for symmetry, growth in zip(symmetries, growths, strict=True):
+        symmetry.growth = growth
+        bar.update(1)
     bar.close()
     return symmetries
+
+
+def _grow_task(index: int) -> Growth:
+    """:func:`grow_regions` of symmetry ``index`` (a :func:`run_tasks` worker)."""
+    params, symmetry = WORKER_STATE["params"], WORKER_STATE["symmetries"][index]
+    return grow_regions(
+        WORKER_STATE["solver"],
+        symmetry.regions,
+        steps=int(params["grow_steps"]),
+        grow_delta=float(params["grow_delta"]),
+        search=WORKER_STATE["search"],
+        initial_pairwise=symmetry.pairwise,
+        seed=int(params["seed"]),
+        n_jobs=1,
+        method=str(params["grow_method"]),
+        transforms=region_transforms(symmetry.alignments),
+        normals=WORKER_STATE["normals"],
+    )
 
 
 def detect(

@@ -503,14 +503,17 @@ def refine_symmetric(
     source = source[:: max(1, -(-len(source) // SYMMETRIC_REFINE_POINTS))]
     target = target[:: max(1, -(-len(target) // SYMMETRIC_REFINE_POINTS))]
     reflection = bool(np.linalg.det(m[:3, :3]) < 0)
-    target_tree = cKDTree(target)
+    target_tree, source_tree = cKDTree(target), cKDTree(source)
     m = np.array(m, dtype=np.float64)
     # converged when no source point moves by more than this between two iterations
     still = REFINE_STILL * float(np.sqrt(((source - source.mean(axis=0)) ** 2).sum(axis=1).mean()))
     mapped = apply_affine(m, source)
     for _ in range(iterations):
         _, forward = target_tree.query(mapped)
-        _, backward = cKDTree(mapped).query(target)
+        # the mapped source point nearest to each target point: m is a similarity,
+        # so it is the source point nearest to the target point's preimage (one
+        # tree for all iterations instead of one per iteration)
+        _, backward = source_tree.query(apply_affine(np.linalg.inv(m), target))
         m = fit_similarity(
             np.concatenate([source, source[backward]]),
             np.concatenate([target[forward], target]),

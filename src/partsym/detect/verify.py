@@ -31,7 +31,7 @@ import numpy as np
 from partsym.constants import DELTA_SIM, ICP_RESTARTS
 from partsym.detect.merge import composed_alignment, region_transforms
 from partsym.errors import InputError
-from partsym.icp.align import Alignment, PreparedCloud, icp_align, prepare
+from partsym.icp.align import Alignment, PreparedCloud, icp_align, prepare, validate_cloud
 
 #: Outcomes of :func:`verify_regions`.
 REASONS = (
@@ -121,11 +121,14 @@ def verify_regions(
     if n_regions > max_regions:
         return Verification(False, "too many regions", pairwise)
     points = np.asarray(points, dtype=np.float64)
+    clouds = [points[np.asarray(region, dtype=np.int64)] for region in regions]
     try:
-        prepared = [prepare(points[np.asarray(region, dtype=np.int64)]) for region in regions]
+        for cloud in clouds:
+            validate_cloud(cloud)
     except InputError:
         # fewer than 3 distinct points or collinear: nothing to compare
         return Verification(False, "degenerate region", pairwise)
+    prepared = _Prepared(clouds)
     own_pool = pool is None and n_jobs > 1
     runner: ThreadPoolExecutor | _Inline
     if pool is not None:
@@ -165,6 +168,25 @@ def verify_regions(
     return Verification(True, "accepted", pairwise, alignments)
 
 
+class _Prepared:
+    """``prepare(clouds[i])`` on first use: a false hypothesis usually fails its
+    first pair, and sampling every region up front cost it most of its time."""
+
+    def __init__(self, clouds: list[np.ndarray]) -> None:
+        self.clouds = clouds
+        self.done: dict[int, PreparedCloud] = {}
+
+    def __getitem__(self, index: int) -> PreparedCloud:
+        found = self.done.get(index)
+        if found is None:
+            # two threads may prepare one region at once: the same result, kept once
+            found = self.done.setdefault(index, prepare(self.clouds[index]))
+        return found
+
+    def __len__(self) -> int:
+        return len(self.clouds)
+
+
 class _Inline:
     """An executor that runs ``map`` in the calling thread (``n_jobs=1``, no pool):
     one pair at a time, so a false hypothesis stops at its first failing pair."""
@@ -185,7 +207,7 @@ _INLINE = _Inline()
 def _composed_pairs(
     points: np.ndarray,
     regions: list[np.ndarray],
-    prepared: list[PreparedCloud],
+    prepared: _Prepared,
     alignments: list[Alignment],
     pairs: list[tuple[int, int]],
     pairwise: np.ndarray,

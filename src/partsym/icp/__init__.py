@@ -16,6 +16,7 @@ from partsym.icp.align import (
     icp_rows,
     initial_matrices,
     prepare,
+    validate_cloud,
 )
 
 __all__ = [
@@ -32,4 +33,5 @@ __all__ = [
     "icp_rows",
     "initial_matrices",
     "prepare",
+    "validate_cloud",
 ]

@@ -261,8 +261,12 @@ def _distinct_up_to_3(array: np.ndarray) -> int:
     return 3 if third.any() else 2
 
 
-def _validated(points: np.ndarray) -> np.ndarray:
-    """The cloud as float64 (n, 3), or :class:`InputError` saying what is wrong."""
+def validate_cloud(points: np.ndarray) -> np.ndarray:
+    """The cloud as float64 ``(n, 3)``, or :class:`InputError` saying what is wrong.
+
+    What :func:`prepare` checks: shape, real finite coordinates, at least 3
+    distinct points, not all on one line.
+    """
     array = np.asarray(points)
     if array.ndim != 2 or array.shape[1] != 3:
         raise InputError(None, f"point cloud must have shape (n, 3), got {array.shape}")
@@ -345,7 +349,7 @@ def prepare(points: CloudLike, *, n_points: int = ICP_POINTS) -> PreparedCloud:
         key = (hashlib.blake2b(np.ascontiguousarray(cloud).data, digest_size=16).digest(), n_points)
     sample = None if key is None else _SAMPLES.get(key)
     if sample is None:
-        cloud = _validated(points)
+        cloud = validate_cloud(points)
         # start from the point farthest from the centroid: the sample then moves with
         # the cloud under similarity transforms, so a copy is sampled identically
         sample = farthest_point_sampling(
