@@ -50,7 +50,8 @@ SCALES = {
 }
 STAGES = ("sample", "patches", "embed", "cluster", "verify", "grow")
 #: The paper's rules where partsym has its own (``--timing``'s baseline).
-PAPER_RULES = {"grow_method": "paper", "merge": False, "compose_pairs": False, "select": False}
+PAPER_RULES = {"grow_method": "paper", "merge": False, "compose_pairs": False, "select": False,
+               "hdbscan": {"max_cluster_share": 1.0}}  # fmt: skip
 
 
 def chair_folder(root: Path) -> Path:

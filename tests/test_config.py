@@ -69,7 +69,7 @@ def test_the_config_the_schema_and_detection_agree():
     assert DEFAULT_PARAMS == {
         "batch_size": 256,
         "hdbscan": {"min_cluster_size": 4, "min_samples": 2, "cluster_selection_epsilon": 0.0,
-                    "scale_with_patches": True},
+                    "scale_with_patches": True, "max_cluster_share": 0.5},
         "neighbourhood": 1.5, "refine_epsilon": 2.0, "delta_sim": 0.005, "compose_pairs": True,
         "component_hypotheses": True, "max_regions": 30,
         "split_rejected": False, "split_cover_iou": 0.5, "merge": True, "merge_overlap": 0.5,

@@ -212,6 +212,7 @@ class HdbscanConfig(_Section):
     min_samples: int
     cluster_selection_epsilon: float
     scale_with_patches: bool
+    max_cluster_share: float
 
 
 @dataclass(frozen=True)

@@ -294,6 +294,17 @@ properties:
               centres, 3 sizes) and are multiplied by sqrt(patches / 768) above
               that (partsym.detect.cluster.scaled_sizes: (15, 7) at the paper's
               10,240); false: as given at every scale
+          max_cluster_share:
+            type: number
+            exclusiveMinimum: 0
+            maximum: 1
+            default: 0.5
+            description: >-
+              a cluster holding more than this share of the patches is clustered
+              again on its own patches and replaced by what that finds (ours,
+              partsym.detect.cluster.cluster_distances: excess-of-mass selection
+              can keep one cluster of nearly every patch, whose regions run into
+              one); 1: HDBSCAN's selection as it is (the paper)
       neighbourhood:
         type: number
         exclusiveMinimum: 0

@@ -500,3 +500,34 @@ def test_gathered_patches_are_size_major(scene):
     row = len(patches.centres) + 5
     assert sizes[row] == 256 and positions[row] == 5
     assert np.array_equal(coordinates[row], cloud.points[patches.index[256][5]])
+
+
+def test_a_cluster_of_most_patches_is_clustered_again(tmp_path):
+    # an 8-vertex cube at sampling seed 0: excess-of-mass keeps one cluster of
+    # 719 of the 768 patches (the flat discs of all faces and more), whose regions
+    # run into one; clustered again on its own rows it falls apart into the faces'
+    from partsym.detect.detector import detect
+
+    vertices = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1"
+    triangles = [(1, 3, 2), (1, 4, 3), (5, 6, 7), (5, 7, 8), (1, 2, 6), (1, 6, 5),
+                 (2, 3, 7), (2, 7, 6), (3, 4, 8), (3, 8, 7), (4, 1, 5), (4, 5, 8)]  # fmt: skip
+    lines = [vertices] + [f"f {a} {b} {c}" for a, b, c in triangles]
+    path = tmp_path / "cube.obj"
+    path.write_text("\n".join(lines) + "\n")
+    whole = detect(path, seed=0, n_jobs=2, grow=False, params={"hdbscan": {"max_cluster_share": 1.0}})
+    split = detect(path, seed=0, n_jobs=2)
+    for detection, limit in ((whole, None), (split, 0.5)):
+        sizes = np.bincount(detection.labels[detection.labels >= 0])
+        if limit is None:
+            assert sizes.max() > 0.5 * len(detection.labels)
+        else:
+            assert sizes.max() <= limit * len(detection.labels) and len(sizes) > 2
+    # noise stays noise: a split only relabels rows of the cluster it splits
+    assert np.all(split.labels[whole.labels < 0] < 0)
+    # and the detection is the six faces, each grown over at least 90 % of its face
+    cube_face = split.cloud.face // 2
+    points_per_face = np.bincount(cube_face, minlength=6)
+    (found,) = [s for s in split.symmetries if len(s.regions) == 6]
+    best_face = [np.bincount(cube_face[r], minlength=6) for r in found.growth.regions]
+    assert sorted(int(np.argmax(b)) for b in best_face) == list(range(6))
+    assert min(b.max() / points_per_face[np.argmax(b)] for b in best_face) >= 0.9

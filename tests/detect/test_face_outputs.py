@@ -233,3 +233,12 @@ def test_point_input_keeps_the_cloud_outputs(shape, tmp_path, read_png):
     page = (tmp_path / "index.html").read_text()
     data = json.loads(page.split('type="application/json">')[1].split("</script>")[0])
     assert data["kind"] == "points" and data["count"] == len(detection.cloud)
+
+
+def test_preview_titles_name_the_grown_regions_group():
+    from partsym.detect.output import _title
+
+    record = {"id": 0, "regions": [[0], [1]], "max_d_icp": 0.003, "group": {"kind": "scale"}}
+    assert _title(record) == "symmetry 0: 2 regions, scale, max d_ICP 0.0030"
+    record["grown"] = {"group": {"kind": "reflection"}}
+    assert _title(record) == "symmetry 0: 2 regions, reflection, max d_ICP 0.0030"

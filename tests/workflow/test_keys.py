@@ -30,15 +30,17 @@ DEFAULT_KEYS = {
 DEFAULT_DETECT_KEYS = {
     "embed": {"symcl": "b56eb40473", "symml": "48ab974765", "untrained": "2c469eebce",
               "descriptor": "70dd1152da"},
-    # Moved on purpose with detect.hdbscan.scale_with_patches.
-    "clusters": {"symcl": "de22f2cf5d", "symml": "a0492ded08", "untrained": "83cbd5723d",
-                 "descriptor": "1902544ade", "oracle": "85ee8373d1"},
+    # Moved on purpose with detect.hdbscan.scale_with_patches, and with
+    # detect.hdbscan.max_cluster_share.
+    "clusters": {"symcl": "80f0bba013", "symml": "02f73b4559", "untrained": "3e1df95389",
+                 "descriptor": "1e3bda681f", "oracle": "45c2466916"},
     # Moved on purpose when verification gained the merge of whole symmetries, again
-    # with detect.compose_pairs, and with detect.component_hypotheses.
-    "symmetries": {"symcl": "74c601ca69", "symml": "d2ca4e51e6", "untrained": "6fa1c63522",
-                   "descriptor": "c82ee72766", "oracle": "a267f3be82"},
-    "grown": {"symcl": "665b470695", "symml": "46733ce109", "untrained": "8ec61244e7",
-              "descriptor": "a42c87e447", "oracle": "70e767a9b3"},
+    # with detect.compose_pairs, with detect.component_hypotheses, and with
+    # detect.hdbscan.max_cluster_share (upstream).
+    "symmetries": {"symcl": "5e0cedbffe", "symml": "ea69691391", "untrained": "ae04545848",
+                   "descriptor": "7f7f8f98ac", "oracle": "2cb9bbbdae"},
+    "grown": {"symcl": "f7dc97bd1f", "symml": "1545c9df9e", "untrained": "acc7db19fe",
+              "descriptor": "6b46bb95c6", "oracle": "1be90bc52a"},
 }  # fmt: skip
 
 

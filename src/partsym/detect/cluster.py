@@ -72,6 +72,7 @@ def cluster_embeddings(
     min_samples: int = 2,
     cluster_selection_epsilon: float = 0.0,
     scale_with_patches: bool = False,
+    max_cluster_share: float = 1.0,
 ) -> np.ndarray:
     """HDBSCAN labels of patch embeddings under the cosine distance.
 
@@ -82,6 +83,9 @@ def cluster_embeddings(
         HDBSCAN's parameters (the config's ``detect.hdbscan``).
     scale_with_patches : bool
         Scale the two sizes with the number of rows (:func:`scaled_sizes`).
+    max_cluster_share : float
+        A cluster holding more than this share of the rows is clustered again on
+        its own (:func:`cluster_distances`); 1 keeps HDBSCAN's selection as it is.
 
     Returns
     -------
@@ -96,6 +100,7 @@ def cluster_embeddings(
         min_cluster_size=min_cluster_size,
         min_samples=min_samples,
         cluster_selection_epsilon=cluster_selection_epsilon,
+        max_cluster_share=max_cluster_share,
     )
 
 
@@ -105,6 +110,7 @@ def cluster_distances(
     min_cluster_size: int = 4,
     min_samples: int = 2,
     cluster_selection_epsilon: float = 0.0,
+    max_cluster_share: float = 1.0,
 ) -> np.ndarray:
     """HDBSCAN labels from any precomputed distance matrix (e.g. d_ICP for the oracle).
 
@@ -112,33 +118,84 @@ def cluster_distances(
     ----------
     distance : (n, n) float
         Symmetric, non-negative, zero diagonal.
-    min_cluster_size, min_samples, cluster_selection_epsilon
+    min_cluster_size, min_samples, cluster_selection_epsilon, max_cluster_share
         As for :func:`cluster_embeddings`.
 
     Returns
     -------
     labels : (n,) int64
         As for :func:`cluster_embeddings`.
-    """
-    from sklearn.cluster import HDBSCAN
 
+    Notes
+    -----
+    HDBSCAN's excess-of-mass selection keeps a parent cluster when its children are
+    less stable than it, and on a shape where most patches look alike it can keep
+    one cluster of nearly every patch (719 of 768 on an 8-vertex cube at one
+    sampling seed, 31-38 clusters at the others). Such a cluster is no hypothesis:
+    its regions run together into one. With ``max_cluster_share < 1`` a cluster
+    larger than that share of the rows is clustered again on its own rows, and
+    replaced by what that finds when it finds at least two clusters (its rows
+    outside them become noise); recursively, so every cluster kept is either
+    within the share or holds no further structure.
+    """
     distance = np.array(distance, dtype=np.float64)
     n = len(distance)
     if distance.shape != (n, n) or not np.isfinite(distance).all() or (distance < 0).any():
         raise InputError(
             None, f"distance must be a finite non-negative (n, n) matrix, got {distance.shape}"
         )
+    if not 0.0 < max_cluster_share <= 1.0:
+        raise ValueError(f"max_cluster_share must be in (0, 1], got {max_cluster_share}")
+    sizes = (int(min_cluster_size), int(min_samples), float(cluster_selection_epsilon))
+    # HDBSCAN overwrites its input with mutual reachability; a split needs the
+    # distances afterwards (its own calls get fresh sub-matrices)
+    labels = _hdbscan(distance.copy() if max_cluster_share < 1.0 else distance, *sizes)
+    if max_cluster_share < 1.0:
+        labels = _split_large(distance, labels, sizes, int(max_cluster_share * n))
+    return _canonical_labels(labels)
+
+
+def _split_large(
+    distance: np.ndarray, labels: np.ndarray, sizes: tuple[int, int, float], limit: int
+) -> np.ndarray:
+    """Cluster every cluster of more than ``limit`` rows again on its own rows."""
+    labels = labels.copy()
+    pending = [label for label in np.unique(labels) if label >= 0]
+    next_label = int(labels.max()) + 1 if len(labels) else 0
+    while pending:
+        label = pending.pop()
+        rows = np.flatnonzero(labels == label)
+        if len(rows) <= limit:
+            continue
+        inner = _hdbscan(distance[np.ix_(rows, rows)], *sizes)
+        found = [value for value in np.unique(inner) if value >= 0]
+        if len(found) < 2:
+            continue  # no structure inside: the cluster stays as it is
+        labels[rows] = -1
+        for value in found:
+            labels[rows[inner == value]] = next_label
+            pending.append(next_label)
+            next_label += 1
+    return labels
+
+
+def _hdbscan(
+    distance: np.ndarray, min_cluster_size: int, min_samples: int, epsilon: float
+) -> np.ndarray:
+    """scikit-learn's HDBSCAN labels of a precomputed distance matrix (overwritten)."""
+    from sklearn.cluster import HDBSCAN
+
+    n = len(distance)
     if n < max(2, min_cluster_size):
         return np.full(n, -1, dtype=np.int64)
     model = HDBSCAN(
         min_cluster_size=int(min_cluster_size),
         min_samples=int(min(min_samples, n - 1)),
-        cluster_selection_epsilon=float(cluster_selection_epsilon),
+        cluster_selection_epsilon=float(epsilon),
         metric="precomputed",
         copy=False,
     )
-    raw = model.fit_predict(distance).astype(np.int64)
-    return _canonical_labels(raw)
+    return model.fit_predict(distance).astype(np.int64)
 
 
 def _canonical_labels(labels: np.ndarray) -> np.ndarray:

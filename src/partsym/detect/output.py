@@ -278,8 +278,12 @@ def summary(detection: Detection) -> str:
 
 
 def _title(record: dict) -> str:
+    # the grown regions' group where there is one: seed regions of unequal extent
+    # align with scales of 0.7-1.0 (a cube's faces read as "scale"), grown ones not
+    grown = record.get("grown") or {}
+    kind = (grown.get("group") or record["group"])["kind"]
     return (
-        f"symmetry {record['id']}: {len(record['regions'])} regions, {record['group']['kind']}, "
+        f"symmetry {record['id']}: {len(record['regions'])} regions, {kind}, "
         f"max d_ICP {record['max_d_icp']:.4f}"
     )
 

@@ -180,7 +180,10 @@ def oracle_cluster_job(
         )
         used = _hdbscan_used(hdbscan, len(distance))
         subset_labels = cluster_distances(
-            distance, cluster_selection_epsilon=hdbscan["cluster_selection_epsilon"], **used
+            distance,
+            cluster_selection_epsilon=hdbscan["cluster_selection_epsilon"],
+            max_cluster_share=hdbscan["max_cluster_share"],
+            **used,
         )
         labels = np.full(len(size_of_row), -1, dtype=np.int64)
         rows = np.flatnonzero((size_of_row == size) & (position < n_patches))
