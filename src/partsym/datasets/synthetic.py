@@ -38,6 +38,7 @@ from partsym.datasets.assembly import (
 )
 from partsym.datasets.beds import build_bed
 from partsym.datasets.chairs import build_chair
+from partsym.datasets.freeform import build_freeform
 from partsym.datasets.lamps import build_lamp
 from partsym.datasets.mechanical import build_mechanical
 from partsym.datasets.meshes import TriMesh
@@ -63,7 +64,7 @@ __all__ = [
 #: PartNet's categories that the generator builds (the benchmark's).
 CATEGORIES: tuple[str, ...] = ("Chair", "Table", "StorageFurniture", "Bed", "Lamp")
 #: Categories beyond PartNet's, for training pools (curved, CAD-like geometry).
-EXTRA_CATEGORIES: tuple[str, ...] = ("Mechanical",)
+EXTRA_CATEGORIES: tuple[str, ...] = ("Mechanical", "Freeform")
 GENERATOR_VERSION = 1
 # Relative RMS perturbation per shape (of each part's size, see assembly.perturb).
 PERTURBATION_RANGE = (0.001, 0.003)
@@ -84,6 +85,7 @@ _BUILDERS: dict[str, tuple[str, Callable[[Assembly, np.random.Generator], None]]
     "Bed": ("bed", build_bed),
     "Lamp": ("lamp", build_lamp),
     "Mechanical": ("mechanical", build_mechanical),
+    "Freeform": ("freeform", build_freeform),
 }
 
 
