@@ -498,16 +498,16 @@ def _creature(asm: Assembly, rng) -> None:
 
 def _quadruped(asm: Assembly, node, rng) -> None:
     leg = float(rng.uniform(0.25, 0.42))
-    bx, by, bz = rng.uniform(0.1, 0.16), rng.uniform(0.11, 0.17), rng.uniform(0.26, 0.4)
+    # The body is long (z at least twice x), the head compact (z at most 1.5 x), so the
+    # two blobs differ in shape, not only in size, once d_ICP normalises the scale.
+    bx = float(rng.uniform(0.1, 0.16))
+    by, bz = bx * float(rng.uniform(0.9, 1.2)), bx * float(rng.uniform(2.2, 3.0))
     body_y = leg + 0.55 * by
     body = _blob((bx, by, bz), _organic_field(rng, float(rng.uniform(0.05, 0.1)), lumps=3))
     asm.part(node, "creature_body", body.transformed(translation(0.0, body_y, 0.0)))
     # The head: a smaller blob of other proportions, pitched down at the front.
-    hx, hy, hz = (
-        bx * rng.uniform(0.45, 0.6),
-        by * rng.uniform(0.5, 0.65),
-        bz * rng.uniform(0.35, 0.5),
-    )
+    hx = bx * float(rng.uniform(0.5, 0.65))
+    hy, hz = hx * float(rng.uniform(0.85, 1.05)), hx * float(rng.uniform(1.2, 1.5))
     head = _blob((hx, hy, hz), _organic_field(rng, 0.05, lumps=1), n_lat=14, n_lon=20)
     head_at = np.array([0.0, body_y + 0.7 * by, bz + 0.6 * hz])
     pitch = float(rng.uniform(0.3, 0.7))
@@ -591,10 +591,11 @@ def _quadruped(asm: Assembly, node, rng) -> None:
 def _spider(asm: Assembly, node, rng) -> None:
     height = float(rng.uniform(0.14, 0.22))
     tr = float(rng.uniform(0.08, 0.12))
-    thorax = _blob((tr, 0.7 * tr, 1.15 * tr), _organic_field(rng, 0.04), n_lat=14, n_lon=20)
+    # A flat, round thorax and a tall, long abdomen: different proportions.
+    thorax = _blob((tr, 0.5 * tr, 1.05 * tr), _organic_field(rng, 0.04), n_lat=14, n_lon=20)
     asm.part(node, "spider_thorax", thorax.transformed(translation(0.0, height, 0.0)))
     ar = tr * float(rng.uniform(1.4, 2.0))
-    abdomen = _blob((ar, 0.8 * ar, 1.3 * ar), _organic_field(rng, 0.06, lumps=2))
+    abdomen = _blob((ar, 0.9 * ar, 1.6 * ar), _organic_field(rng, 0.06, lumps=2))
     asm.part(
         node,
         "spider_abdomen",
@@ -1007,19 +1008,18 @@ _EXPONENTS = ((0.25, 0.45), (0.85, 1.15), (1.5, 2.0))
 def _superquadric_style(asm: Assembly, rng) -> None:
     node = asm.node(None, "superquadric")
     families = rng.permutation(3)
-    bx, by, bz = rng.uniform(0.15, 0.28), rng.uniform(0.1, 0.2), rng.uniform(0.15, 0.3)
+    # A compact body and elongated, flattened pods: besides the exponents, the
+    # proportions differ too.
+    bx = float(rng.uniform(0.15, 0.28))
+    by, bz = bx * float(rng.uniform(0.7, 0.95)), bx * float(rng.uniform(0.9, 1.2))
     centre = by + 0.05
     e = _EXPONENTS[families[0]]
     body = _superquadric((bx, by, bz), float(rng.uniform(*e)), float(rng.uniform(*e)))
     asm.part(node, "superquadric_body", body.transformed(translation(0.0, centre, 0.0)))
 
-    def pod(family: int, scale: float) -> TriMesh:
+    def pod(family: int, scale: float, thin: tuple[float, float]) -> TriMesh:
         e = _EXPONENTS[family]
-        axes = (
-            scale,
-            scale * float(rng.uniform(0.35, 0.6)),
-            scale * float(rng.uniform(0.45, 0.75)),
-        )
+        axes = (scale, scale * float(rng.uniform(*thin)), scale * float(rng.uniform(0.45, 0.65)))
         shape = _superquadric(
             axes, float(rng.uniform(*e)), float(rng.uniform(*_EXPONENTS[1 - family % 2]))
         )
@@ -1032,13 +1032,13 @@ def _superquadric_style(asm: Assembly, rng) -> None:
 
     side = float(rng.uniform(0.6, 0.9)) * bx
     group = asm.node(node, "side_pod_group")
-    side_pod = pod(int(families[1]), side)
+    side_pod = pod(int(families[1]), side, (0.25, 0.4))
     asm.group(
         group, "side_pod", side_pod, _mirrored_pair(translation(bx + 0.6 * side, centre, 0.0))
     )
     if rng.random() < 0.75:
         corner = float(rng.uniform(0.25, 0.4)) * bz
-        template = pod(int(families[2]), corner)
+        template = pod(int(families[2]), corner, (0.6, 0.8))
         place = translation(0.65 * bx, 0.6 * corner, 0.75 * bz)
         placements = [
             place,
@@ -1051,7 +1051,7 @@ def _superquadric_style(asm: Assembly, rng) -> None:
     if rng.random() < 0.5:
         cap_r = float(rng.uniform(0.3, 0.5)) * min(bx, bz)
         e = _EXPONENTS[families[2]]
-        cap = _superquadric((cap_r, 0.6 * cap_r, 0.8 * cap_r), float(rng.uniform(*e)), 1.0)
+        cap = _superquadric((cap_r, 0.4 * cap_r, 0.75 * cap_r), float(rng.uniform(*e)), 1.0)
         asm.part(
             node,
             "superquadric_cap",
