@@ -21,6 +21,7 @@ from scipy.spatial.distance import pdist
 from partsym.datasets import CATEGORIES, generate_shape, plan, write_dataset, write_shape
 from partsym.datasets.beds import BED_STYLES
 from partsym.datasets.chairs import BACK_STYLES, BASE_STYLES
+from partsym.datasets.freeform import FREEFORM_STYLES
 from partsym.datasets.lamps import LAMP_STYLES
 from partsym.datasets.mechanical import MECHANICAL_STYLES
 from partsym.datasets.storage import STORAGE_STYLES
@@ -102,7 +103,8 @@ def dataset(tmp_path_factory) -> tuple[Path, list]:
 def shapes() -> list:
     """In-memory shapes, enough for every style to appear."""
     specs = plan(("Chair", "Table"), per_category=36, seed=5)
-    specs += plan(("StorageFurniture", "Bed", "Lamp", "Mechanical"), per_category=16, seed=5)
+    specs += plan(("StorageFurniture", "Bed", "Lamp", "Mechanical", "Freeform"), per_category=16,
+                  seed=5)
     return [generate_shape(spec) for spec in specs]
 
 
@@ -378,7 +380,7 @@ def test_transforms_map_templates_onto_parts(shapes):
 
 def test_variety(shapes):
     styles = {category: [s.style for s in shapes if s.spec.category == category]
-              for category in CATEGORIES + ("Mechanical",)}
+              for category in CATEGORIES + ("Mechanical", "Freeform")}
     assert {s["base"] for s in styles["Chair"]} == set(BASE_STYLES)
     assert {s["back"] for s in styles["Chair"]} == set(BACK_STYLES)
     assert any(s["arms"] for s in styles["Chair"])
@@ -391,6 +393,9 @@ def test_variety(shapes):
     for shape in (s for s in shapes if s.spec.category == "Mechanical"):
         assert [g.kind for g in shape.groups] == ["rotation"], shape.spec.anno_id
         assert 3 <= len(shape.groups[0].part_ids) <= 24
+    # Freeform styles are each covered in test_freeform.py; 16 draws show most of them.
+    assert len({s["style"] for s in styles["Freeform"]}) >= 4
+    assert {s["style"] for s in styles["Freeform"]} <= set(FREEFORM_STYLES)
     kinds = {g.kind for s in shapes for g in s.groups}
     assert kinds == {"translation", "rotation", "reflection", "mixed"}
     assert sum(len(s.near_misses) > 0 for s in shapes) >= 10
