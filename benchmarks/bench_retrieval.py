@@ -12,7 +12,7 @@ Models, all in one run: the shipped ``pretrained-symcl`` and ``pretrained-symml`
 the main job's quickly trained SymCL and SymML (the newest
 ``results/cache/models/{symcl,symml}/*/encoder.pt``, or ``--quick-symcl`` /
 ``--quick-symml``), the untrained encoder, and the hand-crafted descriptor
-(:mod:`partsym.detect.descriptors`). A model whose weights are absent is skipped
+(:mod:`partsym.geometry.descriptors`). A model whose weights are absent is skipped
 with a message.
 
     .venv/bin/python benchmarks/bench_retrieval.py            # held-out synthetic shapes
@@ -40,7 +40,7 @@ import torch
 from partsym.bench.retrieval import REFERENCE_RESTARTS, load_or_build, retrieval_rows
 from partsym.datasets.real import build_real_meshes
 from partsym.datasets.synthetic import generate_shape, plan, write_shape
-from partsym.detect.descriptors import describe
+from partsym.geometry.descriptors import describe
 from partsym.errors import InputError
 from partsym.nn.encoder import embed
 from partsym.nn.weights import load_encoder

@@ -33,7 +33,7 @@ import torch  # noqa: E402
 
 from partsym.nn.encoder import embed  # noqa: E402
 from partsym.train.checkpoints import CHECKPOINT_DIR, CHECKPOINT_MAGIC  # noqa: E402
-from partsym.train.loop import untrained_encoder  # noqa: E402
+from partsym.train.loop import ENCODERS, untrained_encoder  # noqa: E402
 from partsym.train.metrics import pooled_retrieval_metrics  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -70,7 +70,7 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, default=REPO / "results/cache/real")
     parser.add_argument("--csv", type=Path, default=REPO / "results/real_curve.csv")
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--encoder", choices=("fast", "paper"), default="fast",
+    parser.add_argument("--encoder", choices=ENCODERS, default="fast",
                         help="the runs' train.encoder")  # fmt: skip
     parser.add_argument("--seed", type=int, default=0, help="the runs' train.seed")
     parser.add_argument("--poll", type=float, default=60.0, help="seconds between polls")

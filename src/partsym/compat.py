@@ -56,10 +56,16 @@ MOVED: dict[str, dict[str, str]] = {
         "cluster_embeddings": "partsym.detect.cluster",
         "cosine_distance_matrix": "partsym.detect.cluster",
     },
+    # the descriptor moved below partsym.nn, whose descriptor-mlp encoder learns on it
+    "partsym.detect.descriptors": {
+        "BLOCK_WEIGHTS": "partsym.geometry.descriptors",
+        "DESCRIPTOR_DIM": "partsym.geometry.descriptors",
+        "describe": "partsym.geometry.descriptors",
+    },
     "partsym.descriptors": {
-        "BLOCK_WEIGHTS": "partsym.detect.descriptors",
-        "DESCRIPTOR_DIM": "partsym.detect.descriptors",
-        "describe": "partsym.detect.descriptors",
+        "BLOCK_WEIGHTS": "partsym.geometry.descriptors",
+        "DESCRIPTOR_DIM": "partsym.geometry.descriptors",
+        "describe": "partsym.geometry.descriptors",
     },
     "partsym.detect_jobs": {
         "DETECT_MODELS": "partsym.workflow.detect_jobs",

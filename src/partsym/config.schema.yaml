@@ -214,7 +214,14 @@ properties:
         default: auto
         description: "auto: CUDA when present"
       seed: {type: integer, minimum: 0, default: 0}
-      encoder: {type: string, enum: [fast, paper], default: fast}
+      encoder:
+        type: string
+        enum: [fast, paper, descriptor-mlp]
+        default: fast
+        description: >-
+          fast: the CPU-sized VN-DGCNN; paper: the paper's VN-DGCNN; descriptor-mlp:
+          a residual MLP on the hand-crafted descriptor (partsym.nn.descriptor_head),
+          trained by the same SymCL / SymML losses
       checkpoint_every:
         type: integer
         minimum: 1

@@ -889,20 +889,20 @@ def _block(asm: Assembly, rng) -> None:
         tab_len = float(rng.uniform(0.6, 1.2)) * tab_r
         tab_h = float(rng.uniform(0.3, 0.5)) * height
         z0 = float(rng.uniform(-0.1, 0.1)) * depth
-        sections = []
-        heights = []
+        lug_sections = []
+        lug_heights = []
         for y, inset in _edge_insets(tab_h, 0.3 * tab_h, "fillet", bottom=0.05 * tab_h):
-            arc = np.linspace(-np.pi / 2, np.pi / 2, 9)
+            tab_arc = np.linspace(-np.pi / 2, np.pi / 2, 9)
             r = tab_r - inset
             d_shape = np.concatenate(
                 [
-                    np.stack([tab_len + r * np.cos(arc), r * np.sin(arc)], 1),
+                    np.stack([tab_len + r * np.cos(tab_arc), r * np.sin(tab_arc)], 1),
                     np.stack([np.full(5, -0.02), np.linspace(r, -r, 5)], 1),
                 ]
             )
-            sections.append(d_shape)
-            heights.append(y)
-        lug = loft_y(np.stack(sections), np.array(heights))
+            lug_sections.append(d_shape)
+            lug_heights.append(y)
+        lug = loft_y(np.stack(lug_sections), np.array(lug_heights))
         group = asm.node(node, "lug_group")
         asm.group(group, "lug", lug, _mirrored_pair(translation(0.5 * width - 0.01, 0.0, z0)))
 

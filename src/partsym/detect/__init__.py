@@ -1,6 +1,7 @@
 """Symmetry detection (paper §3.4-3.5), in stage order.
 
-:mod:`.embedding` and :mod:`.descriptors` (patch features) -> :mod:`.cluster`
+:mod:`.embedding` (patch features: an encoder or
+:mod:`partsym.geometry.descriptors`) -> :mod:`.cluster`
 (HDBSCAN) -> :mod:`.regions` (hypotheses) -> :mod:`.verify` (ICP check) ->
 :mod:`.grow` (region growing); :mod:`.detector` runs the chain for one shape,
 :mod:`.records` is the ``symmetries.json`` schema, :mod:`.output` writes the
@@ -12,7 +13,7 @@ from partsym.detect.cluster import (
     cluster_embeddings,
     cosine_distance_matrix,
 )
-from partsym.detect.descriptors import (
+from partsym.geometry.descriptors import (
     BLOCK_WEIGHTS,
     DESCRIPTOR_DIM,
     describe,

@@ -8,7 +8,7 @@ factors of 2. A mesh of separate pieces (CAD assemblies, most game models) says
 more directly which regions may be copies: its connected components. Components
 of the cloud's neighbour graph (:class:`partsym.geometry.geodesic.GeodesicSolver`)
 with at least the smallest patch size of points are compared by the hand-crafted
-descriptor (:func:`partsym.detect.descriptors.describe`, invariant to scale), each
+descriptor (:func:`partsym.geometry.descriptors.describe`, invariant to scale), each
 with its :data:`PARTNERS` nearest, and those pairs by d_ICP; the groups of pairs
 within ``delta_sim`` (connected through such pairs) become hypotheses, which the
 verification then checks like any other.
@@ -22,7 +22,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from partsym.detect.descriptors import describe
+from partsym.geometry.descriptors import describe
 from partsym.detect.regions import Hypothesis
 from partsym.geometry.geodesic import GeodesicSolver
 from partsym.icp.align import icp_distance

@@ -7,7 +7,7 @@ next ``C`` rows the next size, and so on (:func:`patch_rows` says which size and
 centre a row is; :func:`gather_patches` gives the ``(C * S, 512, 3)`` points). The
 embedder is anything that maps ``(n, N, 3)`` float patches to ``(n, d)`` features:
 a :class:`~partsym.nn.encoder.PatchEncoder`, the hand-crafted
-:func:`partsym.detect.descriptors.describe` baseline, or any callable;
+:func:`partsym.geometry.descriptors.describe` baseline, or any callable;
 :func:`resolve_embedder` turns a model argument (shipped weights name, encoder
 file, ``"descriptor"``, encoder, callable) into an :class:`Embedder` and
 :func:`embed_patches` runs it.
@@ -74,7 +74,7 @@ def resolve_embedder(model: Any, *, batch_size: int = 256) -> Embedder:
     if isinstance(model, str | os.PathLike) and os.fspath(model) == DESCRIPTOR:
         # written by another module; imported lazily so detection works without it
         try:
-            from partsym.detect.descriptors import describe
+            from partsym.geometry.descriptors import describe
         except ImportError:
             raise InputError(
                 None, "the descriptor baseline (partsym.descriptors.describe) is not installed"
@@ -92,12 +92,13 @@ def resolve_embedder(model: Any, *, batch_size: int = 256) -> Embedder:
         info["config"] = encoder.config.to_dict()
         return Embedder(_encoder_features(encoder, batch_size), os.fspath(model), info)
     try:
+        from partsym.nn.descriptor_head import DescriptorHead
         from partsym.nn.encoder import PatchEncoder
     except ImportError:  # pragma: no cover - torch is a hard dependency
-        # A stand-in that isinstance matches with nothing (an empty tuple of classes);
-        # mypy does not allow rebinding a class name to it.
-        PatchEncoder = ()  # type: ignore[assignment,misc]
-    if isinstance(model, PatchEncoder):
+        # Stand-ins that isinstance matches with nothing (empty tuples of classes);
+        # mypy does not allow rebinding a class name to them.
+        PatchEncoder = DescriptorHead = ()  # type: ignore[assignment,misc]
+    if isinstance(model, (PatchEncoder, DescriptorHead)):
         info = {"kind": "encoder", "source": None, "config": model.config.to_dict()}
         source = getattr(model, "provenance", {}).get("source")
         if source:

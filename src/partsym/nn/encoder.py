@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 import torch
@@ -275,7 +275,7 @@ def _model_device_dtype(model: nn.Module) -> tuple[torch.device, torch.dtype]:
 
 def embed(
     patches: np.ndarray | torch.Tensor,
-    model: PatchEncoder,
+    model: nn.Module,
     *,
     batch_size: int = 256,
     device: str | torch.device | None = None,
@@ -287,8 +287,10 @@ def embed(
     patches : (n, N, 3) float array or tensor
         Raw patch coordinates (N = 512 for the paper's patches); each is normalised
         inside the model.
-    model : PatchEncoder
-        Put in eval mode for the call; its previous mode is restored afterwards.
+    model : PatchEncoder or DescriptorHead
+        Any module mapping ``(B, N, 3)`` tensors to ``(B, d)`` with a
+        ``config.out_dim``. Put in eval mode for the call; its previous mode is
+        restored afterwards.
     batch_size : int
         Patches per forward pass (the model further splits a batch into
         ``config.inference_chunk`` chunks).
@@ -327,5 +329,6 @@ def embed(
     finally:
         model.train(was_training)
     if not outputs:
-        return np.zeros((0, model.config.out_dim), dtype=np.float32)
+        # any encoder module has a config with out_dim (nn.Module does not say so)
+        return np.zeros((0, cast(Any, model).config.out_dim), dtype=np.float32)
     return np.concatenate(outputs)

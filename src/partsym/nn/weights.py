@@ -6,7 +6,9 @@ the :class:`~partsym.nn.encoder.EncoderConfig` as plain types, the CPU
 ``state_dict``, JSON provenance under ``extra`` (training config, data
 fingerprint, ...) and the partsym and torch versions. :func:`save_encoder` writes
 it atomically; :func:`load_encoder` reads it with ``weights_only=True`` and returns
-the fast :class:`~partsym.nn.encoder.PatchEncoder` in eval mode, with
+the fast :class:`~partsym.nn.encoder.PatchEncoder` (or, where the file's
+``architecture`` is ``descriptor-mlp``, a
+:class:`~partsym.nn.descriptor_head.DescriptorHead`) in eval mode, with
 ``provenance`` set. A bare name such as ``"pretrained-symcl"`` resolves to the
 weights shipped in ``partsym/weights/`` (:func:`shipped_weights_path`).
 See ``docs/encoder.md``.
@@ -24,6 +26,8 @@ import torch
 
 import partsym
 from partsym.errors import InputError
+from partsym.nn.descriptor_head import ARCHITECTURE as DESCRIPTOR_MLP
+from partsym.nn.descriptor_head import DescriptorHead, DescriptorHeadConfig
 from partsym.nn.encoder import EncoderConfig, PatchEncoder
 
 #: ``format`` field of an encoder file; bump FILE_VERSION when the layout changes.
@@ -32,15 +36,21 @@ FILE_FORMAT = "partsym.encoder"
 
 FILE_VERSION = 1
 
+#: ``architecture`` of a VN-DGCNN encoder file (files without the field are one).
+VN_DGCNN = "vn-dgcnn"
 
-def save_encoder(model: PatchEncoder, path: str | os.PathLike, *, extra: dict) -> Path:
+
+def save_encoder(
+    model: PatchEncoder | DescriptorHead, path: str | os.PathLike, *, extra: dict
+) -> Path:
     """Write an encoder file: config, ``state_dict`` and provenance, atomically.
 
     Parameters
     ----------
-    model : PatchEncoder
-        Fast or literal formulation (their ``state_dict`` is the same), or a
-        ``torch.compile`` wrapper of one.
+    model : PatchEncoder or DescriptorHead
+        A VN-DGCNN, fast or literal formulation (their ``state_dict`` is the same),
+        or a ``torch.compile`` wrapper of one; or a descriptor-mlp head. The file's
+        ``architecture`` field says which.
     path : str or os.PathLike
         Destination, conventionally ``*.pt``; parent folders are created.
     extra : dict
@@ -63,6 +73,7 @@ def save_encoder(model: PatchEncoder, path: str | os.PathLike, *, extra: dict) -
     payload = {
         "format": FILE_FORMAT,
         "format_version": FILE_VERSION,
+        "architecture": getattr(model, "architecture", VN_DGCNN),
         "config": model.config.to_dict(),
         "state_dict": {key: value.detach().cpu() for key, value in model.state_dict().items()},
         "extra": extra,
@@ -106,7 +117,7 @@ def _resolve_encoder_path(path_or_name: str | os.PathLike) -> Path:
 
 def load_encoder(
     path_or_name: str | os.PathLike, *, device: str | torch.device | None = None
-) -> PatchEncoder:
+) -> PatchEncoder | DescriptorHead:
     """Read an encoder file written by :func:`save_encoder`, or shipped weights by name.
 
     Parameters
@@ -119,8 +130,9 @@ def load_encoder(
 
     Returns
     -------
-    PatchEncoder
-        The fast formulation, in eval mode, with ``provenance`` set to
+    PatchEncoder or DescriptorHead
+        As the file's ``architecture`` says (a VN-DGCNN in its fast formulation),
+        in eval mode, with ``provenance`` set to
         ``{"extra": ..., "partsym_version": ..., "torch_version": ..., "source": path}``.
 
     Raises
@@ -141,8 +153,16 @@ def load_encoder(
         raise InputError(
             path, f"encoder file version {payload.get('format_version')} is not {FILE_VERSION}"
         )
+    architecture = payload.get("architecture", VN_DGCNN)
     try:
-        model = PatchEncoder(EncoderConfig.from_dict(payload["config"]))
+        if architecture == VN_DGCNN:
+            model: PatchEncoder | DescriptorHead = PatchEncoder(
+                EncoderConfig.from_dict(payload["config"])
+            )
+        elif architecture == DESCRIPTOR_MLP:
+            model = DescriptorHead(DescriptorHeadConfig.from_dict(payload["config"]))
+        else:
+            raise ValueError(f"unknown architecture {architecture!r}")
         model.load_state_dict(payload["state_dict"])
     except (KeyError, TypeError, ValueError, RuntimeError) as error:
         raise InputError(path, f"encoder file does not match its config: {error}") from None

@@ -37,6 +37,7 @@ import torch
 
 from partsym.errors import InputError
 from partsym.io.store import atomic_path
+from partsym.nn.descriptor_head import DescriptorHead, DescriptorHeadConfig
 from partsym.nn.encoder import EncoderConfig, PatchEncoder, embed
 from partsym.nn.weights import load_encoder, save_encoder
 from partsym.train.checkpoints import (
@@ -53,18 +54,35 @@ from partsym.train.views import ViewSet
 
 log = logging.getLogger(__name__)
 
+#: What the loops train: a VN-DGCNN or the learned descriptor metric.
+Encoder = PatchEncoder | DescriptorHead
+
 
 LOG_COLUMNS = ("step", "epoch", "loss", "lr", "val_spearman", "val_auroc", "val_map")
 
 
 # ----------------------------------------------------------------- configuration
-def encoder_config(name: str) -> EncoderConfig:
-    """``"fast"`` -> ``EncoderConfig()``, ``"paper"`` -> ``EncoderConfig.paper()``."""
+#: ``train.encoder`` choices: the VN-DGCNN's two sizes and the learned descriptor metric.
+ENCODERS = ("fast", "paper", "descriptor-mlp")
+
+
+def encoder_config(name: str) -> EncoderConfig | DescriptorHeadConfig:
+    """``"fast"`` -> ``EncoderConfig()``, ``"paper"`` -> ``EncoderConfig.paper()``,
+    ``"descriptor-mlp"`` -> ``DescriptorHeadConfig()`` (:mod:`partsym.nn.descriptor_head`)."""
     if name == "fast":
         return EncoderConfig()
     if name == "paper":
         return EncoderConfig.paper()
-    raise InputError(None, f"train.encoder must be 'fast' or 'paper', got {name!r}")
+    if name == "descriptor-mlp":
+        return DescriptorHeadConfig()
+    raise InputError(None, f"train.encoder must be one of {', '.join(ENCODERS)}, got {name!r}")
+
+
+def build_encoder(config: EncoderConfig | DescriptorHeadConfig) -> Encoder:
+    """The module a config describes."""
+    if isinstance(config, DescriptorHeadConfig):
+        return DescriptorHead(config)
+    return PatchEncoder(config)
 
 
 def resolve_device(device: str | torch.device | None) -> torch.device:
@@ -91,10 +109,11 @@ def learning_rate(step: int, total_steps: int, warmup_steps: int, base_lr: float
 
 
 # ------------------------------------------------------------------- untrained
-def untrained_encoder(params: dict) -> PatchEncoder:
-    """The encoder as initialised under ``params["seed"]`` (the "untrained" baseline)."""
+def untrained_encoder(params: dict) -> Encoder:
+    """The encoder as initialised under ``params["seed"]`` (the "untrained" baseline;
+    for ``descriptor-mlp``, the descriptor itself)."""
     torch.manual_seed(int(params.get("seed", 0)))
-    return PatchEncoder(encoder_config(params.get("encoder", "fast"))).eval()
+    return build_encoder(encoder_config(params.get("encoder", "fast"))).eval()
 
 
 def save_untrained_encoder(params: dict, path: str | os.PathLike) -> Path:
@@ -127,10 +146,10 @@ class _Task(Generic[_BatchT]):
     #: (epoch's generator) -> the epoch's batches, drawn at the epoch's start.
     batches: Callable[[torch.Generator], list[_BatchT]]
     #: (model, batch, device) -> scalar loss.
-    loss: Callable[[PatchEncoder, _BatchT, torch.device], torch.Tensor]
+    loss: Callable[[Encoder, _BatchT, torch.device], torch.Tensor]
 
 
-def _validate(model: PatchEncoder, shapes: Sequence[IcpShape], device: torch.device) -> dict:
+def _validate(model: Encoder, shapes: Sequence[IcpShape], device: torch.device) -> dict:
     if not shapes:
         return {"spearman": math.nan, "auroc": math.nan, "map": math.nan}
     metrics = [retrieval_metrics(embed(s.patches, model, device=device), s.matrix) for s in shapes]
@@ -148,7 +167,7 @@ def _json_number(value: float) -> float | None:
 
 def _run(
     task: _Task[Any],
-    model: PatchEncoder,
+    model: Encoder,
     out_dir: str | os.PathLike,
     *,
     params: dict,
@@ -384,7 +403,7 @@ def train_symcl(
         order = torch.randperm(n_pairs, generator=generator)[:per_epoch]
         return [order[i * batch_size : (i + 1) * batch_size] for i in range(steps)]
 
-    def loss(model: PatchEncoder, rows: torch.Tensor, device: torch.device) -> torch.Tensor:
+    def loss(model: Encoder, rows: torch.Tensor, device: torch.device) -> torch.Tensor:
         pairs = views_t[rows].to(device)  # (B, 2, N, 3)
         z = model(torch.cat([pairs[:, 0], pairs[:, 1]]))
         return nt_xent_loss(z[: len(rows)], z[len(rows) :], temperature)
@@ -470,7 +489,7 @@ def train_symml(
         order = torch.randperm(len(drawn), generator=generator)
         return [drawn[i] for i in order.tolist()]
 
-    def loss(model: PatchEncoder, batch: tuple, device: torch.device) -> torch.Tensor:
+    def loss(model: Encoder, batch: tuple, device: torch.device) -> torch.Tensor:
         index, rows = batch
         z = model(patches_t[index][rows].to(device))
         target = matrices_t[index][rows][:, rows].to(device)

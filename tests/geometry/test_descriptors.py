@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from partsym.detect.descriptors import BLOCK_WEIGHTS, DESCRIPTOR_DIM, describe
+from partsym.geometry.descriptors import BLOCK_WEIGHTS, DESCRIPTOR_DIM, describe
 from partsym.errors import InputError
 
 
