@@ -8,8 +8,9 @@ pooled over shapes: the AUROC for the pairs with d_ICP <= δ_sim against the
 rest, the Spearman correlation with d_ICP, and the mean average precision of
 every patch querying the others (:func:`partsym.train.pooled_retrieval_metrics`).
 
-Models, all in one run: the shipped ``pretrained-symcl`` and ``pretrained-symml``,
-the main job's quickly trained SymCL and SymML (the newest
+Models, all in one run: the shipped ``pretrained-symcl`` and ``pretrained-symml``
+(VN-DGCNN), the shipped descriptor-mlp encoders ``pretrained-symcl-descriptor`` and
+``pretrained-symml-descriptor`` (``--shipped``), the main job's quickly trained SymCL and SymML (the newest
 ``results/cache/models/{symcl,symml}/*/encoder.pt``, or ``--quick-symcl`` /
 ``--quick-symml``), the untrained encoder, and the hand-crafted descriptor
 (:mod:`partsym.geometry.descriptors`). A model whose weights are absent is skipped
@@ -40,13 +41,17 @@ import torch
 from partsym.bench.retrieval import REFERENCE_RESTARTS, load_or_build, retrieval_rows
 from partsym.datasets.real import build_real_meshes
 from partsym.datasets.synthetic import generate_shape, plan, write_shape
-from partsym.geometry.descriptors import describe
 from partsym.errors import InputError
+from partsym.geometry.descriptors import describe
 from partsym.nn.encoder import embed
 from partsym.nn.weights import load_encoder
 from partsym.train.loop import untrained_encoder
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+#: Shipped weights scored beside the default names: the descriptor-mlp encoders.
+EXTRA_SHIPPED = ("pretrained-symcl-descriptor", "pretrained-symml-descriptor")
 
 
 def newest_quick_model(method: str) -> str | None:
@@ -110,6 +115,7 @@ def models(args) -> dict:
     sources = [("pretrained-symcl", args.symcl), ("pretrained-symml", args.symml),
                ("quick-symcl", args.quick_symcl or newest_quick_model("symcl")),
                ("quick-symml", args.quick_symml or newest_quick_model("symml"))]  # fmt: skip
+    sources += [(name, name) for name in args.shipped]
     for name, source in sources:
         if source is None:
             print(f"{name}: skipped (no trained model; run `make run` first)")
@@ -157,6 +163,8 @@ def main() -> None:
     parser.add_argument("--symml", default="pretrained-symml", help="encoder file or shipped name")
     parser.add_argument("--quick-symcl", default=None, help="default: newest main-job SymCL")
     parser.add_argument("--quick-symml", default=None, help="default: newest main-job SymML")
+    parser.add_argument("--shipped", nargs="*", default=list(EXTRA_SHIPPED),
+                        help="more shipped weights to score, by name")  # fmt: skip
     parser.add_argument("--categories", nargs="+",
                         default=["Chair", "Table", "StorageFurniture", "Lamp"])  # fmt: skip
     parser.add_argument("--per-category", type=int, default=1)

@@ -17,3 +17,8 @@ dataset:
 
 train:
   encoder: descriptor-mlp
+  symml:
+    # From the SymCL head, as the default config does (the release recipe trains the
+    # VN-DGCNN SymML from scratch only so that the two can run side by side; these
+    # train in about a minute each).
+    init: symcl

@@ -13,6 +13,8 @@ to ``src/partsym/weights/pretrained-{symcl,symml}.pt`` and writes beside each
     .venv/bin/python scripts/ship_weights.py --configfile config/release.yaml  # that config's
     .venv/bin/python scripts/ship_weights.py --symcl results/cache/models/symcl/<key>/encoder.pt \
         --symml results/cache/models/symml/<key>/encoder.pt
+    .venv/bin/python scripts/ship_weights.py --suffix=-descriptor \
+        --configfile config/release.yaml config/descriptor_mlp.yaml   # pretrained-*-descriptor
 
 ``--configfile`` (overlays on ``config/config.yaml``, as Snakemake's option) takes the
 encoders that config trains, at their cache keys. Without it or a path, the single
@@ -82,12 +84,12 @@ def git_commit(workdir: Path) -> str | None:
     return result.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
 
 
-def ship(method: str, source: Path, workdir: Path) -> None:
+def ship(method: str, source: Path, workdir: Path, suffix: str = "") -> None:
     model = load_encoder(source)  # refuses anything that is not an encoder file
     extra = model.provenance["extra"]
     if extra.get("method") != method:
         raise SystemExit(f"{source} was trained by {extra.get('method')!r}, not {method!r}")
-    name = f"pretrained-{method}"
+    name = f"pretrained-{method}{suffix}"
     target = WEIGHTS / f"{name}.pt"
     with atomic_path(target) as tmp:
         shutil.copyfile(source, tmp)
@@ -131,12 +133,20 @@ def main() -> None:
         default=[],
         help="config overlays (as snakemake --configfile): ship the encoders they train",
     )
+    parser.add_argument(
+        "--suffix",
+        default="",
+        help="ship as pretrained-{symcl,symml}SUFFIX (e.g. -descriptor: other weights beside "
+        "the default names)",
+    )
     args = parser.parse_args()
+    if args.suffix and not all(c.isalnum() or c in "-_" for c in args.suffix):
+        parser.error(f"--suffix {args.suffix!r}: letters, digits, '-' and '_' only")
     for method in ("symcl", "symml"):
         source = getattr(args, method)
         if source is None and args.configfile:
             source = config_encoder(args.workdir, args.configfile, method)
-        ship(method, source or find_encoder(args.workdir, method), args.workdir)
+        ship(method, source or find_encoder(args.workdir, method), args.workdir, args.suffix)
 
 
 if __name__ == "__main__":

@@ -226,7 +226,8 @@ def build_parser() -> argparse.ArgumentParser:
     detect_cmd.add_argument(
         "--model",
         default=DEFAULT_MODEL,
-        help=f"pretrained-symcl, pretrained-symml, descriptor, or an encoder .pt file "
+        help=f"pretrained-symcl, pretrained-symml (VN-DGCNN), pretrained-symcl-descriptor, "
+        f"pretrained-symml-descriptor (descriptor-mlp), descriptor, or an encoder .pt file "
         f"(default {DEFAULT_MODEL}: the best on the real-mesh set)",
     )
     detect_cmd.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")

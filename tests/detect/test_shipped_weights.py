@@ -15,7 +15,8 @@ import trimesh
 
 from partsym.nn.weights import load_encoder, shipped_weights_path
 
-NAMES = ("pretrained-symcl", "pretrained-symml")
+NAMES = ("pretrained-symcl", "pretrained-symml", "pretrained-symcl-descriptor",
+         "pretrained-symml-descriptor")  # fmt: skip
 
 
 @pytest.mark.parametrize("name", NAMES)

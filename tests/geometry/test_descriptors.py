@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from partsym.geometry.descriptors import BLOCK_WEIGHTS, DESCRIPTOR_DIM, describe
 from partsym.errors import InputError
+from partsym.geometry.descriptors import BLOCK_WEIGHTS, DESCRIPTOR_DIM, describe
 
 
 def _orthogonal(rng: np.random.Generator, reflect: bool) -> np.ndarray:

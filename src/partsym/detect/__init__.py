@@ -13,11 +13,6 @@ from partsym.detect.cluster import (
     cluster_embeddings,
     cosine_distance_matrix,
 )
-from partsym.geometry.descriptors import (
-    BLOCK_WEIGHTS,
-    DESCRIPTOR_DIM,
-    describe,
-)
 from partsym.detect.detector import (
     DEFAULT_PARAMS,
     Detection,
@@ -71,6 +66,11 @@ from partsym.detect.verify import (
     Verification,
     split_regions,
     verify_regions,
+)
+from partsym.geometry.descriptors import (
+    BLOCK_WEIGHTS,
+    DESCRIPTOR_DIM,
+    describe,
 )
 
 __all__ = [

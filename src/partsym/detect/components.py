@@ -22,8 +22,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from partsym.geometry.descriptors import describe
 from partsym.detect.regions import Hypothesis
+from partsym.geometry.descriptors import describe
 from partsym.geometry.geodesic import GeodesicSolver
 from partsym.icp.align import icp_distance
 
