@@ -142,11 +142,12 @@ def print_table(rows: list[dict]) -> None:
                                                          values="auroc")  # fmt: skip
     per_shape = per_shape[list(pooled.index)]
     defined = per_shape.dropna()
-    print(f"{'model':<18} {'auroc':>7} {'spearman':>9} {'mAP':>7}   "
+    name_width = max(18, *(len(str(m)) for m in pooled.index))
+    print(f"{'model':<{name_width}} {'auroc':>7} {'spearman':>9} {'mAP':>7}   "
           f"shapes whose AUROC beats the descriptor's (of {len(defined)})")  # fmt: skip
     for model, row in pooled.iterrows():
         beats = int((defined[model] > defined["descriptor"]).sum())
-        print(f"{model:<18} {row['auroc']:>7.3f} {row['spearman']:>9.3f} {row['map']:>7.3f}   "
+        print(f"{model:<{name_width}} {row['auroc']:>7.3f} {row['spearman']:>9.3f} {row['map']:>7.3f}   "
               f"{beats:>3}")  # fmt: skip
     print("\nAUROC per shape (blank: no symmetric pair)")
     width = max(len(str(s)) for s in per_shape.index)
