@@ -131,7 +131,7 @@ def cluster_distances(
     HDBSCAN's excess-of-mass selection keeps a parent cluster when its children are
     less stable than it, and on a shape where most patches look alike it can keep
     one cluster of nearly every patch (719 of 768 on an 8-vertex cube at one
-    sampling seed, 31-38 clusters at the others). Such a cluster is no hypothesis:
+    sampling seed, 30-38 clusters at seeds 1-4). Such a cluster is no hypothesis:
     its regions run together into one. With ``max_cluster_share < 1`` a cluster
     larger than that share of the rows is clustered again on its own rows, and
     replaced by what that finds when it finds at least two clusters (its rows
