@@ -1,7 +1,7 @@
 """Agreement of the d_ICP part ground truth with the generator's constructed groups.
 
 Run: .venv/bin/python scripts/annotation_agreement.py [--per-category 6] [--seed 0]
-     [--categories Chair,Table] [--delta D] [--jobs 2]
+     [--categories Chair,Table] [--delta D] [--jobs 2] [--explain 3]
 
 For each synthetic shape: sample every leaf part (``annotate.points_per_part``
 points, the config default), compute the part d_ICP matrix and compare the
@@ -11,7 +11,9 @@ Per category, δ_sym is calibrated on the train + val shapes as the workflow doe
 ``--delta`` for every category), and the pooled pairwise precision / recall are
 printed per split, with the *margin*: the smallest between-group d_ICP minus the
 largest within-group d_ICP over the split's shapes (positive: one threshold
-separates every constructed group exactly).
+separates every constructed group exactly). ``--explain K`` also names, per shape,
+the K farthest pairs of one group and the K closest pairs of different groups (the
+pairs that set the margin), by their PartNet names.
 """
 
 from __future__ import annotations
@@ -37,13 +39,57 @@ from partsym.io import load_partnet_shape
 SPLITS = ("train", "val", "test")
 
 
+def margin_pairs(
+    matrix: np.ndarray, truth: list[list[int]], names: list[str], count: int
+) -> list[str]:
+    """The ``count`` farthest same-group and closest other-group pairs, as lines.
+
+    Parameters
+    ----------
+    matrix : (n, n) float
+        Part d_ICP.
+    truth : list of list of int
+        Constructed groups.
+    names : list of str
+        Part names, for the lines.
+    count : int
+        Pairs of each kind; none when 0.
+
+    Returns
+    -------
+    list of str
+    """
+    if count <= 0:
+        return []
+    n = len(matrix)
+    label = -1 - np.arange(n)
+    for g, members in enumerate(truth):
+        label[members] = g
+    i, j = np.triu_indices(n, 1)
+    same = label[i] == label[j]
+    lines = []
+    for kind, mask, order in (("within", same, -1), ("between", ~same, 1)):
+        picked = np.flatnonzero(mask)
+        picked = picked[np.argsort(order * matrix[i[picked], j[picked]], kind="stable")][:count]
+        lines += [
+            f"{kind:7s} {matrix[i[k], j[k]]:.4f}  {names[i[k]]}[{i[k]}] ~ {names[j[k]]}[{j[k]}]"
+            for k in picked
+        ]
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--per-category", type=int, default=6)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--categories", default=",".join(synthetic.CATEGORIES))
-    parser.add_argument("--delta", type=float, default=None, help="fixed δ_sym (default: calibrate)")
+    parser.add_argument(
+        "--delta", type=float, default=None, help="fixed δ_sym (default: calibrate)"
+    )
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument(
+        "--explain", type=int, default=0, help="name the K pairs per shape that set the margin"
+    )
     args = parser.parse_args()
     annotate = config_defaults("annotate")
     grid = annotate["calibration_grid"]
@@ -67,6 +113,8 @@ def main() -> None:
                 f"within max {within:.4f}  between min {between:.4f}",
                 flush=True,
             )
+            for line in margin_pairs(matrix, truth, shape.part_names, args.explain):
+                print("    " + line, flush=True)
     print()
     print("category          δ_sym   split  shapes precision recall  within  between  margin")
     for category, rows in records.items():

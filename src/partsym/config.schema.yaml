@@ -174,7 +174,7 @@ properties:
       SymPartNet protocol (docs/annotate.md): part x part d_ICP on every shape;
       ground-truth groups = connected components of d_ICP <= delta_sym on test shapes.
     properties:
-      points_per_part: {type: integer, minimum: 16, default: 1024}
+      points_per_part: {type: integer, minimum: 16, default: 4096}
       max_parts:
         type: integer
         minimum: 2

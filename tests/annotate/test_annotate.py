@@ -72,7 +72,11 @@ def chair_parts(tmp_path_factory):
     root = tmp_path_factory.mktemp("annotate")
     spec = synthetic.plan(categories=("Chair",), per_category=1, seed=0)[0]
     directory = synthetic.write_shape(synthetic.generate_shape(spec), root)
-    return directory, annotate_parts(directory, points_per_part=256, icp={"restarts": 10}, n_jobs=2)
+    # 1024 points, not fewer: at 256 the resampling floor of the legs' d_ICP (about
+    # 0.003) lies above the distance of legs to other bars, and no δ recovers the legs.
+    return directory, annotate_parts(
+        directory, points_per_part=1024, icp={"restarts": 10}, n_jobs=2
+    )
 
 
 def test_part_store_round_trip_and_corruption(chair_parts, tmp_path):
@@ -82,7 +86,7 @@ def test_part_store_round_trip_and_corruption(chair_parts, tmp_path):
 
     _, parts = chair_parts
     p = len(parts.part_ids)
-    assert parts.clouds.shape == (p, 256, 3) and parts.matrix.shape == (p, p)
+    assert parts.clouds.shape == (p, 1024, 3) and parts.matrix.shape == (p, p)
     assert np.allclose(parts.matrix, parts.matrix.T) and parts.constructed
     path = tmp_path / "parts.npz"
     save_part_set(parts, path)
@@ -126,6 +130,7 @@ def test_delta_sym_choice_and_ground_truth(chair_parts):
     assert record["groups"] == threshold_groups(parts.matrix, chosen["delta_sym"])
     for group, worst in zip(record["groups"], record["group_icp"], strict=True):
         assert worst <= chosen["delta_sym"] * len(group)  # chained components can exceed δ
+
     # The pairwise scores, counted independently: a group of k parts holds k(k-1)/2 pairs.
     def pairs(groups):
         return {frozenset(pair) for g in groups for pair in itertools.combinations(g, 2)}
@@ -163,9 +168,7 @@ def test_separated_table_agrees_with_its_constructed_groups(tmp_path):
     from partsym.io import load_partnet_shape
 
     spec = synthetic.plan(categories=("Table",), per_category=1, seed=0)[0]
-    directory = synthetic.write_shape(
-        synthetic.generate_shape(spec, separate={"Table"}), tmp_path
-    )
+    directory = synthetic.write_shape(synthetic.generate_shape(spec, separate={"Table"}), tmp_path)
     shape = load_partnet_shape(directory)
     truth = constructed_groups(directory, shape.part_ids)
     matrix = icp_distance_matrix(sample_part_clouds(shape, 1024, seed=0), n_jobs=2)

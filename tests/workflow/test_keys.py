@@ -22,23 +22,25 @@ from partsym.workflow.keys import (
 #: The keys of the default config (the schema's defaults), as every release so far
 #: named its cache folders. A changed key moves that stage's cache (and everything
 #: downstream) to a new folder: change these only on purpose.
+#: Every key from "data" down moved on purpose with the issue-19 generator (data stage
+#: version 2), "parts" and "gt" also with annotate.points_per_part 1024 -> 4096.
 DEFAULT_KEYS = {
-    "data": "0cafa57fb5", "sample": "e7fff27a36", "patches": "c8db157df1",
-    "views": "21da9a3c2d", "icp": "ae57cb54da", "parts": "9fb0c2206d", "gt": "f96e429f48",
-    "symcl": "f7aa3c2dfd", "symml": "4f263b4254", "untrained": "7a3a17ea5e",
+    "data": "cf32639f4a", "sample": "41fdcfb256", "patches": "af71afeb6a",
+    "views": "306a904ffb", "icp": "ceac6d9c66", "parts": "a34b0eb896", "gt": "9a6aab1d07",
+    "symcl": "8ee423ac16", "symml": "a306b48f96", "untrained": "7a3a17ea5e",
 }  # fmt: skip
 DEFAULT_DETECT_KEYS = {
-    "embed": {"symcl": "b56eb40473", "symml": "48ab974765", "untrained": "2c469eebce",
-              "descriptor": "70dd1152da"},
-    # Moved on purpose with detect.hdbscan.scale_with_patches.
-    "clusters": {"symcl": "de22f2cf5d", "symml": "a0492ded08", "untrained": "83cbd5723d",
-                 "descriptor": "1902544ade", "oracle": "85ee8373d1"},
+    "embed": {"symcl": "61136ac4ca", "symml": "3578ad9130", "untrained": "5ddabcfdb9",
+              "descriptor": "dd4c6e991f"},
+    # Moved on purpose with detect.hdbscan.scale_with_patches (and with data version 2).
+    "clusters": {"symcl": "be29682de9", "symml": "c283884da9", "untrained": "d4afb6eb97",
+                 "descriptor": "74724d9817", "oracle": "4980dcba43"},
     # Moved on purpose when verification gained the merge of whole symmetries, again
-    # with detect.compose_pairs, and with detect.component_hypotheses.
-    "symmetries": {"symcl": "74c601ca69", "symml": "d2ca4e51e6", "untrained": "6fa1c63522",
-                   "descriptor": "c82ee72766", "oracle": "a267f3be82"},
-    "grown": {"symcl": "665b470695", "symml": "46733ce109", "untrained": "8ec61244e7",
-              "descriptor": "a42c87e447", "oracle": "70e767a9b3"},
+    # with detect.compose_pairs, with detect.component_hypotheses, and with data version 2.
+    "symmetries": {"symcl": "7e191b9118", "symml": "ab5e23d25e", "untrained": "9fec28b60e",
+                   "descriptor": "990dffe3ec", "oracle": "6c5d1a03a7"},
+    "grown": {"symcl": "8c7af02b9c", "symml": "e1f71becde", "untrained": "a389bf40b0",
+              "descriptor": "0fcecb4b04", "oracle": "a0d2c249f4"},
 }  # fmt: skip
 
 
@@ -125,9 +127,7 @@ def test_detect_stages_and_the_old_entry_point_agree():
 
 
 # ------------------------------------------------------------------- workflow
-def test_changing_an_operational_setting_reruns_nothing(
-    tmp_path, snakemake_command, tiny_config
-):
+def test_changing_an_operational_setting_reruns_nothing(tmp_path, snakemake_command, tiny_config):
     """With Snakemake's default rerun triggers (params among them) a changed
     icp.row_block used to rerun every ICP job: it was in the icp rule's params.
     One tiny run up to the ICP stage and a dry run: ~40 s on two cores."""

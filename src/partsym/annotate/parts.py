@@ -27,7 +27,7 @@ from partsym.io.mesh import Shape
 
 
 def sample_part_clouds(
-    shape: Shape, points_per_part: int = 1024, *, seed: int = 0
+    shape: Shape, points_per_part: int = 4096, *, seed: int = 0
 ) -> list[np.ndarray]:
     """Area-uniform samples of every part, each part sampled on its own.
 
@@ -125,7 +125,7 @@ class PartSet:
 def annotate_parts(
     shape_dir: str | os.PathLike,
     *,
-    points_per_part: int = 1024,
+    points_per_part: int = 4096,
     max_parts: int = 30,
     seed: int = 0,
     icp: dict | None = None,

@@ -64,9 +64,16 @@ def build_bed(asm: Assembly, rng: np.random.Generator) -> None:
             translation(0.0, mattress_y, 0.0)
         ),
     )
-    pillow_w = float(rng.uniform(0.5, 0.7)) if double else width * 0.75
+    pillow_w = float(rng.uniform(0.6, 0.75)) if double else width * 0.75
+    # Long pillows (about twice as wide as deep, like king pillows): a squarer, thicker
+    # cushion covers a larger normalised area, and its d_ICP resampling floor (two
+    # samplings of one pillow) would rise to 0.004 (see parts.stem).
     pillow = _cushion(
-        pillow_w, float(rng.uniform(0.32, 0.45)), float(rng.uniform(0.08, 0.14)), 0.1, 6
+        pillow_w,
+        pillow_w / float(rng.uniform(1.8, 2.2)),
+        float(rng.uniform(0.07, 0.11)),
+        0.1,
+        6,
     )
     pillow_z = -length / 2 + 0.28
     pillow_y = mattress_y + mattress_h - 0.01
@@ -253,7 +260,8 @@ def _board_between(asm: Assembly, parent: Node, name, x_post, post, top, z, bott
 def _legs(asm: Assembly, rng, frame_base: Node, x, z, top, many: bool) -> None:
     regular = asm.node(frame_base, "regular_leg_base")
     style = str(rng.choice(["straight", "tapered", "round", "turned"]))
-    design = draw_leg_design(rng, style, (0.05, 0.08))
+    # No thicker than 18 % of their height: stubby legs have a high d_ICP floor.
+    design = draw_leg_design(rng, style, (0.04, max(0.045, min(0.08, 0.18 * top))))
     x0, z0 = x - design.thickness / 2, z - design.thickness / 2
     feet = [[x0, 0.0, z0], [-x0, 0.0, z0], [x0, 0.0, -z0], [-x0, 0.0, -z0]]
     if many:

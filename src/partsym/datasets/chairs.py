@@ -33,13 +33,17 @@ from partsym.datasets.meshes import (
     tube,
 )
 from partsym.datasets.parts import (
+    ARCH_RISE,
+    arched_bar,
     bar,
     chaikin,
     corner_leg_transforms,
     draw_leg_design,
     leg_template,
     panel,
+    shaped_apron,
     split_section_x,
+    stem,
     turned_spindle,
     wheel,
 )
@@ -129,12 +133,12 @@ def _leg_base(
         return z0 + design.splay * (1 - y / leg_length) if design.style == "splayed" else z0
 
     stretchers = str(rng.choice(["none", "h", "box"], p=[0.4, 0.3, 0.3]))
-    if stretchers == "box" and abs(x0 - z0) < 0.12 * max(x0, z0):
-        # Front and side stretchers of a near-square box would be near-copies.
-        stretchers = "h"
     asm.style["stretchers"] = stretchers
     y = float(rng.uniform(0.10, 0.22))
-    size = design.thickness * float(rng.uniform(0.4, 0.65))
+    # Stretchers are much thinner than the legs, and the cross (H) or front and back
+    # (box) stretchers are arched: straight bars of other lengths and thicknesses lie
+    # too close to the legs and to each other in d_ICP (parts.ARCH_RISE).
+    size = design.thickness * float(rng.uniform(0.35, 0.45))
     round_bar = design.style in ("round", "turned", "splayed") or rng.random() < 0.3
     side = bar(2 * leg_z(y), size, round_bar)  # along x; turned to run along z
     if stretchers in ("h", "box"):
@@ -146,31 +150,36 @@ def _leg_base(
             [compose(translation(sx * leg_x(y), y, 0.0), along_z) for sx in (1, -1)],
         )
     if stretchers == "h":
-        # The cross bar is thinner than the side bars (no near-copy on a square seat).
+        span = 2 * leg_x(y)
+        rise = span * float(rng.uniform(*ARCH_RISE))
         asm.part(
             regular,
             "bar_stretcher",
-            bar(2 * leg_x(y), size * 0.75, round_bar).transformed(translation(0.0, y, 0.0)),
+            arched_bar(span, size, rise, round_bar).transformed(translation(0.0, y, 0.0)),
         )
     elif stretchers == "box":
         y_front = y + float(rng.uniform(0.02, 0.06))  # staggered, as joiners do
+        span = 2 * leg_x(y_front)
+        rise = span * float(rng.uniform(*ARCH_RISE))
         asm.group(
             regular,
             "bar_stretcher",
-            bar(2 * leg_x(y_front), size, round_bar),
+            arched_bar(span, size, rise, round_bar),
             [translation(0.0, y_front, sz * leg_z(y_front)) for sz in (1, -1)],
         )
 
     if design.style != "splayed" and rng.random() < 0.5:
         # Aprons under the seat between the legs.
         frame = asm.node(seat, "seat_frame")
-        height = float(rng.uniform(0.04, 0.08))
+        height = float(rng.uniform(0.07, 0.1))
         apron_t = 0.018
         y_apron = leg_length - height / 2
-        front = box((2 * x0, height, apron_t))
-        # Side aprons are shallower than the front one, as joiners often make them
-        # (and so they are no near-copies of it on a square seat).
-        side_height = height * float(rng.uniform(0.6, 0.8))
+        # The front and back aprons are shaped (their lower edge cut in an arch), the
+        # side ones straight: straight boards of other lengths would lie too close
+        # in d_ICP. All are deep (>= 14 % of their length), so that they are boards,
+        # not bars like the stretchers.
+        front = shaped_apron(2 * x0, height, apron_t, height * float(rng.uniform(0.6, 0.7)))
+        side_height = height * float(rng.uniform(0.85, 1.0))
         sides = box((2 * z0, side_height, apron_t))
         asm.group(
             frame,
@@ -225,7 +234,11 @@ def _star_base(asm: Assembly, rng, base: Node, top: float) -> None:
     asm.group(legs, "leg", spoke, turns)
     wheel_radius = float(rng.uniform(0.022, 0.03))
     caster = asm.node(star, "caster")
-    tire = wheel(wheel_radius, 0.022).transformed(translation(reach - 0.01, wheel_radius, 0.0))
+    # The wheel with its caster stem up into the spoke (a pin: see parts.stem).
+    tire = [
+        piece.transformed(translation(reach - 0.01, wheel_radius, 0.0))
+        for piece in (wheel(wheel_radius, 0.022), stem(2.2 * wheel_radius, 0.2 * wheel_radius))
+    ]
     asm.group(caster, "wheel", tire, turns)
     asm.style["spokes"] = n_spokes
 

@@ -26,7 +26,7 @@ from partsym.datasets.meshes import (
     translation,
     tube,
 )
-from partsym.datasets.parts import chaikin
+from partsym.datasets.parts import chaikin, stem
 
 __all__ = ["LAMP_STYLES", "build_lamp"]
 
@@ -116,16 +116,20 @@ def _chandelier(asm: Assembly, rng) -> None:
         )
         heads, tips = heads + upper_heads, tips + upper_tips
         asm.style["tiers"] = 2
+    # Cups, bulbs and shades are compact; each carries the pin that holds it (the
+    # cup's spigot down into the arm, the bulb's contact pin down through the cup, the
+    # shade's finial rod up from its fitter), which keeps their d_ICP floor low
+    # (parts.stem).
     cup = lathe([0.012, 0.03, 0.034], [0.0, 0.025, 0.03], n=16)
-    asm.group(heads, "lamp_cover", cup, tips)
-    asm.group(heads, "light_bulb", _bulb(bulb_r).transformed(translation(0.0, 0.03, 0.0)), tips)
+    spigot = stem(0.06, 0.005).transformed(translation(0.0, -0.06, 0.0))
+    asm.group(heads, "lamp_cover", [cup, spigot], tips)
+    bulb = _bulb(bulb_r).transformed(translation(0.0, 0.03, 0.0))
+    pin = stem(0.07, 0.2 * bulb_r).transformed(translation(0.0, -0.035, 0.0))
+    asm.group(heads, "light_bulb", [bulb, pin], tips)
     if use_shades:
-        asm.group(
-            heads,
-            "lamp_shade",
-            _shade(0.07, 0.04, 0.09).transformed(translation(0.0, 0.035, 0.0)),
-            tips,
-        )
+        shade = _shade(0.07, 0.04, 0.09).transformed(translation(0.0, 0.035, 0.0))
+        finial = stem(0.1, 0.004).transformed(translation(0.0, 0.1, 0.0))
+        asm.group(heads, "lamp_shade", [shade, finial], tips)
 
 
 def _chandelier_tier(
@@ -201,10 +205,11 @@ def _standing(asm: Assembly, rng, style: str) -> None:
         )
         count = int(rng.choice([3, 4]))
         foot = lathe([0.012, 0.014, 0.01], [0.0, feet_h * 0.6, feet_h + 0.002], n=12)
+        screw = stem(0.045, 0.003)  # up into the base (parts.stem)
         asm.group(
             base,
             "foot",
-            foot,
+            [foot, screw],
             [
                 compose(
                     rotation("y", 2 * np.pi * k / count + 0.5), translation(base_r * 0.7, 0.0, 0.0)

@@ -33,9 +33,11 @@ from partsym.datasets.meshes import (
 )
 
 __all__ = [
+    "ARCH_RISE",
     "HANDLE_STYLES",
     "LEG_STYLES",
     "LegDesign",
+    "arched_bar",
     "bar",
     "chaikin",
     "corner_leg_transforms",
@@ -43,12 +45,21 @@ __all__ = [
     "handle_template",
     "leg_template",
     "panel",
+    "shaped_apron",
     "split_section_x",
+    "stem",
     "turned_spindle",
     "wheel",
 ]
 
 LEG_STYLES = ("straight", "tapered", "round", "turned", "splayed", "twisted")
+
+#: Rise of an arched stretcher over its length (:func:`arched_bar`). Why it is this
+#: large: d_ICP scales every part to its largest extent, so two straight bars of
+#: different lengths and thicknesses lie only 0.0005-0.002 apart, below the resampling
+#: floor of compact parts; an arch of 12-16 % of the length puts an arched bar
+#: 0.005-0.009 away from any straight one (measured with annotate's sampling).
+ARCH_RISE = (0.12, 0.16)
 HANDLE_STYLES = ("knob", "bar", "bow", "pull")
 
 
@@ -185,6 +196,21 @@ def turned_spindle(length: float, radius: float, n: int = 12) -> TriMesh:
     return lathe(radius * profile, t * length, n=n)
 
 
+def stem(length: float, radius: float, n: int = 8) -> TriMesh:
+    """A thin round pin from the origin up to ``y = length``: a dowel, a bolt, a caster's stem.
+
+    Compact parts (bun feet, glides, knobs, caster wheels, lamp cups and bulbs) carry
+    one where real ones are fixed by a pin; it hides in the part it joins. It also
+    gives the part a long axis, and that matters for the d_ICP ground truth: d_ICP
+    normalises a part by its largest extent, its resampling floor (two samplings of one
+    part) grows with the part's *normalised* area, and a bare compact body covers a
+    large one (floor 0.005-0.007 for a bun foot or a wheel, against 0.001 for a leg),
+    which would force δ_sym above the distance of thin parts of different templates.
+    A pin about twice the body's radius long brings the floor to 0.001-0.002.
+    """
+    return lathe([radius, radius], [0.0, length], n=n)
+
+
 def bar(length: float, size: float, round_section: bool, n: int = 12) -> TriMesh:
     """A straight bar along x, centred at the origin.
 
@@ -199,6 +225,54 @@ def bar(length: float, size: float, round_section: bool, n: int = 12) -> TriMesh
         path = np.stack([np.linspace(-length / 2, length / 2, 6), np.zeros(6), np.zeros(6)], 1)
         return tube(path, circle_section(size / 2, n))
     return box((length, size, size), edge=min(0.03, size))
+
+
+def arched_bar(
+    length: float, size: float, rise: float, round_section: bool, n: int = 12
+) -> TriMesh:
+    """A bar along x arched upward (``+y``) by ``rise`` at its middle; its ends at the origin's height.
+
+    An arched stretcher, as in Queen Anne and William and Mary furniture; see
+    :data:`ARCH_RISE` for why the arch is pronounced.
+
+    Parameters
+    ----------
+    length : float
+        Distance between the ends, metres.
+    size : float
+        Diameter (round) or side (square) of the section.
+    rise : float
+        Height of the middle above the ends, metres.
+    round_section : bool
+    """
+    x = np.linspace(-length / 2, length / 2, 17)
+    path = np.stack([x, rise * (1 - (2 * x / length) ** 2), np.zeros_like(x)], 1)
+    section = (
+        circle_section(size / 2, n) if round_section else rectangle_section(size, size, edge=size)
+    )
+    return tube(path, section, up=np.array([0.0, 1.0, 0.0]))
+
+
+def shaped_apron(length: float, height: float, thickness: float, cut: float) -> TriMesh:
+    """An apron board along x whose lower edge is cut in an arch, centred at the origin.
+
+    The top edge is straight at ``y = height / 2``; the bottom edge rises from
+    ``-height / 2`` at the ends by ``cut`` at the middle (a shaped apron). The cut keeps
+    a shaped apron clearly apart in d_ICP from straight aprons and rails of other lengths.
+
+    Parameters
+    ----------
+    length, height, thickness : float
+        Along x, y and z, metres.
+    cut : float
+        Depth of the arch at the middle, below ``height``.
+    """
+    x = np.linspace(-length / 2, length / 2, 17)
+    bottom = -height / 2 + cut * (1 - (2 * x / length) ** 2)
+    path = np.stack([x, (height / 2 + bottom) / 2, np.zeros_like(x)], 1)
+    section = rectangle_section(1.0, thickness, edge=0.25)  # first axis: y, scaled per ring
+    scales = np.stack([height / 2 - bottom, np.ones_like(x)], 1)
+    return tube(path, section, scales=scales, up=np.array([0.0, 1.0, 0.0]))
 
 
 def panel(width: float, height: float, thickness: float, corner: float = 0.0) -> TriMesh:
@@ -264,7 +338,7 @@ def handle_template(style: str, width: float) -> list[TriMesh]:
     Parameters
     ----------
     style : str
-        ``"knob"`` (one turned knob), ``"bar"`` (a bar on two posts: three objs, as
+        ``"knob"`` (a turned knob and its screw: two objs), ``"bar"`` (a bar on two posts: three objs, as
         PartNet often splits a handle), ``"bow"`` (an arched pull), ``"pull"`` (a
         flat edge pull).
     width : float
@@ -280,7 +354,10 @@ def handle_template(style: str, width: float) -> list[TriMesh]:
         r = width / 6
         t = np.linspace(0.0, 1.0, 7)
         radii = r * np.array([0.45, 0.4, 0.45, 0.8, 1.0, 0.95, 0.6])
-        return [lathe(radii, t * 2.2 * r, n=14, closed_ends=True).transformed(to_front)]
+        knob = lathe(radii, t * 2.2 * r, n=14, closed_ends=True).transformed(to_front)
+        # The screw that holds it, back through the front (see stem()).
+        screw = stem(3.0 * r, 0.15 * r).transformed(rotation("x", -np.pi / 2))
+        return [knob, screw]
     if style == "bar":
         post_length, thickness = 0.028, 0.011
         posts = [

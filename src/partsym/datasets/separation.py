@@ -44,7 +44,7 @@ __all__ = [
 
 #: Points sampled per part, area-uniformly (as ``annotate.points_per_part``);
 #: d_ICP reduces them to 512 by farthest point sampling.
-SAMPLE_POINTS = 1024
+SAMPLE_POINTS = 4096
 #: Two parts whose scale-free principal moments (:func:`normalized_moments`) differ
 #: by more than this in some component are far apart in d_ICP; they are not aligned.
 PREFILTER_MOMENT_GAP = 0.25
@@ -86,7 +86,7 @@ class SeparationLimits:
 #: surface) grows with a part's normalised area: about 0.001 for legs and rails,
 #: 0.005-0.008 for knobs, bulbs and feet. ``between`` is at least 1.5 ``within``.
 SEPARATION_LIMITS: dict[str, SeparationLimits] = {
-    "chair": SeparationLimits(within=0.004, between=0.006, near_miss=0.006),
+    "chair": SeparationLimits(within=0.0022, between=0.003, near_miss=0.003),
     "table": SeparationLimits(within=0.004, between=0.006, near_miss=0.006),
     "storage_furniture": SeparationLimits(within=0.008, between=0.012, near_miss=0.012),
     "bed": SeparationLimits(within=0.004, between=0.006, near_miss=0.006),

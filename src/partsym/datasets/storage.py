@@ -25,6 +25,7 @@ from partsym.datasets.parts import (
     corner_leg_transforms,
     handle_template,
     leg_template,
+    stem,
 )
 
 __all__ = ["STORAGE_STYLES", "build_storage"]
@@ -172,14 +173,25 @@ def _base(asm: Assembly, rng, cabinet: Node, width, depth) -> float:
     height = float(rng.uniform(0.04, 0.14))
     x0, z0 = width / 2 - 0.04, depth / 2 - 0.04
     feet = np.array([[x0, 0.0, z0], [-x0, 0.0, z0], [x0, 0.0, -z0], [-x0, 0.0, -z0]])
+    # Each foot carries the dowel that fixes it, up into the carcass (see parts.stem).
     if kind == "bun_feet":
         s = np.linspace(0.0, 1.0, 9)
         radius = float(rng.uniform(0.025, 0.045))
         foot = lathe(radius * (0.6 + 0.4 * np.sin(np.pi * (0.15 + 0.7 * s))), s * height, n=16)
-        asm.group(base, "foot", foot, [translation(*f) for f in feet])
+        dowel = stem(1.6 * max(height, 2 * radius), 0.2 * radius).transformed(
+            translation(0.0, 0.5 * height, 0.0)
+        )
+        asm.group(base, "foot", [foot, dowel], [translation(*f) for f in feet])
     elif kind == "tapered_feet":
         design = LegDesign("tapered", float(rng.uniform(0.035, 0.06)), taper=0.55)
-        asm.group(base, "foot", leg_template(design, height), corner_leg_transforms(design, feet))
+        dowel = stem(1.6 * max(height, 2 * design.thickness), 0.15 * design.thickness)
+        dowel = dowel.transformed(translation(0.0, 0.5 * height, 0.0))  # the top's centre
+        asm.group(
+            base,
+            "foot",
+            [leg_template(design, height), dowel],
+            corner_leg_transforms(design, feet),
+        )
     else:
         asm.part(
             base,

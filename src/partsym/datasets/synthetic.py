@@ -64,7 +64,8 @@ __all__ = [
 CATEGORIES: tuple[str, ...] = ("Chair", "Table", "StorageFurniture", "Bed", "Lamp")
 #: Categories beyond PartNet's, for training pools (curved, CAD-like geometry).
 EXTRA_CATEGORIES: tuple[str, ...] = ("Mechanical",)
-GENERATOR_VERSION = 1
+#: 2: templates made separable by d_ICP (issue 19); bump with keys.STAGE_VERSIONS['data'].
+GENERATOR_VERSION = 2
 # Relative RMS perturbation per shape (of each part's size, see assembly.perturb).
 PERTURBATION_RANGE = (0.001, 0.003)
 SPLITS = ("train", "val", "test")

@@ -39,6 +39,7 @@ from partsym.datasets.parts import (
     handle_template,
     leg_template,
     split_section_x,
+    stem,
 )
 
 __all__ = ["TOP_SHAPES", "build_table"]
@@ -289,10 +290,11 @@ def _pedestal(asm: Assembly, rng, base: Node, width, top_y) -> None:
     # Levelling glides under the disc, placed by rotations about the axis.
     count = int(rng.choice([3, 4, 6]))
     glide = lathe([0.018, 0.016, 0.01], [0.0, glide_h * 0.7, glide_h + 0.002], n=12)
+    bolt = stem(0.055, 0.004)  # its levelling bolt, up into the disc (see parts.stem)
     asm.group(
         pedestal,
         "foot",
-        glide.transformed(translation(foot_r * 0.8, 0.0, 0.0)),
+        [piece.transformed(translation(foot_r * 0.8, 0.0, 0.0)) for piece in (glide, bolt)],
         [rotation("y", 2 * np.pi * k / count) for k in range(count)],
     )
     asm.style["glides"] = count
