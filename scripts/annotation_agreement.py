@@ -3,7 +3,9 @@
 Run: .venv/bin/python scripts/annotation_agreement.py [--per-category 6] [--seed 0]
      [--categories Chair,Table] [--delta D] [--jobs 2] [--explain 3]
 
-For each synthetic shape: sample every leaf part (``annotate.points_per_part``
+For each synthetic shape (generated with the d_ICP separation check where
+``synthetic.SEPARATED_CATEGORIES`` asks for it; the draws and the seconds are printed):
+sample every leaf part (``annotate.points_per_part``
 points, the config default), compute the part d_ICP matrix and compare the
 threshold groups (connected components, docs/design.md §5) with ``gt_groups.json``.
 Per category, δ_sym is calibrated on the train + val shapes as the workflow does
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import tempfile
+import time
 
 import numpy as np
 
@@ -101,7 +104,10 @@ def main() -> None:
             args.categories.split(","), per_category=args.per_category, seed=args.seed
         )
         for spec in specs:
-            directory = synthetic.write_shape(synthetic.generate_shape(spec), root)
+            started = time.perf_counter()
+            generated = synthetic.generate_shape(spec)
+            seconds = time.perf_counter() - started
+            directory = synthetic.write_shape(generated, root)
             shape = load_partnet_shape(directory)
             truth = constructed_groups(directory, shape.part_ids)
             clouds = sample_part_clouds(shape, annotate["points_per_part"], seed=0)
@@ -110,7 +116,8 @@ def main() -> None:
             within, between = separation_margin(matrix, truth)
             print(
                 f"{spec.anno_id:26s} {spec.split:5s} parts {len(shape.part_ids):3d}  "
-                f"within max {within:.4f}  between min {between:.4f}",
+                f"within max {within:.4f}  between min {between:.4f}  "
+                f"(drawn {generated.attempts}x, {seconds:.1f} s)",
                 flush=True,
             )
             for line in margin_pairs(matrix, truth, shape.part_names, args.explain):

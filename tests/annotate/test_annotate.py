@@ -46,6 +46,16 @@ def test_calibration_prefers_the_separating_threshold():
     assert [row["threshold"] for row in sweep] == sorted(row["threshold"] for row in sweep)
 
 
+def test_calibration_takes_the_middle_of_a_tied_run():
+    # 0.0045, 0.01 and 0.05 all separate the groups exactly; 0.0045 sits next to the
+    # largest copy distance (0.004), the middle one leaves room on both sides.
+    truth = [[0, 1, 2], [3, 4]]
+    candidates = np.array([0.001, 0.0045, 0.01, 0.05, 0.5])
+    threshold, sweep = calibrate_threshold([D], [truth], candidates)
+    assert [row["f1"] for row in sweep][1:4] == [1.0, 1.0, 1.0] and sweep[0]["f1"] < 1.0
+    assert threshold == 0.01
+
+
 def test_synthetic_chair_parts_against_constructed_groups(tmp_path):
     from partsym.datasets import synthetic
     from partsym.icp.align import icp_distance_matrix
@@ -101,6 +111,34 @@ def test_part_store_round_trip_and_corruption(chair_parts, tmp_path):
     save_part_set_failure(path, "broken.obj: not a mesh")
     with pytest.raises(ShapeFailed):
         load_part_set(path)
+
+
+@pytest.mark.parametrize("category", ["Table", "Lamp"])
+def test_separated_categories_agree_with_the_protocol(category, tmp_path):
+    """Issue 19's agreement, small: δ_sym calibrated on a train shape recovers the
+    constructed groups of the test shape, and both shapes have a positive margin.
+    (The full check, every category and split: scripts/annotation_agreement.py.)"""
+    from partsym.annotate.groups import separation_margin
+    from partsym.annotate.parts import annotate_parts
+    from partsym.constants import config_defaults
+    from partsym.datasets import synthetic
+
+    assert category in synthetic.SEPARATED_CATEGORIES
+    test_spec, train_spec = synthetic.plan(categories=(category,), per_category=2, seed=0)
+    assert (test_spec.split, train_spec.split) == ("test", "train")
+    test, train = (
+        annotate_parts(synthetic.write_shape(synthetic.generate_shape(spec), tmp_path), n_jobs=2)
+        for spec in (test_spec, train_spec)
+    )
+    grid = config_defaults("annotate")["calibration_grid"]
+    delta, _ = calibrate_threshold(
+        [train.matrix], [train.constructed], np.geomspace(grid["start"], grid["stop"], grid["num"])
+    )
+    scores = pair_scores(threshold_groups(test.matrix, delta), test.constructed)
+    assert scores.precision >= 0.95 and scores.recall >= 0.95
+    for parts in (test, train):
+        within, between = separation_margin(parts.matrix, parts.constructed)
+        assert between > within
 
 
 def test_shapes_over_max_parts_are_skipped(chair_parts):

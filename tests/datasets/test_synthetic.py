@@ -74,8 +74,10 @@ def _signature(mesh) -> tuple[np.ndarray, np.ndarray, float]:
 def _score(sig_a, sig_b, sigma: float) -> float:
     """Signature difference over its tolerance: <= 1 for copies, > 1 for distinct parts."""
     unit = sigma * max(sig_a[2], sig_b[2])
-    return max(np.max(np.abs(sig_a[0] - sig_b[0])) / (D2_TOLERANCE * unit),
-               np.max(np.abs(sig_a[1] - sig_b[1])) / (MOMENT_TOLERANCE * unit))
+    return max(
+        np.max(np.abs(sig_a[0] - sig_b[0])) / (D2_TOLERANCE * unit),
+        np.max(np.abs(sig_a[1] - sig_b[1])) / (MOMENT_TOLERANCE * unit),
+    )
 
 
 def _walk(node: dict, depth: int = 0):
@@ -94,16 +96,23 @@ def _read_json(path: Path):
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory) -> tuple[Path, list]:
     root = tmp_path_factory.mktemp("synthetic")
-    specs = write_dataset(root, per_category=3, seed=0)
+    # Without the d_ICP separation check (its re-draws cost seconds per chair or bed):
+    # these tests check the layout, which the check does not change.
+    specs = write_dataset(root, per_category=3, seed=0, separate=frozenset())
     return root, specs
 
 
 @pytest.fixture(scope="module")
 def shapes() -> list:
-    """In-memory shapes, enough for every style to appear."""
+    """In-memory shapes, enough for every style to appear.
+
+    Drawn without the d_ICP separation check, which would take minutes for these 176
+    shapes: they test the templates, copies and styles; the check has its own tests
+    (test_separation.py, tests/annotate).
+    """
     specs = plan(("Chair", "Table"), per_category=36, seed=5)
     specs += plan(("StorageFurniture", "Bed", "Lamp", "Mechanical"), per_category=16, seed=5)
-    return [generate_shape(spec) for spec in specs]
+    return [generate_shape(spec, separate=frozenset()) for spec in specs]
 
 
 # --------------------------------------------------------------------------- plan
@@ -127,14 +136,17 @@ def test_plan_is_stable_when_it_grows():
     by_id = {s.anno_id: s for s in large}
     assert all(by_id[s.anno_id] == s for s in small)
     assert plan(categories=("Table",), per_category=5, seed=3) == [
-        s for s in small if s.category == "Table"]
+        s for s in small if s.category == "Table"
+    ]
     assert [s.anno_id for s in small[:3]] == ["chair_0000", "chair_0001", "chair_0002"]
     assert category_key("StorageFurniture") == "storage_furniture"
     assert plan(per_category=2, seed=4)[0].seed != small[0].seed
 
 
 def test_plan_counts_per_category():
-    mixed = plan(categories=("Chair", "Table", "Bed"), per_category={"Chair": 7, "default": 3}, seed=3)
+    mixed = plan(
+        categories=("Chair", "Table", "Bed"), per_category={"Chair": 7, "default": 3}, seed=3
+    )
     counts = {c: sum(s.category == c for s in mixed) for c in ("Chair", "Table", "Bed")}
     assert counts == {"Chair": 7, "Table": 3, "Bed": 3}
     # the shapes of each category are those of that count alone
@@ -175,12 +187,20 @@ def test_plan_rejects_bad_arguments():
 
 
 def _tree_bytes(root: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
-            if p.is_file()}
+    return {
+        str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
+    }
 
 
 def test_write_dataset_is_byte_identical(tmp_path):
-    args = dict(categories=("Chair", "StorageFurniture", "Lamp"), per_category=2, seed=9)
+    # Lamps are drawn with the separation check, chairs without (their re-draws take
+    # seconds): both paths must write the same bytes twice.
+    args = dict(
+        categories=("Chair", "StorageFurniture", "Lamp"),
+        per_category=2,
+        seed=9,
+        separate={"Lamp"},
+    )
     write_dataset(tmp_path / "a", **args)
     write_dataset(tmp_path / "b", **args)
     first, second = _tree_bytes(tmp_path / "a"), _tree_bytes(tmp_path / "b")
@@ -246,12 +266,18 @@ def test_layout_is_partnet(dataset):
 
 def test_geometry_is_in_metres_and_y_up(dataset):
     root, specs = dataset
-    heights = {"Chair": (0.6, 1.3), "Table": (0.35, 0.9), "StorageFurniture": (0.6, 2.2),
-               "Bed": (0.8, 2.3), "Lamp": (0.3, 2.0)}
+    heights = {
+        "Chair": (0.6, 1.3),
+        "Table": (0.35, 0.9),
+        "StorageFurniture": (0.6, 2.2),
+        "Bed": (0.8, 2.3),
+        "Lamp": (0.3, 2.0),
+    }
     for spec in specs:
         objs = (root / "data_v0" / spec.anno_id / "objs").glob("*.obj")
-        points = np.concatenate([trimesh.load(p, process=False, force="mesh").vertices
-                                 for p in objs])
+        points = np.concatenate(
+            [trimesh.load(p, process=False, force="mesh").vertices for p in objs]
+        )
         low, high = points.min(axis=0), points.max(axis=0)
         assert heights[spec.category][0] < high[1] - low[1] < heights[spec.category][1]
         if spec.category != "Lamp":  # chandeliers hang
@@ -296,10 +322,15 @@ def test_gt_groups_file(dataset):
             relative = linear @ np.linalg.inv(linear[0])
             dets = np.linalg.det(relative)
             moved = [not np.allclose(r, np.eye(3), atol=1e-6) for r in relative]
-            expected = ("translation" if not any(moved) else
-                        "rotation" if all(dets > 0) else
-                        "reflection" if all(d < 0 for d, m in zip(dets, moved, strict=True) if m) else
-                        "mixed")
+            expected = (
+                "translation"
+                if not any(moved)
+                else "rotation"
+                if all(dets > 0)
+                else "reflection"
+                if all(d < 0 for d, m in zip(dets, moved, strict=True) if m)
+                else "mixed"
+            )
             assert group["kind"] == expected
         group_of = {pid: k for k, g in enumerate(gt["groups"]) for pid in g["parts"]}
         for near in gt["near_misses"]:
@@ -314,11 +345,13 @@ def test_gt_groups_file(dataset):
 def test_generation_is_deterministic_and_fast():
     specs = plan(per_category=2, seed=21)
     start = time.perf_counter()
-    first = [generate_shape(s) for s in specs]
+    # Fast without the d_ICP separation check; with it a chair or a bed takes 0.2-70 s
+    # of re-draws (docs/dataset.md), which the agreement tests and script measure.
+    first = [generate_shape(s, separate=frozenset()) for s in specs]
     elapsed = (time.perf_counter() - start) / len(specs)
     assert elapsed < 0.5, f"{elapsed:.2f} s per shape"
     for spec, shape in zip(specs, first, strict=True):
-        again = generate_shape(spec)
+        again = generate_shape(spec, separate=frozenset())
         assert again.ground_truth() == shape.ground_truth()
         for pid, part in shape.parts.items():
             for a, b in zip(part.pieces, again.parts[pid].pieces, strict=True):
@@ -357,7 +390,8 @@ def test_copies_agree_and_distinct_parts_differ(shapes):
             closest_distinct = min(closest_distinct, score(a, b))
             assert score(a, b) > 1.0, (
                 f"{shape.spec.anno_id}: {shape.parts[a].name} ({a}) and "
-                f"{shape.parts[b].name} ({b}) look like copies but are in no group")
+                f"{shape.parts[b].name} ({b}) look like copies but are in no group"
+            )
     assert worst_copy < 1.0 < closest_distinct
 
 
@@ -377,8 +411,10 @@ def test_transforms_map_templates_onto_parts(shapes):
 
 
 def test_variety(shapes):
-    styles = {category: [s.style for s in shapes if s.spec.category == category]
-              for category in CATEGORIES + ("Mechanical",)}
+    styles = {
+        category: [s.style for s in shapes if s.spec.category == category]
+        for category in CATEGORIES + ("Mechanical",)
+    }
     assert {s["base"] for s in styles["Chair"]} == set(BASE_STYLES)
     assert {s["back"] for s in styles["Chair"]} == set(BACK_STYLES)
     assert any(s["arms"] for s in styles["Chair"])

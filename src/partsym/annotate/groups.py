@@ -123,7 +123,11 @@ def calibrate_threshold(
     Returns
     -------
     threshold : float
-        The best candidate; ties go to the smallest (the stricter relation).
+        The best candidate. Ties: the middle of the run of best candidates that starts
+        at the smallest of them. The calibration shapes only bound that run; on other
+        shapes copies resample a little above its lower end and parts of different
+        groups fall a little below its upper end, so the middle keeps room on both
+        sides (the smallest tied candidate lost recall on the test chairs, issue 19).
     sweep : list of dict
         ``threshold, precision, recall, f1`` per candidate.
     """
@@ -142,8 +146,12 @@ def calibrate_threshold(
                 "f1": total.f1,
             }
         )
-    best = max(sweep, key=lambda row: (row["f1"], -row["threshold"]))
-    return best["threshold"], sweep
+    best_f1 = max(row["f1"] for row in sweep)
+    first = next(k for k, row in enumerate(sweep) if row["f1"] == best_f1)
+    last = first
+    while last + 1 < len(sweep) and sweep[last + 1]["f1"] == best_f1:
+        last += 1
+    return sweep[(first + last) // 2]["threshold"], sweep
 
 
 def choose_delta_sym(

@@ -507,7 +507,9 @@ class Assembly:
             between_distances(meshes),
             spanned_pairs(len(meshes), self._near_miss_spans()),
         )
-        reason = check_separation(self.separation_report, limits)
+        names = [leaves[0].name for leaves, _, _ in self._groups]
+        names += [leaf.name for leaf in self._singles]
+        reason = check_separation(self.separation_report, limits, names)
         if reason is not None:
             raise InseparableParts(reason)
 

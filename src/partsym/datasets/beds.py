@@ -31,6 +31,7 @@ from partsym.datasets.meshes import (
 from partsym.datasets.parts import (
     corner_leg_transforms,
     draw_leg_design,
+    finial,
     leg_template,
     panel,
     turned_spindle,
@@ -155,7 +156,15 @@ def build_bed(asm: Assembly, rng: np.random.Generator) -> None:
         asm.style["posts"] = 4
         return
 
-    post_mesh = box((post, head_h, post), (0.0, head_h / 2, 0.0))
+    # Square posts carry a finial ball (parts.finial): a bare square post lies too
+    # close in d_ICP to the side rails, which are slender boards too.
+    finial_r = post * float(rng.uniform(0.8, 0.95))
+
+    def square_post(height: float) -> list[TriMesh]:
+        ball = finial(finial_r).transformed(translation(0.0, height, 0.0))
+        return [box((post, height, post), (0.0, height / 2, 0.0)), ball]
+
+    post_mesh = square_post(head_h)
     asm.group(
         headboard, "bed_post", post_mesh, [translation(sx * x_post, 0.0, z_head) for sx in (1, -1)]
     )
@@ -190,7 +199,7 @@ def build_bed(asm: Assembly, rng: np.random.Generator) -> None:
         foot_posts = asm.group(
             footboard,
             "bed_post",
-            box((post, foot_h, post), (0.0, foot_h / 2, 0.0)),
+            square_post(foot_h),
             [translation(sx * x_post, 0.0, z_foot) for sx in (1, -1)],
         )
         head_posts = [c for c in headboard.children if c.name == "bed_post"]

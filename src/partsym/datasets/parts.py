@@ -42,6 +42,7 @@ __all__ = [
     "chaikin",
     "corner_leg_transforms",
     "draw_leg_design",
+    "finial",
     "handle_template",
     "leg_template",
     "panel",
@@ -209,6 +210,19 @@ def stem(length: float, radius: float, n: int = 8) -> TriMesh:
     A pin about twice the body's radius long brings the floor to 0.001-0.002.
     """
     return lathe([radius, radius], [0.0, length], n=n)
+
+
+def finial(radius: float, n: int = 12) -> TriMesh:
+    """A turned finial from ``y = 0`` up: a neck under a ball of ``radius``, on a post's top.
+
+    A bed's square posts carry one. Why: a square post and a long side rail are both
+    slender boards once d_ICP has scaled them to their largest extent, and lie
+    0.0009-0.0016 apart; with the ball at one end they lie 0.0018-0.0045 apart
+    (measured on three draws), which the separation check's re-draws can work with.
+    """
+    t = np.linspace(0.0, 1.0, 9)
+    radii = radius * np.array([0.55, 0.45, 0.6, 0.9, 1.0, 0.95, 0.75, 0.45, 0.2])
+    return lathe(radii, t * 2.4 * radius, n=n, closed_ends=True)
 
 
 def bar(length: float, size: float, round_section: bool, n: int = 12) -> TriMesh:

@@ -83,14 +83,18 @@ class SeparationLimits:
 
 
 #: Limits per PartNet root name. The resampling floor of d_ICP (two samples of one
-#: surface) grows with a part's normalised area: about 0.001 for legs and rails,
-#: 0.005-0.008 for knobs, bulbs and feet. ``between`` is at least 1.5 ``within``.
+#: surface, :data:`SAMPLE_POINTS` each) grows with a part's normalised area: about
+#: 0.001 for legs, rails and pinned compact parts (``parts.stem``), 0.002-0.003 for
+#: shelves, drawer fronts and pillows (measured with
+#: ``scripts/annotation_agreement.py --explain``). ``within`` sits above that floor;
+#: ``between`` is at least 1.5 ``within``, so that a δ_sym between them has room for the
+#: annotate stage's own resampling.
 SEPARATION_LIMITS: dict[str, SeparationLimits] = {
-    "chair": SeparationLimits(within=0.0022, between=0.003, near_miss=0.003),
-    "table": SeparationLimits(within=0.004, between=0.006, near_miss=0.006),
-    "storage_furniture": SeparationLimits(within=0.008, between=0.012, near_miss=0.012),
-    "bed": SeparationLimits(within=0.004, between=0.006, near_miss=0.006),
-    "lamp": SeparationLimits(within=0.010, between=0.015, near_miss=0.015),
+    "chair": SeparationLimits(within=0.002, between=0.0035, near_miss=0.0035),
+    "table": SeparationLimits(within=0.002, between=0.0035, near_miss=0.0035),
+    "storage_furniture": SeparationLimits(within=0.0035, between=0.0055, near_miss=0.0055),
+    "bed": SeparationLimits(within=0.0032, between=0.0048, near_miss=0.0048),
+    "lamp": SeparationLimits(within=0.0022, between=0.0038, near_miss=0.0038),
 }
 
 
@@ -279,21 +283,37 @@ def cross_section_scaling(mesh: TriMesh, factor: float) -> np.ndarray:
     return matrix
 
 
-def check_separation(report: SeparationReport, limits: SeparationLimits) -> str | None:
+def check_separation(
+    report: SeparationReport, limits: SeparationLimits, names: Sequence[str] | None = None
+) -> str | None:
     """The first broken limit of a drawn shape, or ``None`` when it is separable.
+
+    Parameters
+    ----------
+    report : SeparationReport
+    limits : SeparationLimits
+    names : sequence of str, optional
+        The representatives' part names, for the reason (which templates to change).
 
     Returns
     -------
     str or None
         A reason, for the re-draw's log.
     """
+
+    def label(i: int) -> str:
+        return f"{i} ({names[i]})" if names is not None else str(i)
+
     for g, value in enumerate(report.within):
         if value > limits.within:
-            return f"copies of group {g} at d_ICP {value:.4f} > {limits.within}"
+            return f"copies of group {label(g)} at d_ICP {value:.4f} > {limits.within}"
     n = len(report.between)
     for i in range(n):
         for j in range(i + 1, n):
             bound = limits.near_miss if report.near_miss[i, j] else limits.between
             if report.between[i, j] < bound:
-                return f"representatives {i} and {j} at d_ICP {report.between[i, j]:.4f} < {bound}"
+                return (
+                    f"representatives {label(i)} and {label(j)} at d_ICP "
+                    f"{report.between[i, j]:.4f} < {bound}"
+                )
     return None

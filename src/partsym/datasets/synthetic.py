@@ -70,10 +70,12 @@ GENERATOR_VERSION = 2
 PERTURBATION_RANGE = (0.001, 0.003)
 SPLITS = ("train", "val", "test")
 _MAX_ATTEMPTS = 64
-#: Categories generated with the d_ICP separation check by default. Empty: with the
-#: present templates most chair, bed and storage draws have several rods or boards
-#: of near-equal slenderness, so the check re-draws them for minutes (issue 19).
-SEPARATED_CATEGORIES: frozenset[str] = frozenset()
+#: Categories generated with the d_ICP separation check by default (issue 19): their
+#: templates differ by design (arched stretchers, shaped aprons, pinned compact parts,
+#: finials on bed posts), so that a draw passes within a few re-draws. Not storage
+#: furniture: its carcass panels (sides, divider, top, bottom, back) are plain boards
+#: 0.0003-0.003 apart in d_ICP, and no draw passes (docs/dataset.md).
+SEPARATED_CATEGORIES: frozenset[str] = frozenset({"Chair", "Table", "Bed", "Lamp"})
 # The SymPartNet protocol skips shapes with more leaf parts; draws above it are redone.
 MAX_PARTS = 30
 _GOLDEN = 0.6180339887498949
@@ -427,6 +429,7 @@ def write_dataset(
     seed: int = 0,
     split_fractions: Sequence[float] = (0.7, 0.1, 0.2),
     progress: bool = False,
+    separate: Collection[str] = SEPARATED_CATEGORIES,
 ) -> list[ShapeSpec]:
     """Generate and write a whole dataset with its split files.
 
@@ -441,6 +444,8 @@ def write_dataset(
         As for :func:`plan`.
     progress : bool
         Show a progress bar (tqdm) on stderr.
+    separate : collection of str
+        Categories drawn with the d_ICP separation check (:func:`generate_shape`).
 
     Returns
     -------
@@ -455,7 +460,7 @@ def write_dataset(
 
         iterator = tqdm(specs, desc="synthetic shapes", unit="shape")
     for spec in iterator:
-        write_shape(generate_shape(spec), root)
+        write_shape(generate_shape(spec, separate), root)
     split_dir = Path(root) / "stats" / "train_val_test_split"
     split_dir.mkdir(parents=True, exist_ok=True)
     for category in categories:
