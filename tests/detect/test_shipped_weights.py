@@ -85,13 +85,7 @@ def test_detect_on_a_generated_chair(tmp_path, read_png):
     from partsym.io import load_any
 
     spec = synthetic.plan(categories=("Chair",), per_category=1, seed=5)[0]
-    # Drawn without the d_ICP separation check: that keeps the chair these figures were
-    # measured on (splayed legs, a spindle back: the generator's first draw, unchanged
-    # by issue 19), which the check rejects for its spindles. Its re-draw (twisted legs,
-    # a solid back) is a harder case: the descriptor there does not recover the legs.
-    shape = synthetic.generate_shape(spec, separate=frozenset())
-    assert shape.style["leg"] == "splayed" and shape.style["back"] == "spindles"
-    directory = synthetic.write_shape(shape, tmp_path / "data")
+    directory = synthetic.write_shape(synthetic.generate_shape(spec), tmp_path / "data")
     # The product's default model at 8192 points. Measured: the release encoders do
     # not recover the legs here (SymCL at 4096 points, SymML at 4096 and 8192), nor
     # does the descriptor at 4096 (merging then joins leg pairs with seat pieces).

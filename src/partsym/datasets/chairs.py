@@ -299,7 +299,18 @@ def _back(asm: Assembly, rng, style, width, depth, seat_height) -> None:
     frame = asm.node(back, "back_frame")
     post = float(rng.uniform(0.02, 0.03))
     x_post = back_width / 2 - post / 2
-    post_template = box((post, height, thickness), (0.0, height / 2, 0.0))
+    # The back posts (stiles) bend in a shallow S, front to back (amplitude 9-11 % of
+    # their height): a straight post is a rod like the legs, stretchers and arm posts
+    # and lies 0.001-0.003 from them in d_ICP; the S lies 0.006 and more from straight
+    # bars, legs and (C-)arched stretchers and slats (measured, issue 19).
+    bend = height * float(rng.uniform(0.09, 0.11))
+    rise = np.linspace(0.0, height, 17)
+    stile_path = np.stack([np.zeros_like(rise), rise, bend * np.sin(2 * np.pi * rise / height)], 1)
+    post_template = tube(
+        stile_path,
+        rounded_rectangle_section(post, thickness, 0.2 * min(post, thickness), 2),
+        up=np.array([0.0, 0.0, 1.0]),
+    )
     asm.group(
         frame,
         "back_frame_vertical_bar",
