@@ -345,7 +345,7 @@ def test_gt_groups_file(dataset):
 def test_generation_is_deterministic_and_fast():
     specs = plan(per_category=2, seed=21)
     start = time.perf_counter()
-    # Fast without the d_ICP separation check; with it a chair or a bed takes 0.2-70 s
+    # Fast without the d_ICP separation check; with it a chair or a bed takes 0.2-80 s
     # of re-draws (docs/dataset.md), which the agreement tests and script measure.
     first = [generate_shape(s, separate=frozenset()) for s in specs]
     elapsed = (time.perf_counter() - start) / len(specs)
