@@ -54,7 +54,10 @@ def e2e_config(tiny_config: dict) -> dict:
         run="e2e",
         dataset=dict(tiny_config["dataset"], per_category=3),
         icp=dict(tiny_config["icp"], restarts=8),
-        annotate={"points_per_part": 128},
+        # 512 points per part, not fewer: at 128 the resampling floor of the copies'
+        # d_ICP lies above the distance of different parts, and the separated chairs'
+        # groups are no longer recovered (recall 0.63 on chair_0002, issue 19).
+        annotate={"points_per_part": 512},
         train={
             "symcl": {"epochs": 1, "batch_size": 8},
             "symml": {"epochs": 1, "batch_patches": 4, "batches_per_shape": 1},
