@@ -46,6 +46,16 @@ def test_calibration_prefers_the_separating_threshold():
     assert [row["threshold"] for row in sweep] == sorted(row["threshold"] for row in sweep)
 
 
+def test_calibration_takes_the_middle_of_a_tied_run():
+    # 0.0045, 0.01 and 0.05 all separate the groups exactly; 0.0045 sits next to the
+    # largest copy distance (0.004), the middle one leaves room on both sides.
+    truth = [[0, 1, 2], [3, 4]]
+    candidates = np.array([0.001, 0.0045, 0.01, 0.05, 0.5])
+    threshold, sweep = calibrate_threshold([D], [truth], candidates)
+    assert [row["f1"] for row in sweep][1:4] == [1.0, 1.0, 1.0] and sweep[0]["f1"] < 1.0
+    assert threshold == 0.01
+
+
 def test_synthetic_chair_parts_against_constructed_groups(tmp_path):
     from partsym.datasets import synthetic
     from partsym.icp.align import icp_distance_matrix
@@ -72,7 +82,11 @@ def chair_parts(tmp_path_factory):
     root = tmp_path_factory.mktemp("annotate")
     spec = synthetic.plan(categories=("Chair",), per_category=1, seed=0)[0]
     directory = synthetic.write_shape(synthetic.generate_shape(spec), root)
-    return directory, annotate_parts(directory, points_per_part=256, icp={"restarts": 10}, n_jobs=2)
+    # 1024 points, not fewer: at 256 the resampling floor of the legs' d_ICP (about
+    # 0.003) lies above the distance of legs to other bars, and no δ recovers the legs.
+    return directory, annotate_parts(
+        directory, points_per_part=1024, icp={"restarts": 10}, n_jobs=2
+    )
 
 
 def test_part_store_round_trip_and_corruption(chair_parts, tmp_path):
@@ -82,7 +96,7 @@ def test_part_store_round_trip_and_corruption(chair_parts, tmp_path):
 
     _, parts = chair_parts
     p = len(parts.part_ids)
-    assert parts.clouds.shape == (p, 256, 3) and parts.matrix.shape == (p, p)
+    assert parts.clouds.shape == (p, 1024, 3) and parts.matrix.shape == (p, p)
     assert np.allclose(parts.matrix, parts.matrix.T) and parts.constructed
     path = tmp_path / "parts.npz"
     save_part_set(parts, path)
@@ -97,6 +111,34 @@ def test_part_store_round_trip_and_corruption(chair_parts, tmp_path):
     save_part_set_failure(path, "broken.obj: not a mesh")
     with pytest.raises(ShapeFailed):
         load_part_set(path)
+
+
+@pytest.mark.parametrize("category", ["Table", "Lamp"])
+def test_separated_categories_agree_with_the_protocol(category, tmp_path):
+    """Issue 19's agreement, small: δ_sym calibrated on a train shape recovers the
+    constructed groups of the test shape, and both shapes have a positive margin.
+    (The full check, every category and split: scripts/annotation_agreement.py.)"""
+    from partsym.annotate.groups import separation_margin
+    from partsym.annotate.parts import annotate_parts
+    from partsym.constants import config_defaults
+    from partsym.datasets import synthetic
+
+    assert category in synthetic.SEPARATED_CATEGORIES
+    test_spec, train_spec = synthetic.plan(categories=(category,), per_category=2, seed=0)
+    assert (test_spec.split, train_spec.split) == ("test", "train")
+    test, train = (
+        annotate_parts(synthetic.write_shape(synthetic.generate_shape(spec), tmp_path), n_jobs=2)
+        for spec in (test_spec, train_spec)
+    )
+    grid = config_defaults("annotate")["calibration_grid"]
+    delta, _ = calibrate_threshold(
+        [train.matrix], [train.constructed], np.geomspace(grid["start"], grid["stop"], grid["num"])
+    )
+    scores = pair_scores(threshold_groups(test.matrix, delta), test.constructed)
+    assert scores.precision >= 0.95 and scores.recall >= 0.95
+    for parts in (test, train):
+        within, between = separation_margin(parts.matrix, parts.constructed)
+        assert between > within
 
 
 def test_shapes_over_max_parts_are_skipped(chair_parts):
@@ -126,6 +168,7 @@ def test_delta_sym_choice_and_ground_truth(chair_parts):
     assert record["groups"] == threshold_groups(parts.matrix, chosen["delta_sym"])
     for group, worst in zip(record["groups"], record["group_icp"], strict=True):
         assert worst <= chosen["delta_sym"] * len(group)  # chained components can exceed δ
+
     # The pairwise scores, counted independently: a group of k parts holds k(k-1)/2 pairs.
     def pairs(groups):
         return {frozenset(pair) for g in groups for pair in itertools.combinations(g, 2)}
@@ -163,9 +206,7 @@ def test_separated_table_agrees_with_its_constructed_groups(tmp_path):
     from partsym.io import load_partnet_shape
 
     spec = synthetic.plan(categories=("Table",), per_category=1, seed=0)[0]
-    directory = synthetic.write_shape(
-        synthetic.generate_shape(spec, separate={"Table"}), tmp_path
-    )
+    directory = synthetic.write_shape(synthetic.generate_shape(spec, separate={"Table"}), tmp_path)
     shape = load_partnet_shape(directory)
     truth = constructed_groups(directory, shape.part_ids)
     matrix = icp_distance_matrix(sample_part_clouds(shape, 1024, seed=0), n_jobs=2)

@@ -22,25 +22,27 @@ from partsym.workflow.keys import (
 #: The keys of the default config (the schema's defaults), as every release so far
 #: named its cache folders. A changed key moves that stage's cache (and everything
 #: downstream) to a new folder: change these only on purpose.
+#: Every key from "data" down moved on purpose with the issue-19 generator (data stage
+#: version 2), "parts" and "gt" also with annotate.points_per_part 1024 -> 4096.
 DEFAULT_KEYS = {
-    "data": "0cafa57fb5", "sample": "e7fff27a36", "patches": "c8db157df1",
-    "views": "21da9a3c2d", "icp": "ae57cb54da", "parts": "9fb0c2206d", "gt": "f96e429f48",
-    "symcl": "f7aa3c2dfd", "symml": "4f263b4254", "untrained": "7a3a17ea5e",
+    "data": "cf32639f4a", "sample": "41fdcfb256", "patches": "af71afeb6a",
+    "views": "306a904ffb", "icp": "ceac6d9c66", "parts": "a34b0eb896", "gt": "9a6aab1d07",
+    "symcl": "8ee423ac16", "symml": "a306b48f96", "untrained": "7a3a17ea5e",
 }  # fmt: skip
 DEFAULT_DETECT_KEYS = {
-    "embed": {"symcl": "b56eb40473", "symml": "48ab974765", "untrained": "2c469eebce",
-              "descriptor": "70dd1152da"},
-    # Moved on purpose with detect.hdbscan.scale_with_patches, and with
-    # detect.hdbscan.max_cluster_share.
-    "clusters": {"symcl": "80f0bba013", "symml": "02f73b4559", "untrained": "3e1df95389",
-                 "descriptor": "1e3bda681f", "oracle": "45c2466916"},
+    "embed": {"symcl": "61136ac4ca", "symml": "3578ad9130", "untrained": "5ddabcfdb9",
+              "descriptor": "dd4c6e991f"},
+    # Moved on purpose with detect.hdbscan.scale_with_patches, with
+    # detect.hdbscan.max_cluster_share, and with data version 2.
+    "clusters": {"symcl": "0058d72205", "symml": "5ef8b6ee0b", "untrained": "398fdb4987",
+                 "descriptor": "76805b66f8", "oracle": "08f9fe139f"},
     # Moved on purpose when verification gained the merge of whole symmetries, again
-    # with detect.compose_pairs, with detect.component_hypotheses, and with
-    # detect.hdbscan.max_cluster_share (upstream).
-    "symmetries": {"symcl": "5e0cedbffe", "symml": "ea69691391", "untrained": "ae04545848",
-                   "descriptor": "7f7f8f98ac", "oracle": "2cb9bbbdae"},
-    "grown": {"symcl": "f7dc97bd1f", "symml": "1545c9df9e", "untrained": "acc7db19fe",
-              "descriptor": "6b46bb95c6", "oracle": "1be90bc52a"},
+    # with detect.compose_pairs, with detect.component_hypotheses, with data version 2
+    # and with detect.hdbscan.max_cluster_share (upstream).
+    "symmetries": {"symcl": "e7a85d2cf8", "symml": "a2fa7ac899", "untrained": "fcad2c54ea",
+                   "descriptor": "a63c0b82bc", "oracle": "4db145aff3"},
+    "grown": {"symcl": "7223c03ffa", "symml": "d4a7da7716", "untrained": "6ee58752f2",
+              "descriptor": "ad984ea41b", "oracle": "1292d19f24"},
 }  # fmt: skip
 
 
@@ -127,9 +129,7 @@ def test_detect_stages_and_the_old_entry_point_agree():
 
 
 # ------------------------------------------------------------------- workflow
-def test_changing_an_operational_setting_reruns_nothing(
-    tmp_path, snakemake_command, tiny_config
-):
+def test_changing_an_operational_setting_reruns_nothing(tmp_path, snakemake_command, tiny_config):
     """With Snakemake's default rerun triggers (params among them) a changed
     icp.row_block used to rerun every ICP job: it was in the icp rule's params.
     One tiny run up to the ICP stage and a dry run: ~40 s on two cores."""
