@@ -164,9 +164,9 @@ def build_bed(asm: Assembly, rng: np.random.Generator) -> None:
         ball = finial(finial_r).transformed(translation(0.0, height, 0.0))
         return [box((post, height, post), (0.0, height / 2, 0.0)), ball]
 
-    post_mesh = square_post(head_h)
+    head_post_meshes = square_post(head_h)
     asm.group(
-        headboard, "bed_post", post_mesh, [translation(sx * x_post, 0.0, z_head) for sx in (1, -1)]
+        headboard, "bed_post", head_post_meshes, [translation(sx * x_post, 0.0, z_head) for sx in (1, -1)]
     )
     if style == "spindle":
         rail_height = 0.07

@@ -178,13 +178,13 @@ def _leg_base(
         # side ones straight: straight boards of other lengths would lie too close
         # in d_ICP. All are deep (>= 14 % of their length), so that they are boards,
         # not bars like the stretchers.
-        front = shaped_apron(2 * x0, height, apron_t, height * float(rng.uniform(0.6, 0.7)))
+        front_apron = shaped_apron(2 * x0, height, apron_t, height * float(rng.uniform(0.6, 0.7)))
         side_height = height * float(rng.uniform(0.85, 1.0))
         sides = box((2 * z0, side_height, apron_t))
         asm.group(
             frame,
             "seat_frame_bar",
-            front,
+            front_apron,
             [translation(0.0, y_apron, sz * (z0 - design.thickness / 4)) for sz in (1, -1)],
         )
         asm.group(

@@ -61,6 +61,7 @@ from partsym.datasets.meshes import (
     superellipse_section,
     translation,
     tube_from_rings,
+    turns_about_y,
 )
 
 __all__ = ["FREEFORM_STYLES", "build_freeform"]
@@ -473,11 +474,6 @@ def _edge_insets(height: float, edge: float, kind: str, bottom: float) -> list[t
     return rings
 
 
-def _turns(count: int, phase: float = 0.0) -> list[np.ndarray]:
-    """``count`` rotations about y, evenly spaced."""
-    return [rotation("y", phase + 2 * np.pi * k / count) for k in range(count)]
-
-
 def _mirrored_pair(placement: np.ndarray, axis: str = "x") -> list[np.ndarray]:
     """A placement and its mirror image in the plane normal to ``axis``."""
     return [placement, compose(reflection(axis), placement)]
@@ -690,7 +686,7 @@ def _vase(asm: Assembly, rng) -> None:
         handle = _capsule(path, grip, section, up=np.array([0.0, 0.0, 1.0]))
         count = int(rng.integers(2, 5))
         group = asm.node(node, "handle_group")
-        asm.group(group, "handle", handle, _turns(count))
+        asm.group(group, "handle", handle, turns_about_y(count))
     if "bumps" in chosen:
         # Relief bumps: flattened domes on the belly, sunk half into the wall and
         # tilted with its slope, a ring of them about the axis.
@@ -702,7 +698,7 @@ def _vase(asm: Assembly, rng) -> None:
         place = compose(translation(radius_at(y) - 0.1 * size, y, 0.0), rotation("z", tilt))
         count = int(rng.integers(6, 15))
         group = asm.node(node, "bump_group")
-        asm.group(group, "bump", bump.transformed(place), _turns(count, np.pi / count))
+        asm.group(group, "bump", bump.transformed(place), turns_about_y(count, np.pi / count))
     if "flutes" in chosen:
         # Flutes: thin ribs following the outer profile from the foot to the neck.
         select = (outer[:, 1] > 0.08 * height) & (outer[:, 1] < 0.8 * height)
@@ -715,7 +711,7 @@ def _vase(asm: Assembly, rng) -> None:
         )
         count = int(rng.integers(8, 17))
         group = asm.node(node, "flute_group")
-        asm.group(group, "flute", flute, _turns(count))
+        asm.group(group, "flute", flute, turns_about_y(count))
 
 
 # --------------------------------------------------------------------------- knot
@@ -777,7 +773,7 @@ def _knot(asm: Assembly, rng) -> None:
     arm_r = tube_r * float(rng.uniform(0.35, 0.6))
     arm = _capsule(arm_path, arm_r * (1.3 - 0.5 * np.linspace(0.0, 1.0, 18)))
     group = asm.node(node, "arm_group")
-    asm.group(group, "arm", arm, _turns(count))
+    asm.group(group, "arm", arm, turns_about_y(count))
     if rng.random() < 0.6:
         # An eye at the arm's tip: a small torus, tilted to the arm's end tangent.
         eye_r = float(rng.uniform(2.5, 4.0)) * arm_r
@@ -791,7 +787,7 @@ def _knot(asm: Assembly, rng) -> None:
         loop = centre + eye_r * (np.cos(angle)[:, None] * tangent + np.sin(angle)[:, None] * up)
         eye = _closed_sweep(loop, circle_section(0.5 * arm_r, 8))
         group = asm.node(node, "eye_group")
-        asm.group(group, "eye", eye, _turns(count))
+        asm.group(group, "eye", eye, turns_about_y(count))
 
 
 # --------------------------------------------------------------------------- block
@@ -949,14 +945,14 @@ def _bowl(asm: Assembly, node, rng) -> None:
     sweep = float(rng.uniform(0.1, 0.4))
     bent = np.stack([path[:, 0] * np.cos(sweep * s), path[:, 1], path[:, 0] * np.sin(sweep * s)], 1)
     group = asm.node(node, "rib_group")
-    asm.group(group, "rib", _capsule(bent, radii, n_cap=3), _turns(ribs))
+    asm.group(group, "rib", _capsule(bent, radii, n_cap=3), turns_about_y(ribs))
     if lift > 0:
         # Bun feet under the foot ring: squashed superquadrics.
         feet = int(rng.integers(3, 6))
         size = lift * 0.6
         bun = _superquadric((1.4 * size, size, 1.0 * size), 0.6, 1.0, n_lat=8, n_lon=14)
         group = asm.node(node, "foot_group")
-        asm.group(group, "foot", bun.transformed(translation(0.8 * foot, size, 0.0)), _turns(feet))
+        asm.group(group, "foot", bun.transformed(translation(0.8 * foot, size, 0.0)), turns_about_y(feet))
 
 
 def _canopy(asm: Assembly, node, rng) -> None:
@@ -988,14 +984,14 @@ def _canopy(asm: Assembly, node, rng) -> None:
     path[:, 1] = top - path[:, 1]
     stay = _capsule(path, stay_r, n_cap=3)
     group = asm.node(node, "stay_group")
-    asm.group(group, "stay", stay, _turns(stays))
+    asm.group(group, "stay", stay, turns_about_y(stays))
     bead = float(rng.uniform(2.5, 4.0)) * stay_r
     tip = _superquadric(
         (bead, 1.6 * bead, bead), 1.0, float(rng.uniform(0.4, 0.7)), n_lat=8, n_lon=12
     )
     tip_at = np.array([rim + 0.3 * bead, top - depth - 0.5 * thickness, 0.0])
     group = asm.node(node, "tip_group")
-    asm.group(group, "tip", tip.transformed(translation(*tip_at)), _turns(stays))
+    asm.group(group, "tip", tip.transformed(translation(*tip_at)), turns_about_y(stays))
 
 
 # --------------------------------------------------------------------------- superquadric

@@ -28,9 +28,9 @@ from partsym.datasets.meshes import (
     compose,
     extrude_y,
     lathe,
-    rotation,
     translation,
     tube,
+    turns_about_y,
 )
 
 __all__ = ["MECHANICAL_STYLES", "build_mechanical"]
@@ -43,11 +43,6 @@ def build_mechanical(asm: Assembly, rng: np.random.Generator) -> None:
     style = str(rng.choice(MECHANICAL_STYLES))
     asm.style["style"] = style
     {"gear": _gear, "fan": _fan, "wheel": _wheel, "flange": _flange}[style](asm, rng)
-
-
-def _about_axis(count: int, phase: float = 0.0) -> list[np.ndarray]:
-    """``count`` rotations about y, evenly spaced."""
-    return [rotation("y", phase + 2 * np.pi * k / count) for k in range(count)]
 
 
 def _circle_path(radius: float, height: float, n: int) -> np.ndarray:
@@ -96,7 +91,7 @@ def _gear(asm: Assembly, rng) -> None:
     section = np.vstack([lower, cap[1:-1], upper])
     tooth = extrude_y(section, 0.0, width, n_rings=3)
     group = asm.node(gear, "tooth_group")
-    asm.group(group, "tooth", tooth, _about_axis(teeth))
+    asm.group(group, "tooth", tooth, turns_about_y(teeth))
 
 
 def _fan(asm: Assembly, rng) -> None:
@@ -121,7 +116,7 @@ def _fan(asm: Assembly, rng) -> None:
     blade = tube(path, airfoil, scales=taper, twist=float(rng.uniform(0.3, 0.9)),
                  up=np.array([0.0, 0.0, 1.0]))  # fmt: skip
     group = asm.node(fan, "blade_group")
-    asm.group(group, "blade", blade, _about_axis(blades))
+    asm.group(group, "blade", blade, turns_about_y(blades))
     if rng.random() < 0.5:  # a shroud ring: a torus-like tube around the blade tips
         ring_path = _circle_path(hub_r * 0.8 + length + 0.03, 0.5 * hub_h, 73)
         asm.part(fan, "fan_ring", tube(ring_path, circle_section(0.015, 10)))
@@ -147,7 +142,7 @@ def _wheel(asm: Assembly, rng) -> None:
     thickness = float(rng.uniform(0.012, 0.025))
     spoke = tube(path, circle_section(thickness, 10), scales=1.0 - 0.35 * s)
     group = asm.node(wheel, "spoke_group")
-    asm.group(group, "spoke", spoke, _about_axis(spokes))
+    asm.group(group, "spoke", spoke, turns_about_y(spokes))
 
 
 def _hex_bolt(size: float, height: float) -> TriMesh:
@@ -173,6 +168,6 @@ def _flange(asm: Assembly, rng) -> None:
     size = float(rng.uniform(0.025, 0.045))
     bolt = _hex_bolt(size, float(rng.uniform(0.6, 1.0)) * size)
     circle_r = 0.5 * (neck_r * 1.35 + radius) + 0.5 * size
-    placements = [compose(turn, translation(circle_r, thickness, 0.0)) for turn in _about_axis(bolts)]
+    placements = [compose(turn, translation(circle_r, thickness, 0.0)) for turn in turns_about_y(bolts)]
     group = asm.node(flange, "bolt_group")
     asm.group(group, "bolt", bolt, placements)

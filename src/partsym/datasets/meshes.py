@@ -132,6 +132,11 @@ def rotation(axis: str, angle: float) -> np.ndarray:
     return matrix
 
 
+def turns_about_y(count: int, phase: float = 0.0) -> list[np.ndarray]:
+    """``count`` rotations about y, evenly spaced from ``phase``: a rotation group's placements."""
+    return [rotation("y", phase + 2 * np.pi * k / count) for k in range(count)]
+
+
 def reflection(axis: str) -> np.ndarray:
     """``(4, 4)`` mirror in the plane through the origin normal to ``axis``."""
     matrix = np.eye(4)

@@ -17,19 +17,20 @@ Learning on top of them keeps that information and adds what d_ICP teaches.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
+from partsym.nn.encoder import PlainConfig
+
 #: ``architecture`` field of an encoder file holding a :class:`DescriptorHead`.
 ARCHITECTURE = "descriptor-mlp"
 
 
 @dataclass(frozen=True)
-class DescriptorHeadConfig:
+class DescriptorHeadConfig(PlainConfig):
     """Sizes of a :class:`DescriptorHead`.
 
     Attributes
@@ -58,22 +59,6 @@ class DescriptorHeadConfig:
         from partsym.geometry.descriptors import DESCRIPTOR_DIM
 
         return DESCRIPTOR_DIM
-
-    def to_dict(self) -> dict:
-        """Plain types only, as an encoder file stores them."""
-        return {
-            key: list(value) if isinstance(value, tuple) else value
-            for key, value in dataclasses.asdict(self).items()
-        }
-
-    @classmethod
-    def from_dict(cls, values: dict) -> DescriptorHeadConfig:
-        """Inverse of :meth:`to_dict`; unknown keys are an error."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(values) - known
-        if unknown:
-            raise ValueError(f"unknown descriptor head config keys: {sorted(unknown)}")
-        return cls(**values)
 
 
 class DescriptorHead(nn.Module):

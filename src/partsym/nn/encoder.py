@@ -47,8 +47,29 @@ from partsym.nn.vn import (
 )
 
 
+class PlainConfig:
+    """``to_dict`` / ``from_dict`` of a frozen config dataclass, as encoder files store
+    it: plain types only (tuples as lists); unknown keys are an error on reading."""
+
+    def to_dict(self) -> dict:
+        """Plain types only (lists, numbers, strings): what an encoder file stores."""
+        return {
+            key: list(value) if isinstance(value, tuple) else value
+            for key, value in dataclasses.asdict(self).items()  # type: ignore[call-overload]
+        }
+
+    @classmethod
+    def from_dict(cls, values: dict):
+        """Inverse of :meth:`to_dict`; unknown keys are an error."""
+        known = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+        unknown = set(values) - known
+        if unknown:
+            raise ValueError(f"unknown {cls.__name__} keys: {sorted(unknown)}")
+        return cls(**values)
+
+
 @dataclass(frozen=True)
-class EncoderConfig:
+class EncoderConfig(PlainConfig):
     """Sizes and choices of a :class:`PatchEncoder`.
 
     Attributes
@@ -128,22 +149,6 @@ class EncoderConfig:
             fuse_width=341,
             head_widths=(512, 256),
         )
-
-    def to_dict(self) -> dict:
-        """Plain types only (lists, numbers, strings): what an encoder file stores."""
-        return {
-            key: list(value) if isinstance(value, tuple) else value
-            for key, value in dataclasses.asdict(self).items()
-        }
-
-    @classmethod
-    def from_dict(cls, values: dict) -> EncoderConfig:
-        """Inverse of :meth:`to_dict`; unknown keys are an error."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(values) - known
-        if unknown:
-            raise ValueError(f"unknown encoder config keys: {sorted(unknown)}")
-        return cls(**values)
 
 
 def normalize_patches(points: torch.Tensor) -> torch.Tensor:
