@@ -131,6 +131,18 @@ def test_overlapping_regions_of_a_hypothesis_join():
     assert join_overlapping_regions(untouched, 0.5) is untouched
 
 
+def test_region_overlap_and_iou_count_the_common_points():
+    from partsym.detect.regions import region_iou, region_overlap
+
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        a = np.unique(rng.integers(0, rng.integers(1, 400), rng.integers(0, 120)))
+        b = np.unique(rng.integers(0, 400, rng.integers(0, 120)))
+        common = np.intersect1d(a, b).size
+        assert region_overlap(a, b) == common / max(1, min(a.size, b.size))
+        assert region_iou(a, b) == common / max(1, a.size + b.size - common)
+
+
 class _Grown:
     """What select_symmetries reads of a Symmetry."""
 
@@ -177,6 +189,42 @@ def test_selection_keeps_the_faces_and_leaves_out_the_edge_cells(cube):
     right = _Grown([faces.regions[2], faces.regions[3]], None)
     kept, explained = select_symmetries(cloud.points, cloud.normals, [left, right])
     assert explained == 0 and len(kept) == 2
+
+
+@pytest.mark.parametrize("cells_first", [False, True])
+def test_edge_cells_whose_maps_include_the_faces_do_not_replace_them(cube, cells_first):
+    """The twelve edge cells (each half of two faces) under the cube's rotations: finer
+    copies whose maps include the faces' maps. They cut across the faces, so they are
+    another tiling, not the faces' parts: the faces are reported, whatever the order
+    (``partsym detect`` on an 8-vertex cube OBJ at sampling seed 1 reported the cells)."""
+    from types import SimpleNamespace
+
+    cloud, points, face, solver = cube
+    coordinates = cloud.to_input_units()
+    edges = np.array([a + b for i, a in enumerate(AXES) for b in AXES[i + 1 :] if abs(a @ b) < 0.5])
+    cell = np.argmax(coordinates @ edges.T, axis=1)  # the nearest edge's cell
+    rotations = [next(r for r in _all_cube_rotations() if np.allclose(r @ edges[0], e)) for e in edges]
+    # two rotations carry cell 0 onto a cell (one after the half-turn about edge 0,
+    # the cell's own symmetry), and a detection gets either: here the map between the
+    # two cells with most points on face 0 does not keep that face, as detected
+    half_turn = np.outer(edges[0], edges[0]) / (edges[0] @ edges[0]) * 2.0 - np.eye(3)
+    second = np.argsort(-np.bincount(cell[face == 0], minlength=12), kind="stable")[1]
+    maps = [r @ half_turn if k == second else r for k, r in enumerate(rotations)]
+    centre = points.mean(axis=0)
+    descriptions = [
+        (face, _transforms(points, AXES)),
+        (cell, np.stack([_affine(m, centre) for m in maps])),
+    ]
+    if cells_first:
+        descriptions.reverse()
+    symmetries = []
+    for label, maps in descriptions:
+        regions = [np.flatnonzero(label == k) for k in range(len(maps))]
+        symmetries.append(SimpleNamespace(
+            regions=regions, alignments=[], growth=SimpleNamespace(regions=regions, transforms=maps)
+        ))  # fmt: skip
+    kept, explained = select_symmetries(cloud.points, cloud.normals, symmetries)
+    assert explained == 1 and len(kept) == 1 and len(kept[0].regions) == 6
 
 
 def _affine(rotation, centre):
@@ -243,6 +291,12 @@ def test_a_missing_tooth_is_completed_from_the_composed_rotations(gear_cloud):
     # a complete symmetry gains nothing (every composition lands on an existing tooth)
     (same,), none = complete_orbits(points, [completed], delta_sim=0.005)
     assert none == 0 and same is completed
+    # symmetries complete in forked workers alike, in order
+    both, added_both = complete_orbits(points, [symmetry, completed], delta_sim=0.005, n_jobs=2)
+    assert added_both == 1 and len(both[0].regions) == 8 and len(both[1].regions) == 8
+    for parallel in both:
+        for region, alone in zip(parallel.regions, completed.regions, strict=True):
+            np.testing.assert_array_equal(region, alone)
 
 
 def _turn(degrees: float) -> np.ndarray:

@@ -128,7 +128,10 @@ def test_cyclic_dihedral_translation_scale_groups():
 
 
 # --------------------------------------------------------------------- merging
-def test_hypotheses_sharing_copies_merge_into_the_whole_group():
+@pytest.mark.parametrize("n_jobs", [1, 2])
+def test_hypotheses_sharing_copies_merge_into_the_whole_group(n_jobs):
+    # with two jobs the links and the candidate merges are found in forked workers:
+    # the first merge that holds, in order, is taken, as one process takes it
     maps = [_affine(_rotation([0, 0, 1], 60 * k), np.zeros(3)) for k in range(6)]
     # Six rotated copies, and far away two mirrored copies of another blob.
     points, regions = _copies(maps, seed=1)
@@ -144,7 +147,9 @@ def test_hypotheses_sharing_copies_merge_into_the_whole_group():
     inner = _verified(points, [regions[0][:150], regions[3][:150]], [0, 1])  # inside copies 0, 3
     separate = _verified(points, far, [0, 1])
     other.clusters, inner.clusters, separate.clusters = [7], [8], [9]
-    merged, counts = merge_symmetries(points, [first, separate, second, other, inner])
+    merged, counts = merge_symmetries(
+        points, [first, separate, second, other, inner], n_jobs=n_jobs
+    )
     assert counts == {"merged": 4, "groups": 1, "refused": 0}
     assert len(merged) == 2 and merged[1] is separate  # the merged one takes the first's place
     whole = merged[0]
@@ -207,5 +212,25 @@ def test_transforms_that_do_not_compose_are_not_merged():
     merged, counts = merge_symmetries(points, [first, broken])
     assert counts == {"merged": 0, "groups": 0, "refused": 1}
     assert merged == [first, broken]
+    # refusals are counted as one process counts them, whatever the workers
+    assert merge_symmetries(points, [first, broken], n_jobs=2)[1] == counts
     merged, counts = merge_symmetries(points, [first, second], min_overlap=1.01)
     assert counts["groups"] == 0 and len(merged) == 2  # no region lies in another
+
+
+@pytest.mark.parametrize("reflection", [False, True])
+@pytest.mark.parametrize("scale", [None, 1.0])
+def test_fit_similarity_recovers_a_known_map_far_from_the_origin(reflection, scale):
+    from partsym.detect.merge import fit_similarity
+
+    rng = np.random.default_rng(6)
+    linear = _rotation([1, 2, 3], 50) @ (np.diag([-1.0, 1, 1]) if reflection else np.eye(3))
+    factor = 1.0 if scale == 1.0 else 1.7
+    truth = _affine(factor * linear, [40.0, -25.0, 10.0])
+    source = rng.normal(size=(500, 3)) + [30.0, 30.0, -30.0]  # one-pass moments: offset data
+    target = source @ truth[:3, :3].T + truth[:3, 3]
+    fitted = fit_similarity(source, target, reflection, scale)
+    np.testing.assert_allclose(fitted, truth, atol=1e-9)
+    # the sign asked for wins over the data's: the best proper map for mirrored pairs
+    other = fit_similarity(source, target, not reflection, scale)
+    assert (np.linalg.det(other[:3, :3]) < 0) != reflection

@@ -285,6 +285,7 @@ def find_symmetries(
             symmetries,
             min_overlap=float(params["merge_overlap"]),
             delta_sim=float(params["delta_sim"]),
+            n_jobs=n_jobs,
         )
         merged.update(found)
     if params["merge"] and symmetries:
@@ -293,6 +294,7 @@ def find_symmetries(
             symmetries,
             delta_sim=float(params["delta_sim"]),
             max_regions=int(params["max_regions"]),
+            n_jobs=n_jobs,
         )
     counts = {
         "clusters": int(len(np.unique(labels[labels >= 0]))),

@@ -196,11 +196,15 @@ def _nearest_within(
 
     ``points`` are sorted by grid cell (cells at least ``radius`` wide), so a
     point within ``radius`` lies in the query's cell or one of its 26 neighbours.
-    Of equally near points the first scanned wins (deterministic).
+    The query's own cell is scanned first, and a neighbour only where its box
+    comes nearer than the best point so far (on a sample far denser than the
+    radius, the own cell usually settles it). Of equally near points the first
+    scanned wins (deterministic).
     """
     n = queries.shape[0]
     found = np.full(n, -1, np.int64)
     radius2 = radius * radius
+    cell = 1.0 / inverse_cell
     for k in range(n):
         qx, qy, qz = queries[k, 0], queries[k, 1], queries[k, 2]
         cx = int(np.floor((qx - origin[0]) * inverse_cell))
@@ -208,17 +212,35 @@ def _nearest_within(
         cz = int(np.floor((qz - origin[2]) * inverse_cell))
         best = radius2
         best_row = -1
+        own = -1
+        if 0 <= cx < dims[0] and 0 <= cy < dims[1] and 0 <= cz < dims[2]:
+            own = (cx * dims[1] + cy) * dims[2] + cz
+            for row in range(cell_start[own], cell_start[own + 1]):
+                d2 = (points[row, 0] - qx) ** 2 + (points[row, 1] - qy) ** 2 + (points[row, 2] - qz) ** 2
+                if d2 < best:  # strictly within, as SciPy's distance_upper_bound
+                    best = d2
+                    best_row = row
         for ix in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+            low = origin[0] + ix * cell
+            gx = max(0.0, low - qx, qx - low - cell)
             for iy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+                low = origin[1] + iy * cell
+                gy = max(0.0, low - qy, qy - low - cell)
                 for iz in range(max(cz - 1, 0), min(cz + 2, dims[2])):
-                    cell = (ix * dims[1] + iy) * dims[2] + iz
-                    for row in range(cell_start[cell], cell_start[cell + 1]):
+                    c = (ix * dims[1] + iy) * dims[2] + iz
+                    if c == own:
+                        continue
+                    low = origin[2] + iz * cell
+                    gz = max(0.0, low - qz, qz - low - cell)
+                    if gx * gx + gy * gy + gz * gz >= best:
+                        continue  # the whole cell is no nearer than the best point
+                    for row in range(cell_start[c], cell_start[c + 1]):
                         d2 = (
                             (points[row, 0] - qx) ** 2
                             + (points[row, 1] - qy) ** 2
                             + (points[row, 2] - qz) ** 2
                         )
-                        if d2 < best:  # strictly within, as SciPy's distance_upper_bound
+                        if d2 < best:
                             best = d2
                             best_row = row
         found[k] = best_row

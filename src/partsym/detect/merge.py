@@ -30,12 +30,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import replace
+from itertools import combinations
 from typing import Any
 
 import numpy as np
+from numba import njit
 from scipy.spatial import cKDTree
 
 from partsym.detect.regions import region_overlap
+from partsym.geometry.nearest import NearestPoints
+from partsym.geometry.patches import WORKER_STATE, run_tasks, worker_pool
 from partsym.icp.align import DELTA_SIM, Alignment, PreparedCloud, chamfer_distance, prepare
 
 #: A :class:`partsym.detect.detector.Symmetry` (not imported: the detector imports
@@ -137,6 +141,7 @@ def merge_symmetries(
     *,
     min_overlap: float = 0.5,
     delta_sim: float = DELTA_SIM,
+    n_jobs: int = 1,
 ) -> tuple[list[Symmetry], dict[str, int]]:
     """Merge hypotheses that share a copy and whose transforms compose.
 
@@ -151,6 +156,8 @@ def merge_symmetries(
         lies in the larger.
     delta_sim : float
         Bound on the composed transforms' residual.
+    n_jobs : int
+        Worker processes (the result does not depend on it).
 
     Returns
     -------
@@ -165,56 +172,56 @@ def merge_symmetries(
     points = np.asarray(points, dtype=np.float64)
     symmetries = list(symmetries)
     nodes = [(s, r) for s, sym in enumerate(symmetries) for r in range(len(sym.regions))]
-    node_of = {node: i for i, node in enumerate(nodes)}
-    shapes = [[_RegionShape(points[r]) for r in sym.regions] for sym in symmetries]
     cloud = _CloudIndex(points)
-    # Links (i, region of i, j, region of j): the same copy (overlap), else parts of
-    # one copy carried onto each other by one hypothesis's transforms (correspondence).
-    links: dict[tuple[int, int], list[tuple[int, int]]] = {}
-    for i in range(len(symmetries)):
-        for j in range(i + 1, len(symmetries)):
-            matched = [
-                (ri, rj)
-                for ri, a in enumerate(symmetries[i].regions)
-                for rj, b in enumerate(symmetries[j].regions)
-                if region_overlap(a, b) >= min_overlap
+    _ = cloud.spacing  # built (with the tree) before the workers fork, which inherit it
+    state = {
+        "points": points,
+        "symmetries": symmetries,
+        "shapes": [[_RegionShape(points[r]) for r in sym.regions] for sym in symmetries],
+        "nodes": nodes,
+        "node_of": {node: i for i, node in enumerate(nodes)},
+        "cloud": cloud,
+        "min_overlap": min_overlap,
+        "delta_sim": delta_sim,
+    }
+    # forked workers (the symmetries inherited) find the links, a row of pairs each,
+    # then try the groups each hypothesis may join, all of them at once; the first
+    # that holds, in order, is taken, so the result is the sequential greedy's
+    with worker_pool(n_jobs, state) as run:
+        # Links (i, region of i, j, region of j): the same copy (overlap), else parts
+        # of one copy carried onto each other by one hypothesis's transforms.
+        links: dict[tuple[int, int], list[tuple[int, int]]] = {}
+        for row in run(_links_task, list(range(len(symmetries)))):
+            links.update(row)
+        state["links"] = links
+        # Greedy: hypotheses with more regions first; each joins the first group it
+        # is linked to whose merge with it stays consistent, else starts its own.
+        # One bad link then costs only that hypothesis, not its whole neighbourhood.
+        order = sorted(
+            range(len(symmetries)),
+            key=lambda s: (-len(symmetries[s].regions), float(np.nanmax(symmetries[s].pairwise)), s),
+        )
+        groups: list[tuple[list[int], Symmetry]] = []
+        refused = 0
+        for s in order:
+            linked = [
+                index
+                for index, (members, _) in enumerate(groups)
+                if any((min(s, m), max(s, m)) in links for m in members)
             ]
-            if not matched:
-                matched = _correspondence(points, symmetries, shapes, i, j, delta_sim)
-            if not matched:
-                reverse = _correspondence(points, symmetries, shapes, j, i, delta_sim)
-                matched = [(ri, rj) for rj, ri in reverse]
-            if matched:
-                links[(i, j)] = matched
-    # Greedy: hypotheses with more regions first; each joins the first group it is
-    # linked to whose merge with it stays consistent, else starts its own. One bad
-    # link then costs only that hypothesis, not its whole neighbourhood.
-    order = sorted(
-        range(len(symmetries)),
-        key=lambda s: (-len(symmetries[s].regions), float(np.nanmax(symmetries[s].pairwise)), s),
-    )
-    groups: list[tuple[list[int], Symmetry]] = []
-    refused = 0
-    for s in order:
-        placed = False
-        for index, (members, _) in enumerate(groups):
-            if not any((min(s, m), max(s, m)) in links for m in members):
-                continue
-            trial = sorted([*members, s])
-            copies = _UnionFind(len(nodes))
-            for a_index, a in enumerate(trial):
-                for b in trial[a_index + 1 :]:
-                    for ra, rb in links.get((a, b), []):
-                        copies.union(node_of[(a, ra)], node_of[(b, rb)])
-            merged = _merge_component(points, symmetries, trial, nodes, node_of, copies, delta_sim,
-                                      cloud)  # fmt: skip
-            if merged is not None:
-                groups[index] = (trial, merged)
-                placed = True
-                break
-            refused += 1
-        if not placed:
-            groups.append(([s], symmetries[s]))
+            trials = []
+            for index in linked:
+                trial = sorted([*groups[index][0], s])
+                among = {pair: links[pair] for pair in combinations(trial, 2) if pair in links}
+                trials.append((trial, among))
+            outcomes = run(_trial_task, trials)
+            first = next((k for k, merged in enumerate(outcomes) if merged is not None), None)
+            if first is None:
+                refused += len(trials)
+                groups.append(([s], symmetries[s]))
+            else:
+                refused += first
+                groups[linked[first]] = (trials[first][0], outcomes[first])
     groups.sort(key=lambda group: group[0][0])
     merged_groups = [g for g in groups if len(g[0]) > 1]
     counts = {
@@ -223,6 +230,49 @@ def merge_symmetries(
         "refused": refused,
     }
     return [symmetry for _, symmetry in groups], counts
+
+
+def _links_task(i: int) -> dict[tuple[int, int], list[tuple[int, int]]]:
+    """The links of hypothesis ``i`` with every later one (a ``worker_pool`` task)."""
+    state = WORKER_STATE
+    points, symmetries, shapes = state["points"], state["symmetries"], state["shapes"]
+    min_overlap, delta_sim = state["min_overlap"], state["delta_sim"]
+    links = {}
+    for j in range(i + 1, len(symmetries)):
+        matched = [
+            (ri, rj)
+            for ri, a in enumerate(symmetries[i].regions)
+            for rj, b in enumerate(symmetries[j].regions)
+            if region_overlap(a, b) >= min_overlap
+        ]
+        if not matched:
+            matched = _correspondence(points, symmetries, shapes, i, j, delta_sim)
+        if not matched:
+            reverse = _correspondence(points, symmetries, shapes, j, i, delta_sim)
+            matched = [(ri, rj) for rj, ri in reverse]
+        if matched:
+            links[(i, j)] = matched
+    return links
+
+
+def _trial_task(task: tuple[list[int], dict]) -> Symmetry | None:
+    """One group with one more hypothesis merged, or None where it does not hold.
+
+    ``task``: the members (sorted) and the links among them (found after the
+    workers were forked, so passed along).
+    """
+    trial, links = task
+    state = WORKER_STATE
+    nodes, node_of = state["nodes"], state["node_of"]
+    copies = _UnionFind(len(nodes))
+    for a_index, a in enumerate(trial):
+        for b in trial[a_index + 1 :]:
+            for ra, rb in links.get((a, b), []):
+                copies.union(node_of[(a, ra)], node_of[(b, rb)])
+    return _merge_component(
+        state["points"], state["symmetries"], trial, nodes, node_of, copies,
+        state["delta_sim"], state["cloud"],
+    )  # fmt: skip
 
 
 #: A member's part carried to a copy that lacks it is taken from the cloud when 90 % of
@@ -236,9 +286,10 @@ def _complete_copies(cloud, symmetries, component, nodes, classes, copy_ids, reg
     Copies joined from disjoint parts (tips from one hypothesis, bases from another)
     are congruent only when every copy has every part. A part present in copy ``a``
     and missing from copy ``b`` is mapped by ``0 -> b`` after ``a -> 0`` and the cloud
-    points within ``TRANSFER_SPACINGS`` spacings of the mapped points join copy ``b``;
-    if the mapped part does not lie on the cloud (fewer than 90 % of its points near
-    a cloud point) the symmetry does not hold there and ``(None, None)`` is returned.
+    points near the mapped points (within ``TRANSFER_SPACINGS`` spacings,
+    :func:`_points_near`) join copy ``b``; if the mapped part does not lie on the
+    cloud (fewer than :data:`ON_CLOUD_SHARE` of its points near a cloud point) the
+    symmetry does not hold there and ``(None, None)`` is returned.
 
     Returns
     -------
@@ -262,13 +313,51 @@ def _complete_copies(cloud, symmetries, component, nodes, classes, copy_ids, reg
         a = min(kk for (ss, kk) in owner if ss == s)
         m = to_copy[k] @ np.linalg.inv(to_copy[a])
         carried = points[owner[(s, a)]] @ m[:3, :3].T + m[:3, 3]
-        distance, _ = tree.query(carried)
-        if np.quantile(distance, 0.9) > radius:
+        taken = _points_near(tree, carried, radius)
+        if taken is None:
             return None, None
-        taken = np.unique(np.concatenate(tree.query_ball_point(carried, radius)).astype(np.int64))
         regions[k] = np.union1d(regions[k], taken)
         completed[k] = True
     return regions, completed
+
+
+#: Share of carried points that must have a cloud point within the transfer radius
+#: for the carried part to lie on the shape.
+ON_CLOUD_SHARE = 0.9
+#: Cloud points taken per carried point for a carried part or a new copy
+#: (:func:`_points_near`): a disc of about 2.3 spacings' radius, so the carried
+#: region's points, at the same density, cover it without gaps.
+TAKEN_NEIGHBOURS = 16
+
+
+def _on_cloud(tree: cKDTree, carried: np.ndarray, radius: float) -> bool:
+    """Whether :data:`ON_CLOUD_SHARE` of the ``carried`` points have a cloud point within ``radius``.
+
+    The query is bounded by the radius: most carried parts tried while merging
+    fall off the shape, and an unbounded nearest-point search pays most for the
+    points far from every cloud point.
+    """
+    distance, _ = tree.query(carried, distance_upper_bound=radius)
+    return bool(np.count_nonzero(np.isfinite(distance)) >= ON_CLOUD_SHARE * len(carried))
+
+
+def _points_near(tree: cKDTree, carried: np.ndarray, radius: float) -> np.ndarray | None:
+    """The cloud points near a carried part, or None where it is off the shape.
+
+    Each carried point's nearest :data:`TAKEN_NEIGHBOURS` cloud points within
+    ``radius`` (an array, where a ball query's lists of lists cost most of the
+    completion); off the shape when fewer than :data:`ON_CLOUD_SHARE` of the
+    carried points have one.
+
+    Returns
+    -------
+    (m,) int64 or None
+        Sorted cloud indices.
+    """
+    gap, near = tree.query(carried, k=TAKEN_NEIGHBOURS, distance_upper_bound=radius)
+    if np.count_nonzero(np.isfinite(gap[:, 0])) < ON_CLOUD_SHARE * len(carried):
+        return None
+    return np.unique(near[np.isfinite(gap)]).astype(np.int64)
 
 
 #: Rounds of composing a symmetry's transforms in search of the copies it lacks
@@ -285,6 +374,7 @@ def complete_orbits(
     *,
     delta_sim: float = DELTA_SIM,
     max_regions: int = 30,
+    n_jobs: int = 1,
 ) -> tuple[list[Symmetry], int]:
     """Add the copies that a symmetry's transforms imply but no cluster found.
 
@@ -311,6 +401,8 @@ def complete_orbits(
         Verified (``alignments``: region 0 onto region j).
     delta_sim : float
     max_regions : int
+    n_jobs : int
+        Worker processes (symmetries complete independently).
 
     Returns
     -------
@@ -323,24 +415,34 @@ def complete_orbits(
     points = np.asarray(points, dtype=np.float64)
     tree = cKDTree(points)
     spacing = float(np.median(tree.query(points[:: max(1, len(points) // 4096)], k=2)[0][:, 1]))
-    out, added = [], 0
-    for symmetry in symmetries:
-        completed = _complete_orbit(
-            points, tree, TRANSFER_SPACINGS * spacing, symmetry, delta_sim, max_regions
-        )
-        added += len(completed.regions) - len(symmetry.regions)
-        out.append(completed)
+    # symmetries complete independently: one per forked worker (the tree inherited),
+    # results in order, so n_jobs changes nothing
+    state = {
+        "points": points,
+        "tree": tree,
+        "radius": TRANSFER_SPACINGS * spacing,
+        "symmetries": list(symmetries),
+        "delta_sim": delta_sim,
+        "max_regions": max_regions,
+    }
+    out = run_tasks(_complete_orbit_task, range(len(symmetries)), n_jobs, state)
+    added = sum(len(c.regions) - len(s.regions) for c, s in zip(out, symmetries, strict=True))
     return out, added
+
+
+def _complete_orbit_task(index: int):
+    """:func:`_complete_orbit` of symmetry ``index`` (a ``run_tasks`` worker)."""
+    state = WORKER_STATE
+    return _complete_orbit(
+        state["points"], state["tree"], state["radius"], state["symmetries"][index],
+        state["delta_sim"], state["max_regions"],
+    )  # fmt: skip
 
 
 #: Nearest-point iterations that refine a composed transform on the cloud.
 ORBIT_REFINE_ITERATIONS = 10
 
 
-#: Cloud points taken per carried point for a new copy (:func:`complete_orbits`): a
-#: disc of about 2.3 spacings' radius, so the carried region's points, at the same
-#: density, cover it without gaps.
-TAKEN_NEIGHBOURS = 16
 #: Points of region 0 that refine a composed transform (an even stride through it).
 ORBIT_REFINE_POINTS = 256
 
@@ -384,23 +486,17 @@ def _complete_orbit(points, tree, radius, symmetry, delta_sim, max_regions):
                     break
                 m = maps[j] @ maps[k]
                 centre = apply_affine(m, shape.centroid)
-                if min(np.linalg.norm(c - centre) for c in centres) < 0.5 * shape.radius:
+                if np.linalg.norm(np.asarray(centres) - centre, axis=1).min() < 0.5 * shape.radius:
                     continue  # an existing copy
                 # two seed alignments' errors add up: refine on the cloud before judging
                 m = _refine_on_cloud(points, tree, base, m)
                 # off the shape: judged on the refinement's stride first (cheap), then all
                 sample = apply_affine(m, base[:: max(1, -(-len(base) // ORBIT_REFINE_POINTS))])
-                if np.quantile(tree.query(sample)[0], 0.9) > radius:
+                if not _on_cloud(tree, sample, radius):
                     continue
-                carried = apply_affine(m, base)
-                distance, _ = tree.query(carried)
-                if np.quantile(distance, 0.9) > radius:
+                taken = _points_near(tree, apply_affine(m, base), radius)
+                if taken is None:
                     continue
-                # the cloud points near the carried ones: each carried point's nearest
-                # TAKEN_NEIGHBOURS within the radius (an array, where a ball query's
-                # lists of lists cost most of the completion)
-                gap, near = tree.query(carried, k=TAKEN_NEIGHBOURS, distance_upper_bound=radius)
-                taken = np.unique(near[np.isfinite(gap)]).astype(np.int64)
                 if any(region_overlap(taken, r) > limit for r in regions):
                     continue  # not a copy of its own
                 alignment = composed_alignment(points, regions[0], taken, m)
@@ -442,20 +538,53 @@ def fit_similarity(
     -------
     (4, 4) float64
     """
-    mu_s, mu_t = source.mean(axis=0), target.mean(axis=0)
-    a, b = source - mu_s, target - mu_t
-    u, sigma, vt = np.linalg.svd(b.T @ a / len(a))
+    mu_s, mu_t, covariance, variance = _pair_moments(
+        np.ascontiguousarray(source, dtype=np.float64), np.ascontiguousarray(target, dtype=np.float64)
+    )
+    u, sigma, vt = np.linalg.svd(covariance)
     signs = np.ones(3)
     if (np.linalg.det(u @ vt) < 0) != reflection:
         signs[2] = -1.0
-    rotation = u @ np.diag(signs) @ vt
+    rotation = (u * signs) @ vt
     if scale is None:
-        variance = float(np.mean(np.sum(a * a, axis=1)))
         scale = float(np.sum(sigma * signs) / variance) if variance > 0 else 1.0
     m = np.eye(4)
     m[:3, :3] = scale * rotation
     m[:3, 3] = mu_t - scale * rotation @ mu_s
     return m
+
+
+@njit(cache=True, nogil=True)
+def _pair_moments(source, target):  # pragma: no cover - compiled
+    """Means, cross-covariance ``E[(t - mu_t)(s - mu_s)^T]`` and ``E|s - mu_s|^2`` of pairs.
+
+    One compiled pass: local ICP fits thousands of times per shape, and the
+    NumPy version's temporaries cost three times the arithmetic. The moments are
+    taken about the first source point (coordinates are in the unit ball; this
+    keeps the cancellation of the one-pass formula far below the fit's noise).
+    """
+    n = source.shape[0]
+    origin = source[0].copy()
+    mean_s = np.zeros(3)
+    mean_t = np.zeros(3)
+    cross = np.zeros((3, 3))
+    square = 0.0
+    for i in range(n):
+        for a in range(3):
+            sa = source[i, a] - origin[a]
+            ta = target[i, a] - origin[a]
+            mean_s[a] += sa
+            mean_t[a] += ta
+            square += sa * sa
+            for b in range(3):
+                cross[a, b] += ta * (source[i, b] - origin[b])
+    mean_s /= n
+    mean_t /= n
+    for a in range(3):
+        for b in range(3):
+            cross[a, b] = cross[a, b] / n - mean_t[a] * mean_s[b]
+    variance = square / n - (mean_s**2).sum()
+    return mean_s + origin, mean_t + origin, cross, variance
 
 
 #: :func:`refine_symmetric` stops once no point moves by more than this share of the
@@ -503,17 +632,19 @@ def refine_symmetric(
     source = source[:: max(1, -(-len(source) // SYMMETRIC_REFINE_POINTS))]
     target = target[:: max(1, -(-len(target) // SYMMETRIC_REFINE_POINTS))]
     reflection = bool(np.linalg.det(m[:3, :3]) < 0)
-    target_tree, source_tree = cKDTree(target), cKDTree(source)
+    # exact nearest points on a compiled grid: the k-d tree's queries were most of
+    # region growing's time (benchmarks/bench_nearest.py)
+    target_tree, source_tree = NearestPoints(target), NearestPoints(source)
     m = np.array(m, dtype=np.float64)
     # converged when no source point moves by more than this between two iterations
     still = REFINE_STILL * float(np.sqrt(((source - source.mean(axis=0)) ** 2).sum(axis=1).mean()))
     mapped = apply_affine(m, source)
     for _ in range(iterations):
-        _, forward = target_tree.query(mapped)
+        forward = target_tree.query(mapped)
         # the mapped source point nearest to each target point: m is a similarity,
         # so it is the source point nearest to the target point's preimage (one
         # tree for all iterations instead of one per iteration)
-        _, backward = source_tree.query(apply_affine(np.linalg.inv(m), target))
+        backward = source_tree.query(apply_affine(np.linalg.inv(m), target))
         m = fit_similarity(
             np.concatenate([source, source[backward]]),
             np.concatenate([target[forward], target]),

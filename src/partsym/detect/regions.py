@@ -268,15 +268,28 @@ def hypotheses_from_labels(
     return out
 
 
+def _common(a: np.ndarray, b: np.ndarray) -> int:
+    """Size of the intersection of two sorted unique index arrays.
+
+    Binary search of the smaller in the larger: merging hypotheses compares
+    thousands of region pairs, and ``np.intersect1d`` sorts their concatenation
+    each time.
+    """
+    small, large = (a, b) if a.size <= b.size else (b, a)
+    if not small.size or not large.size:
+        return 0
+    position = np.minimum(np.searchsorted(large, small), large.size - 1)
+    return int(np.count_nonzero(large[position] == small))
+
+
 def region_overlap(a: np.ndarray, b: np.ndarray) -> float:
     """The fraction of the smaller region (sorted unique indices) that lies in the larger."""
-    common = np.intersect1d(a, b, assume_unique=True).size
-    return common / max(1, min(a.size, b.size))
+    return _common(a, b) / max(1, min(a.size, b.size))
 
 
 def region_iou(a: np.ndarray, b: np.ndarray) -> float:
     """Point-set IoU of two regions (sorted unique indices)."""
-    common = np.intersect1d(a, b, assume_unique=True).size
+    common = _common(a, b)
     return common / max(1, a.size + b.size - common)
 
 

@@ -32,7 +32,10 @@ copies when each is a union of the kept copies that a symmetry of its own swaps
 also make copies); more, smaller copies when its maps include the kept ones and
 its copies are not such halves (the teeth rather than four quarters of the gear,
 related by turns by a tooth that move a quarter off itself), provided those
-smaller copies are all of one size.
+smaller copies are all of one size and, where they cut across the kept copies,
+their boundaries follow the creases at least as well (a cube's twelve edge cells,
+each half of two faces, do not take the faces' place; a gear's teeth do take the
+place of quarters cut through teeth).
 """
 
 from __future__ import annotations
@@ -132,9 +135,10 @@ def select_symmetries(
     labels = [_labels(len(points), s) for s in symmetries]
     seeds = [_labels(len(points), s, grown=False) for s in symmetries]
     grown = [label >= 0 for label in labels]
+    creases = [crease_share(label, normals, neighbours) for label in labels]
     score = [
-        float(mask.mean()) * (1.0 + crease_share(label, normals, neighbours))
-        for mask, label in zip(grown, labels, strict=True)
+        float(mask.mean()) * (1.0 + crease)
+        for mask, crease in zip(grown, creases, strict=True)
     ]
     order = sorted(range(len(symmetries)), key=lambda i: (-score[i], i))
     kept: list[int] = []
@@ -151,12 +155,17 @@ def select_symmetries(
         # the same surface in copies that are unions of the other's: keep the copies
         # a person names (module notes; _split_by_own_symmetry)
         k = by[0]
-        if _prefer_candidate(points, labels[i], labels[k], symmetries[i], symmetries[k], tolerance):
+        if _prefer_candidate(
+            points, labels[i], labels[k], symmetries[i], symmetries[k], tolerance,
+            creases[i] < creases[k],
+        ):  # fmt: skip
             kept[kept.index(k)] = i
     return [symmetries[i] for i in kept], len(symmetries) - len(kept)
 
 
-def _prefer_candidate(points, candidate, kept, candidate_symmetry, kept_symmetry, tolerance) -> bool:
+def _prefer_candidate(
+    points, candidate, kept, candidate_symmetry, kept_symmetry, tolerance, fewer_creases
+) -> bool:
     """Whether an explained candidate should take the kept symmetry's place.
 
     Between two descriptions of one surface, the copies a person names: the
@@ -165,8 +174,10 @@ def _prefer_candidate(points, candidate, kept, candidate_symmetry, kept_symmetry
     half-teeth); the finer one when its maps include the coarser one's (a
     subgroup: a gear's turns by a quarter among its turns by a tooth) and its
     copies do not split the coarser ones so (teeth over quarters, however the
-    quarters are cut), and its maps are isometries (copies at other scales say less
-    than the coarser exact copies).
+    quarters are cut), its maps are isometries (copies at other scales say less
+    than the coarser exact copies), and, where its copies cut across the coarser
+    ones (they do not lie each within one, share :data:`PURE`), its region
+    boundaries lie on creases at least as often (``fewer_creases`` is False).
     """
     if candidate.max() == kept.max():
         return False
@@ -175,8 +186,13 @@ def _prefer_candidate(points, candidate, kept, candidate_symmetry, kept_symmetry
             points, candidate, kept, _transforms(kept_symmetry), tolerance
         )
     # finer copies at other scales (a bracket's arms and half-bases, alike once scaled)
-    # are a looser statement than the kept isometries, never the copies to report
+    # are a looser statement than the kept isometries, never the copies to report;
+    # and finer copies that cut across the kept ones must follow the shape's creases
+    # at least as well (a cube's twelve edge cells, each half of two faces, are another
+    # tiling of it; a gear's teeth cut across quarters that cut through teeth)
     finer = _transforms(candidate_symmetry)
+    if fewer_creases and _purity(kept, candidate) < PURE:
+        return False
     return _isometric(finer) and _maps_include(
         points, finer, _transforms(kept_symmetry), tolerance
     ) and not _split_by_own_symmetry(

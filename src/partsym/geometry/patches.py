@@ -24,8 +24,9 @@ from __future__ import annotations
 import math
 import multiprocessing
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -168,14 +169,39 @@ def run_tasks(function: Callable, tasks: Sequence, n_jobs: int, state: dict[str,
     is pickled; results come back in task order, so they do not depend on
     ``n_jobs``. Without fork (not Linux) the work runs in this process.
     """
+    with worker_pool(min(n_jobs, len(tasks)), state) as run:
+        return run(function, tasks)
+
+
+@contextmanager
+def worker_pool(n_jobs: int, state: dict[str, Any]) -> Iterator[Callable[[Callable, Sequence], list]]:
+    """A ``run(function, tasks)`` over one set of forked workers, for many rounds of tasks.
+
+    As :func:`run_tasks`, whose workers live for one call, but the workers (forked
+    once, inheriting ``state``) serve every ``run`` inside the ``with`` block: a
+    greedy loop that evaluates a few candidates per step pays for one fork, not
+    one per step. A round of one task runs in this process. Tasks must not rely
+    on changes to ``state`` after the block is entered.
+    """
     WORKER_STATE.clear()
     WORKER_STATE.update(state)
+
+    def inline(function: Callable, tasks: Sequence) -> list:
+        return [function(task) for task in tasks]
+
     try:
-        if n_jobs <= 1 or len(tasks) <= 1 or "fork" not in multiprocessing.get_all_start_methods():
-            return [function(task) for task in tasks]
+        if n_jobs <= 1 or "fork" not in multiprocessing.get_all_start_methods():
+            yield inline
+            return
         context = multiprocessing.get_context("fork")
-        with ProcessPoolExecutor(min(n_jobs, len(tasks)), mp_context=context) as pool:
-            return list(pool.map(function, tasks, chunksize=1))
+        with ProcessPoolExecutor(n_jobs, mp_context=context) as pool:
+
+            def run(function: Callable, tasks: Sequence) -> list:
+                if len(tasks) <= 1:
+                    return inline(function, tasks)
+                return list(pool.map(function, tasks, chunksize=1))
+
+            yield run
     finally:
         WORKER_STATE.clear()
 
