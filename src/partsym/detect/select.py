@@ -33,9 +33,9 @@ also make copies); more, smaller copies when its maps include the kept ones and
 its copies are not such halves (the teeth rather than four quarters of the gear,
 related by turns by a tooth that move a quarter off itself), provided those
 smaller copies are all of one size and, where they cut across the kept copies,
-their boundaries follow the creases at least as well (a cube's twelve edge cells,
-each half of two faces, do not take the faces' place; a gear's teeth do take the
-place of quarters cut through teeth).
+their boundaries do not follow the creases far less (:data:`CREASE_GAP`; a
+cube's twelve edge cells, each half of two faces, do not take the faces' place; a
+gear's teeth do take the place of quarters cut through teeth).
 """
 
 from __future__ import annotations
@@ -57,6 +57,11 @@ INSIDE = 0.8
 PURE = 0.9
 #: Grown copies matching the kept ones one to one at this IoU are the same copies.
 SAME_COPIES_IOU = 0.5
+#: A finer symmetry whose copies cut across the kept ones does not take their place
+#: when the share of crease edges on the kept boundaries exceeds its own by more than
+#: this: a cube's faces (0.63) against its edge cells (0.04); on a gear every
+#: description's boundaries lie on creases alike (0.04-0.07), which decides nothing.
+CREASE_GAP = 0.25
 #: Neighbours per point for region boundaries.
 BOUNDARY_NEIGHBOURS = 8
 
@@ -157,7 +162,7 @@ def select_symmetries(
         k = by[0]
         if _prefer_candidate(
             points, labels[i], labels[k], symmetries[i], symmetries[k], tolerance,
-            creases[i] < creases[k],
+            creases[k] - creases[i] > CREASE_GAP,
         ):  # fmt: skip
             kept[kept.index(k)] = i
     return [symmetries[i] for i in kept], len(symmetries) - len(kept)
@@ -177,7 +182,8 @@ def _prefer_candidate(
     quarters are cut), its maps are isometries (copies at other scales say less
     than the coarser exact copies), and, where its copies cut across the coarser
     ones (they do not lie each within one, share :data:`PURE`), its region
-    boundaries lie on creases at least as often (``fewer_creases`` is False).
+    boundaries do not lie on creases far less often (``fewer_creases``: by more
+    than :data:`CREASE_GAP`).
     """
     if candidate.max() == kept.max():
         return False
@@ -187,8 +193,8 @@ def _prefer_candidate(
         )
     # finer copies at other scales (a bracket's arms and half-bases, alike once scaled)
     # are a looser statement than the kept isometries, never the copies to report;
-    # and finer copies that cut across the kept ones must follow the shape's creases
-    # at least as well (a cube's twelve edge cells, each half of two faces, are another
+    # and finer copies that cut across the kept ones must not follow the shape's
+    # creases far less (a cube's twelve edge cells, each half of two faces, are another
     # tiling of it; a gear's teeth cut across quarters that cut through teeth)
     finer = _transforms(candidate_symmetry)
     if fewer_creases and _purity(kept, candidate) < PURE:
