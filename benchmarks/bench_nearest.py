@@ -6,7 +6,7 @@ Two query kinds dominate :mod:`partsym.detect.grow` once verification is done:
   of 1024 points to each of 1024 queries, tens of times per refinement —
   :class:`partsym.geometry.nearest.NearestPoints` against ``cKDTree.query``;
 * consistent growth: the nearest of a 16k-point cloud within a few spacings of
-  each of 16k queries — :class:`partsym.detect.grow.NearestWithin` against
+  each of 16k queries — :class:`partsym.geometry.nearest.NearestWithin` against
   ``cKDTree.query(distance_upper_bound=...)``.
 
 Both on a sphere's surface sample (queries: the points moved by a third of a
@@ -44,8 +44,7 @@ def _best(function, repeat: int) -> float:
 
 
 def main() -> None:
-    from partsym.detect.grow import NearestWithin
-    from partsym.geometry.nearest import NearestPoints
+    from partsym.geometry.nearest import NearestPoints, NearestWithin
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=7)

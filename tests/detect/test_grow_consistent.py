@@ -348,7 +348,7 @@ def test_selection_reports_a_gears_teeth_not_half_teeth_or_quarters(order):
 def test_nearest_within_matches_a_kdtree():
     from scipy.spatial import cKDTree
 
-    from partsym.detect.grow import NearestWithin
+    from partsym.geometry.nearest import NearestWithin
 
     rng = np.random.default_rng(3)
     # a surface-like cloud (a sphere) with an elongated bounding box: many empty cells

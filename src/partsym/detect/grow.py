@@ -68,6 +68,7 @@ from partsym.detect.merge import (
 )
 from partsym.errors import InputError
 from partsym.geometry.geodesic import GeodesicSolver
+from partsym.geometry.nearest import NearestWithin
 from partsym.icp.align import icp_distance, prepare
 
 #: The ways to grow: ``"consistent"`` (ours, the config default) grows region 0
@@ -182,114 +183,6 @@ def growth_field(solver: GeodesicSolver, regions: list[np.ndarray]) -> GrowthFie
     distance, owner = distance[solver.inverse], owner[solver.inverse]
     finite = distance[np.isfinite(distance)]
     return GrowthField(distance, owner, float(finite.max()) if len(finite) else 0.0)
-
-
-#: Cells per axis of :class:`NearestWithin`'s grid, at most (cells grow beyond the radius).
-GRID_CELLS = 128
-
-
-@njit(cache=True, nogil=True)
-def _nearest_within(
-    queries, points, cell_start, origin, inverse_cell, dims, radius
-):  # pragma: no cover - compiled
-    """Row of the nearest point within ``radius`` of each query, ``-1`` for none.
-
-    ``points`` are sorted by grid cell (cells at least ``radius`` wide), so a
-    point within ``radius`` lies in the query's cell or one of its 26 neighbours.
-    The query's own cell is scanned first, and a neighbour only where its box
-    comes nearer than the best point so far (on a sample far denser than the
-    radius, the own cell usually settles it). Of equally near points the first
-    scanned wins (deterministic).
-    """
-    n = queries.shape[0]
-    found = np.full(n, -1, np.int64)
-    radius2 = radius * radius
-    cell = 1.0 / inverse_cell
-    for k in range(n):
-        qx, qy, qz = queries[k, 0], queries[k, 1], queries[k, 2]
-        cx = int(np.floor((qx - origin[0]) * inverse_cell))
-        cy = int(np.floor((qy - origin[1]) * inverse_cell))
-        cz = int(np.floor((qz - origin[2]) * inverse_cell))
-        best = radius2
-        best_row = -1
-        own = -1
-        if 0 <= cx < dims[0] and 0 <= cy < dims[1] and 0 <= cz < dims[2]:
-            own = (cx * dims[1] + cy) * dims[2] + cz
-            for row in range(cell_start[own], cell_start[own + 1]):
-                d2 = (points[row, 0] - qx) ** 2 + (points[row, 1] - qy) ** 2 + (points[row, 2] - qz) ** 2
-                if d2 < best:  # strictly within, as SciPy's distance_upper_bound
-                    best = d2
-                    best_row = row
-        for ix in range(max(cx - 1, 0), min(cx + 2, dims[0])):
-            low = origin[0] + ix * cell
-            gx = max(0.0, low - qx, qx - low - cell)
-            for iy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
-                low = origin[1] + iy * cell
-                gy = max(0.0, low - qy, qy - low - cell)
-                for iz in range(max(cz - 1, 0), min(cz + 2, dims[2])):
-                    c = (ix * dims[1] + iy) * dims[2] + iz
-                    if c == own:
-                        continue
-                    low = origin[2] + iz * cell
-                    gz = max(0.0, low - qz, qz - low - cell)
-                    if gx * gx + gy * gy + gz * gz >= best:
-                        continue  # the whole cell is no nearer than the best point
-                    for row in range(cell_start[c], cell_start[c + 1]):
-                        d2 = (
-                            (points[row, 0] - qx) ** 2
-                            + (points[row, 1] - qy) ** 2
-                            + (points[row, 2] - qz) ** 2
-                        )
-                        if d2 < best:
-                            best = d2
-                            best_row = row
-        found[k] = best_row
-    return found
-
-
-class NearestWithin:
-    """Nearest node within a fixed radius, on a uniform grid (compiled).
-
-    Consistent growth asks for the nearest node to every node's image under every
-    transform, several times per symmetry: 16k queries per transform, which cost
-    a k-d tree (SciPy, ``distance_upper_bound``) about 12 ms each; scanning the 27
-    grid cells around a query costs a few times less. Exact: the nearest node
-    strictly within the radius, as the tree's, ``-1`` beyond.
-
-    Parameters
-    ----------
-    points : (n, 3) float
-    radius : float
-        The largest radius of the queries.
-    """
-
-    def __init__(self, points: np.ndarray, radius: float) -> None:
-        points = np.asarray(points, dtype=np.float64)
-        self.radius = float(radius)
-        low, high = points.min(axis=0), points.max(axis=0)
-        cell = max(self.radius, float((high - low).max()) / GRID_CELLS, 1e-12)
-        self.origin = low
-        self.inverse_cell = 1.0 / cell
-        self.dims = np.maximum(np.floor((high - low) * self.inverse_cell).astype(np.int64) + 1, 1)
-        index = np.floor((points - low) * self.inverse_cell).astype(np.int64)
-        index = np.minimum(index, self.dims - 1)
-        flat = (index[:, 0] * self.dims[1] + index[:, 1]) * self.dims[2] + index[:, 2]
-        self.order = np.argsort(flat, kind="stable")
-        self.sorted = np.ascontiguousarray(points[self.order])
-        counts = np.bincount(flat, minlength=int(np.prod(self.dims)))
-        self.cell_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-
-    def query(self, queries: np.ndarray, radius: float | None = None) -> np.ndarray:
-        """``(q,)`` int64: the nearest point's index within ``radius`` (default: the
-        grid's) of each query, ``-1`` for none."""
-        radius = self.radius if radius is None else float(radius)
-        if radius > self.radius:
-            raise ValueError(f"radius {radius} exceeds the grid's {self.radius}")
-        rows = _nearest_within(
-            np.ascontiguousarray(queries, dtype=np.float64), self.sorted, self.cell_start,
-            self.origin, self.inverse_cell, self.dims, radius,
-        )  # fmt: skip
-        return np.where(rows >= 0, self.order[np.maximum(rows, 0)], -1)
 
 
 def _images(nodes: np.ndarray, grid: NearestWithin, transforms: np.ndarray, tolerance: float):

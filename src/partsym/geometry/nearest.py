@@ -1,16 +1,22 @@
-"""Exact nearest points in a small fixed set, on a uniform grid (compiled).
+"""Nearest points in a fixed set, on a uniform grid of cells (compiled).
 
-Local ICP (:func:`partsym.detect.merge.refine_symmetric`) asks, tens of times per
-refinement and hundreds of refinements per shape, for the nearest of ~1000
-points to each of ~1000 queries. A SciPy k-d tree answers in about 0.5 µs per
-query plus its call overhead; scanning the grid cells around a query, ring by
-ring until no unscanned cell can hold a nearer point (and skipping the cells
-whose box is no nearer than the best point so far), answers the same question
-several times faster (``benchmarks/bench_nearest.py``).
+Region growing asks two kinds of nearest-point questions, tens of thousands of
+queries at a time, and a SciPy k-d tree answered both at about 0.5 µs a query
+plus its call overhead (``benchmarks/bench_nearest.py`` measures both against it):
 
+* local ICP (:func:`partsym.detect.merge.refine_symmetric`): the nearest of ~1000
+  points to each of ~1000 queries, tens of times per refinement
+  (:class:`NearestPoints`);
+* consistent growth (:mod:`partsym.detect.grow`): the nearest of a 16k-point
+  cloud within a few spacings of each node's image (:class:`NearestWithin`).
+
+Both sort the points by cell and scan the cells around a query ring by ring
+(Chebyshev distance in cells), skipping a cell whose box is no nearer than the
+best point so far, and stopping once no unscanned cell can hold a nearer point
+(after ring 1 for a bounded search: its cells are at least the radius wide).
 Exact: every query gets a point at the smallest distance (of equally near
-points, the first scanned: ties are resolved differently from a k-d tree's, and
-only ties).
+points, the first scanned), or ``-1`` beyond the bound, as SciPy's
+``distance_upper_bound`` (strictly within).
 """
 
 from __future__ import annotations
@@ -18,16 +24,24 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-#: Mean points per occupied cell that the grid's cell size aims at (points on a
+#: Mean points per occupied cell that :class:`NearestPoints` aims at (points on a
 #: surface fill about n^(2/3) of n^(3/3) cells, so the size follows the area).
 POINTS_PER_CELL = 2.0
-#: Cells per axis, at most.
+#: Cells per axis of :class:`NearestPoints`, at most.
 MAX_CELLS = 32
+#: Cells per axis of :class:`NearestWithin`, at most (cells grow beyond the radius).
+GRID_CELLS = 128
 
 
 @njit(cache=True, nogil=True)
-def _nearest(queries, points, cell_start, origin, cell, dims):  # pragma: no cover - compiled
-    """Row (in ``points``, sorted by cell) of the nearest point to each query."""
+def _nearest(
+    queries, points, cell_start, origin, cell, dims, bound2, last_ring
+):  # pragma: no cover - compiled
+    """Row (in ``points``, sorted by cell) of the nearest point to each query.
+
+    ``bound2``: squared distance a point must be strictly within (``inf``: none);
+    ``last_ring``: the outermost ring scanned. ``-1`` where no point qualifies.
+    """
     n = queries.shape[0]
     found = np.empty(n, np.int64)
     for k in range(n):
@@ -37,11 +51,9 @@ def _nearest(queries, points, cell_start, origin, cell, dims):  # pragma: no cov
         cx = min(max(int(np.floor((qx - origin[0]) / cell)), 0), dims[0] - 1)
         cy = min(max(int(np.floor((qy - origin[1]) / cell)), 0), dims[1] - 1)
         cz = min(max(int(np.floor((qz - origin[2]) / cell)), 0), dims[2] - 1)
-        best = np.inf
+        best = bound2
         best_row = -1
-        ring = 0
-        last = max(dims[0], dims[1], dims[2])
-        while ring <= last:
+        for ring in range(last_ring + 1):
             for ix in range(max(cx - ring, 0), min(cx + ring + 1, dims[0])):
                 edge_x = ix == cx - ring or ix == cx + ring
                 low = origin[0] + ix * cell
@@ -70,13 +82,44 @@ def _nearest(queries, points, cell_start, origin, cell, dims):  # pragma: no cov
             # every point in an unscanned cell is at least ring * cell away
             if best_row >= 0 and best <= (ring * cell) ** 2:
                 break
-            ring += 1
         found[k] = best_row
     return found
 
 
-class NearestPoints:
-    """The nearest of a fixed point set to any query point (exact; compiled grid).
+class _CellGrid:
+    """Points sorted by the cell of a uniform grid (cells of side ``cell``)."""
+
+    def __init__(self, points: np.ndarray, cell: float) -> None:
+        low = points.min(axis=0)
+        self.origin = low
+        self.cell = float(cell)
+        self.dims = np.maximum(np.floor((points.max(axis=0) - low) / cell).astype(np.int64) + 1, 1)
+        index = np.minimum(np.floor((points - low) / cell).astype(np.int64), self.dims - 1)
+        flat = (index[:, 0] * self.dims[1] + index[:, 1]) * self.dims[2] + index[:, 2]
+        self.order = np.argsort(flat, kind="stable")
+        self.sorted = np.ascontiguousarray(points[self.order])
+        counts = np.bincount(flat, minlength=int(np.prod(self.dims)))
+        self.cell_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+
+    def _query(self, queries: np.ndarray, bound2: float, last_ring: int) -> np.ndarray:
+        rows = _nearest(
+            np.ascontiguousarray(queries, dtype=np.float64), self.sorted, self.cell_start,
+            self.origin, self.cell, self.dims, bound2, last_ring,
+        )  # fmt: skip
+        return np.where(rows >= 0, self.order[np.maximum(rows, 0)], -1)
+
+
+def _checked(points: np.ndarray) -> np.ndarray:
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 3 or not len(points):
+        raise ValueError(f"points must have shape (n, 3) with n >= 1, got {points.shape}")
+    if not np.isfinite(points).all():
+        raise ValueError("points must be finite")
+    return points
+
+
+class NearestPoints(_CellGrid):
+    """The nearest of a fixed point set to any query point (exact).
 
     Parameters
     ----------
@@ -85,31 +128,42 @@ class NearestPoints:
     """
 
     def __init__(self, points: np.ndarray) -> None:
-        points = np.asarray(points, dtype=np.float64)
-        if points.ndim != 2 or points.shape[1] != 3 or not len(points):
-            raise ValueError(f"points must have shape (n, 3) with n >= 1, got {points.shape}")
-        if not np.isfinite(points).all():
-            raise ValueError("points must be finite")
-        low, high = points.min(axis=0), points.max(axis=0)
-        extent = high - low
+        points = _checked(points)
+        extent = points.max(axis=0) - points.min(axis=0)
         # cells of a size where a surface of that extent holds POINTS_PER_CELL per cell
         area = 2.0 * (extent[0] * extent[1] + extent[1] * extent[2] + extent[0] * extent[2])
         cell = float(np.sqrt(max(area, 1e-24) * POINTS_PER_CELL / len(points)))
-        cell = max(cell, float(extent.max()) / MAX_CELLS, 1e-12)
-        self.origin = low
-        self.cell = cell
-        self.dims = np.maximum(np.floor(extent / cell).astype(np.int64) + 1, 1)
-        index = np.minimum(np.floor((points - low) / cell).astype(np.int64), self.dims - 1)
-        flat = (index[:, 0] * self.dims[1] + index[:, 1]) * self.dims[2] + index[:, 2]
-        self.order = np.argsort(flat, kind="stable")
-        self.sorted = np.ascontiguousarray(points[self.order])
-        counts = np.bincount(flat, minlength=int(np.prod(self.dims)))
-        self.cell_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        super().__init__(points, max(cell, float(extent.max()) / MAX_CELLS, 1e-12))
 
     def query(self, queries: np.ndarray) -> np.ndarray:
         """``(q,)`` int64: index (into the points given) of the nearest point to each query."""
-        rows = _nearest(
-            np.ascontiguousarray(queries, dtype=np.float64), self.sorted, self.cell_start,
-            self.origin, self.cell, self.dims,
-        )  # fmt: skip
-        return self.order[rows]
+        return self._query(queries, np.inf, int(self.dims.max()))
+
+
+class NearestWithin(_CellGrid):
+    """The nearest point within a fixed radius (exact; ``-1`` beyond it).
+
+    Consistent growth asks for the nearest node to every node's image under every
+    transform, several times per symmetry: 16k queries per transform.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    radius : float
+        The largest radius of the queries.
+    """
+
+    def __init__(self, points: np.ndarray, radius: float) -> None:
+        points = _checked(points)
+        self.radius = float(radius)
+        extent = float((points.max(axis=0) - points.min(axis=0)).max())
+        super().__init__(points, max(self.radius, extent / GRID_CELLS, 1e-12))
+
+    def query(self, queries: np.ndarray, radius: float | None = None) -> np.ndarray:
+        """``(q,)`` int64: the nearest point's index within ``radius`` (default: the
+        grid's) of each query, ``-1`` for none."""
+        radius = self.radius if radius is None else float(radius)
+        if radius > self.radius:
+            raise ValueError(f"radius {radius} exceeds the grid's {self.radius}")
+        # cells are at least the radius wide: rings 0 and 1 hold every point within it
+        return self._query(queries, radius * radius, 1)
