@@ -1,4 +1,4 @@
-"""Nearest-point queries of region growing: the compiled grids against SciPy's k-d tree.
+"""Kernels of region growing: the compiled grids against SciPy's k-d tree, and the fit.
 
 Two query kinds dominate :mod:`partsym.detect.grow` once verification is done:
 
@@ -12,7 +12,12 @@ Two query kinds dominate :mod:`partsym.detect.grow` once verification is done:
 Both on a sphere's surface sample (queries: the points moved by a third of a
 spacing), one thread, best of ``--repeat`` runs; the answers are checked equal
 (distances for the exact grid, indices for the bounded one) before timing. The
-printed ratio is tree time over grid time, measured in the same run.
+printed ratio is baseline time over ours (tree over grid), measured in the same run.
+
+A third row times :func:`partsym.detect.merge.fit_similarity` (2048 point pairs,
+the size of one symmetric-ICP iteration: compiled one-pass moments) against the
+two-pass NumPy Umeyama fit it replaced (:func:`numpy_fit`), after checking that
+both give the same map within 1e-9.
 
 Usage::
 
@@ -41,6 +46,23 @@ def _best(function, repeat: int) -> float:
         function()
         times.append(time.perf_counter() - started)
     return min(times)
+
+
+def numpy_fit(source: np.ndarray, target: np.ndarray, reflection: bool, scale) -> np.ndarray:
+    """The NumPy Umeyama fit (centred copies, ``b.T @ a``), the baseline of the third row."""
+    mu_s, mu_t = source.mean(axis=0), target.mean(axis=0)
+    a, b = source - mu_s, target - mu_t
+    u, sigma, vt = np.linalg.svd(b.T @ a / len(a))
+    signs = np.ones(3)
+    if (np.linalg.det(u @ vt) < 0) != reflection:
+        signs[2] = -1.0
+    rotation = u @ np.diag(signs) @ vt
+    if scale is None:
+        scale = float(np.sum(sigma * signs) / np.mean(np.sum(a * a, axis=1)))
+    m = np.eye(4)
+    m[:3, :3] = scale * rotation
+    m[:3, 3] = mu_t - scale * rotation @ mu_s
+    return m
 
 
 def main() -> None:
@@ -77,7 +99,21 @@ def main() -> None:
         _best(lambda: within.query(queries), args.repeat),
     ))  # fmt: skip
 
-    print(f"{'query':44s} {'k-d tree ms':>12s} {'grid ms':>9s} {'ratio':>6s}")
+    from partsym.detect.merge import fit_similarity
+
+    source = rng.normal(size=(2048, 3))
+    turn, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    turn *= np.sign(np.linalg.det(turn))
+    target = source @ turn.T + 0.3 + rng.normal(scale=0.01, size=source.shape)
+    assert np.allclose(fit_similarity(source, target, False, None),
+                       numpy_fit(source, target, False, None), atol=1e-9)  # fmt: skip
+    rows.append((
+        "fit_similarity: 2048 pairs (NumPy / compiled)",
+        _best(lambda: numpy_fit(source, target, False, 1.0), args.repeat),
+        _best(lambda: fit_similarity(source, target, False, 1.0), args.repeat),
+    ))  # fmt: skip
+
+    print(f"{'kernel':44s} {'baseline ms':>12s} {'ours ms':>9s} {'ratio':>6s}")
     for name, tree_s, grid_s in rows:
         print(f"{name:44s} {1e3 * tree_s:12.3f} {1e3 * grid_s:9.3f} {tree_s / grid_s:6.2f}")
 

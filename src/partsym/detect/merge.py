@@ -559,8 +559,8 @@ def _pair_moments(source, target):  # pragma: no cover - compiled
     """Means, cross-covariance ``E[(t - mu_t)(s - mu_s)^T]`` and ``E|s - mu_s|^2`` of pairs.
 
     One compiled pass: local ICP fits thousands of times per shape, and the
-    NumPy version, with its temporaries, took three times as long (0.19 against
-    0.06 ms for 2048 pairs). The moments are
+    NumPy version, with its temporaries, took about two and a half times as long
+    (``benchmarks/bench_nearest.py``, its last row). The moments are
     taken about the first source point (coordinates are in the unit ball; this
     keeps the cancellation of the one-pass formula far below the fit's noise).
     """

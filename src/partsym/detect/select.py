@@ -60,7 +60,7 @@ SAME_COPIES_IOU = 0.5
 #: A finer symmetry whose copies cut across the kept ones does not take their place
 #: when the share of crease edges on the kept boundaries exceeds its own by more than
 #: this: a cube's faces (0.63) against its edge cells (0.04); on a gear every
-#: description's boundaries lie on creases alike (0.04-0.07), which decides nothing.
+#: description's boundaries lie on creases alike (0.04-0.09), which decides nothing.
 CREASE_GAP = 0.25
 #: Neighbours per point for region boundaries.
 BOUNDARY_NEIGHBOURS = 8
