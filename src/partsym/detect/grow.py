@@ -68,7 +68,7 @@ from partsym.detect.merge import (
 )
 from partsym.errors import InputError
 from partsym.geometry.geodesic import GeodesicSolver
-from partsym.geometry.nearest import NearestWithin
+from partsym.geometry.nearest import NearestWithin, nearest_within_one
 from partsym.icp.align import icp_distance, prepare
 
 #: The ways to grow: ``"consistent"`` (ours, the config default) grows region 0
@@ -185,12 +185,52 @@ def growth_field(solver: GeodesicSolver, regions: list[np.ndarray]) -> GrowthFie
     return GrowthField(distance, owner, float(finite.max()) if len(finite) else 0.0)
 
 
-def _images(nodes: np.ndarray, grid: NearestWithin, transforms: np.ndarray, tolerance: float):
-    """(R-1, n) int64: nearest node to each node's image under ``transforms[1:]``, -1 off the surface."""
-    images = np.full((len(transforms) - 1, len(nodes)), -1, dtype=np.int64)
-    for j in range(1, len(transforms)):
-        images[j - 1] = grid.query(apply_affine(transforms[j], nodes), tolerance)
-    return images
+#: An image not looked up yet (:class:`_Images`).
+_UNKNOWN = -2
+
+
+class _Images:
+    """Nearest node to each node's image under ``transforms[1:]``, looked up when first needed.
+
+    Claiming asks for the images of the nodes next to region 0 only, about a
+    ``1/R`` share of them, so looking every node up (``R - 1`` queries each) did
+    several times the work needed. ``values`` is ``(R - 1, n)``: a node, ``-1``
+    off the surface (none within ``tolerance``), ``_UNKNOWN`` not looked up.
+    """
+
+    def __init__(self, nodes: np.ndarray, grid: NearestWithin, transforms: np.ndarray, tolerance: float):
+        self.nodes = nodes
+        self.grid = grid.kernel_args(tolerance)
+        self.transforms = np.ascontiguousarray(transforms[:, :3, :], dtype=np.float64)
+        self.values = np.full((len(transforms) - 1, len(nodes)), _UNKNOWN, dtype=np.int64)
+
+    def of(self, which: np.ndarray) -> np.ndarray:
+        """``(R - 1, len(which))``: the images of nodes ``which``."""
+        which = np.asarray(which, dtype=np.int64)
+        _look_up(which, self.nodes, self.transforms, self.values, self.grid)
+        return self.values[:, which]
+
+
+@njit(cache=True, nogil=True)
+def _image(k, node, nodes, transforms, values, grid):  # pragma: no cover - compiled
+    """``values[k, node]``, looked up first if unknown (``transforms[k + 1]``'s image)."""
+    if values[k, node] == _UNKNOWN:
+        m = transforms[k + 1]
+        x, y, z = nodes[node, 0], nodes[node, 1], nodes[node, 2]
+        values[k, node] = nearest_within_one(
+            m[0, 0] * x + m[0, 1] * y + m[0, 2] * z + m[0, 3],
+            m[1, 0] * x + m[1, 1] * y + m[1, 2] * z + m[1, 3],
+            m[2, 0] * x + m[2, 1] * y + m[2, 2] * z + m[2, 3],
+            grid,
+        )
+    return values[k, node]
+
+
+@njit(cache=True, nogil=True)
+def _look_up(which, nodes, transforms, values, grid):  # pragma: no cover - compiled
+    for node in which:
+        for k in range(values.shape[0]):
+            _image(k, node, nodes, transforms, values, grid)
 
 
 @njit(cache=True, nogil=True)
@@ -198,15 +238,19 @@ def _claim(
     indptr: np.ndarray,
     indices: np.ndarray,
     order: np.ndarray,
-    images: np.ndarray,
     label: np.ndarray,
+    nodes: np.ndarray,
+    transforms: np.ndarray,
+    values: np.ndarray,
+    grid: tuple,
 ) -> np.ndarray:  # pragma: no cover - compiled
     """One pass of claiming (see :func:`consistent_points`); returns the node labels.
 
-    ``images`` is ``(R - 1, n)``, ``-1`` off the surface; compiled, since a pass
-    visits every node and several passes run per symmetry.
+    ``nodes``, ``transforms``, ``values`` and ``grid`` are an :class:`_Images`'
+    (``values`` filled in as images are needed); compiled, since a pass visits
+    every node and several passes run per symmetry.
     """
-    n_copies = images.shape[0]
+    n_copies = values.shape[0]
     claimed = label.copy()
     for node in order:
         if claimed[node] != -1:
@@ -220,14 +264,14 @@ def _claim(
             continue
         ok = True
         for k in range(n_copies):
-            target = images[k, node]
+            target = _image(k, node, nodes, transforms, values, grid)
             # an image off the surface, on the point itself, inside another region,
             # or two copies landing on one point
             if target < 0 or target == node or (claimed[target] != -1 and claimed[target] != k + 1):
                 ok = False
                 break
             for other in range(k):
-                if images[other, node] == target:
+                if values[other, node] == target:
                     ok = False
                     break
             if not ok:
@@ -236,8 +280,15 @@ def _claim(
             continue
         claimed[node] = 0
         for k in range(n_copies):
-            claimed[images[k, node]] = k + 1
+            claimed[values[k, node]] = k + 1
     return claimed
+
+
+def _claim_with(graph, order: np.ndarray, label: np.ndarray, images: _Images) -> np.ndarray:
+    return _claim(
+        graph.indptr, graph.indices, order, label,
+        images.nodes, images.transforms, images.values, images.grid,
+    )  # fmt: skip
 
 
 def consistent_points(
@@ -309,15 +360,17 @@ def consistent_points(
     fill_radius = FILL_SPACINGS * spacing
     grid = NearestWithin(nodes, max(tolerance, fill_radius))
     graph = solver.graph.maximum(solver.graph.T).tocsr()
-    order = _claim_order(solver, graph, seed_label, normals)
+    creases = _crease_edges(solver, graph, normals)
+    order = _claim_order(graph, seed_label, creases)
     for round_ in range(refine_rounds + 1):
-        images = _images(nodes, grid, transforms, tolerance)
-        label = _claim(graph.indptr, graph.indices, order, images, seed_label)
+        images = _Images(nodes, grid, transforms, tolerance)
+        label = _claim_with(graph, order, seed_label, images)
         if round_ == refine_rounds:
             break
         base = np.flatnonzero(label == 0)
+        base_images = images.of(base)
         for j in range(1, n_regions):
-            image = images[j - 1, base]
+            image = base_images[j - 1]
             matched = image >= 0
             matched[matched] = label[image[matched]] == j
             pairs = base[matched]
@@ -330,40 +383,51 @@ def consistent_points(
             # pairs would shrink a free scale estimate
             fixed = 1.0 if abs(scale - 1.0) < SCALE_TOL else scale
             transforms[j] = fit_similarity(
-                nodes[pairs], nodes[images[j - 1, pairs]], determinant < 0, fixed
+                nodes[pairs], nodes[image[matched]], determinant < 0, fixed
             )
-    claim = _CentreClaim(solver, graph, nodes, grid, tolerance, seed_label, normals, fill_radius)
+    claim = _CentreClaim(graph, nodes, grid, tolerance, seed_label, creases, fill_radius)
     from_centre = claim(transforms)
     label = from_centre if from_centre is not None else _fill(nodes, grid, label, transforms, fill_radius)
     label, transforms = _pin_by_partition(graph, nodes, claim, label, transforms)
     return label[solver.inverse], transforms
 
 
-def _claim_order(
-    solver: GeodesicSolver, graph, seed_label: np.ndarray, normals: np.ndarray | None
-) -> np.ndarray:
+def _crease_edges(solver: GeodesicSolver, graph, normals: np.ndarray | None) -> np.ndarray | None:
+    """``(nnz,)`` bool: the edges of ``graph`` (CSR order) across a crease, None without normals.
+
+    A crease: the normals at the two ends turn by more than :data:`CREASE_ANGLE`
+    (their sign not used).
+    """
+    if normals is None:
+        return None
+    node_normals = np.zeros((solver.n_distinct, 3))
+    node_normals[solver.inverse] = np.asarray(normals, dtype=np.float64)
+    rows = np.repeat(np.arange(graph.shape[0]), np.diff(graph.indptr))
+    cosine = np.abs(np.sum(node_normals[rows] * node_normals[graph.indices], axis=1))
+    return cosine < np.cos(CREASE_ANGLE)
+
+
+def _claim_order(graph, seed_label: np.ndarray, creases: np.ndarray | None) -> np.ndarray:
     """Free nodes in the order region 0 reaches them: graph distance, creases crossed last.
 
-    Without normals, plain graph distance from region 0. With them, every edge
-    across a crease (normals turning by more than :data:`CREASE_ANGLE`) costs
-    ten times the largest plain distance more, so nodes sort by the number of
-    creases on the way, then by distance. Plain distance lets an off-centre
-    seed cross the near edge of its face first, and its images carry that strip
-    onto the next faces before their own copies get there: the copies still
-    tile a cube, but not by faces.
+    ``graph`` is symmetric (CSR), ``creases`` its crease edges
+    (:func:`_crease_edges`). Without creases, plain graph distance from region
+    0. With them, every edge across a crease costs ten times the largest plain
+    distance more, so nodes sort by the number of creases on the way, then by
+    distance. Plain distance lets an off-centre seed cross the near edge of its
+    face first, and its images carry that strip onto the next faces before
+    their own copies get there: the copies still tile a cube, but not by faces.
     """
     sources = np.flatnonzero(seed_label == 0)
-    distance = dijkstra(graph, directed=False, indices=sources, min_only=True)
-    if normals is not None:
-        node_normals = np.zeros((solver.n_distinct, 3))
-        node_normals[solver.inverse] = np.asarray(normals, dtype=np.float64)
-        edges = graph.tocoo()
-        cosine = np.abs(np.sum(node_normals[edges.row] * node_normals[edges.col], axis=1))
+    # directed over a symmetric graph: the undirected distances, without the
+    # transpose that directed=False builds
+    distance = dijkstra(graph, directed=True, indices=sources, min_only=True)
+    if creases is not None:
         finite = distance[np.isfinite(distance)]
         penalty = 10.0 * float(finite.max()) if len(finite) else 0.0
-        weight = edges.data + np.where(cosine < np.cos(CREASE_ANGLE), penalty, 0.0)
-        penalised = type(graph)((weight, (edges.row, edges.col)), shape=graph.shape)
-        distance = dijkstra(penalised, directed=False, indices=sources, min_only=True)
+        weight = graph.data + np.where(creases, penalty, 0.0)
+        penalised = type(graph)((weight, graph.indices, graph.indptr), shape=graph.shape)
+        distance = dijkstra(penalised, directed=True, indices=sources, min_only=True)
     order = np.argsort(distance, kind="stable")
     return order[np.isfinite(distance[order]) & (seed_label[order] == -1)]
 
@@ -495,7 +559,7 @@ class _CentreClaim:
     are not distinct points on the shape.
     """
 
-    def __init__(self, solver, graph, nodes, grid, tolerance, seed_label, normals, fill_radius):
+    def __init__(self, graph, nodes, grid, tolerance, seed_label, creases, fill_radius):
         seed = np.flatnonzero(seed_label == 0)
         self.centre = int(
             seed[np.argmin(np.linalg.norm(nodes[seed] - nodes[seed].mean(axis=0), axis=1))]
@@ -505,18 +569,18 @@ class _CentreClaim:
         start = np.full(len(nodes), -1, dtype=np.int64)
         start[self.centre] = 0
         # the order from the centre does not depend on the transforms
-        self.order = _claim_order(solver, graph, start, normals)
+        self.order = _claim_order(graph, start, creases)
 
     def __call__(self, transforms: np.ndarray) -> np.ndarray | None:
-        images = _images(self.nodes, self.grid, transforms, self.tolerance)
-        targets = images[:, self.centre]
+        images = _Images(self.nodes, self.grid, transforms, self.tolerance)
+        targets = images.of([self.centre])[:, 0]
         if (targets < 0).any() or len({*targets.tolist(), self.centre}) < len(transforms):
             return None
         start = np.full(len(self.nodes), -1, dtype=np.int64)
         start[self.centre] = 0
         start[targets] = np.arange(1, len(transforms))
         order = self.order[start[self.order] == -1]
-        label = _claim(self.graph.indptr, self.graph.indices, order, images, start)
+        label = _claim_with(self.graph, order, start, images)
         return _fill(self.nodes, self.grid, label, transforms, self.fill_radius)
 
 

@@ -33,57 +33,75 @@ MAX_CELLS = 32
 GRID_CELLS = 128
 
 
-@njit(cache=True, nogil=True)
-def _nearest(
-    queries, points, cell_start, origin, cell, dims, bound2, last_ring
+@njit(cache=True, nogil=True, inline="always")
+def _nearest_one(
+    qx, qy, qz, points, cell_start, origin, cell, dims, bound2, last_ring
 ):  # pragma: no cover - compiled
-    """Row (in ``points``, sorted by cell) of the nearest point to each query.
+    """Row (in ``points``, sorted by cell) of the point nearest to ``(qx, qy, qz)``.
 
     ``bound2``: squared distance a point must be strictly within (``inf``: none);
     ``last_ring``: the outermost ring scanned. ``-1`` where no point qualifies.
     """
-    n = queries.shape[0]
-    found = np.empty(n, np.int64)
-    for k in range(n):
-        qx, qy, qz = queries[k, 0], queries[k, 1], queries[k, 2]
-        # the query's cell, clamped to the grid: a query outside it is only farther
-        # from every cell beyond the clamped one, so the ring bound below holds
-        cx = min(max(int(np.floor((qx - origin[0]) / cell)), 0), dims[0] - 1)
-        cy = min(max(int(np.floor((qy - origin[1]) / cell)), 0), dims[1] - 1)
-        cz = min(max(int(np.floor((qz - origin[2]) / cell)), 0), dims[2] - 1)
-        best = bound2
-        best_row = -1
-        for ring in range(last_ring + 1):
-            for ix in range(max(cx - ring, 0), min(cx + ring + 1, dims[0])):
-                edge_x = ix == cx - ring or ix == cx + ring
-                low = origin[0] + ix * cell
-                gx = max(0.0, low - qx, qx - low - cell)
-                for iy in range(max(cy - ring, 0), min(cy + ring + 1, dims[1])):
-                    edge_y = edge_x or iy == cy - ring or iy == cy + ring
-                    low = origin[1] + iy * cell
-                    gy = max(0.0, low - qy, qy - low - cell)
-                    for iz in range(max(cz - ring, 0), min(cz + ring + 1, dims[2])):
-                        if not (edge_y or iz == cz - ring or iz == cz + ring):
-                            continue  # inside the shell: scanned in an earlier ring
-                        low = origin[2] + iz * cell
-                        gz = max(0.0, low - qz, qz - low - cell)
-                        if gx * gx + gy * gy + gz * gz >= best:
-                            continue  # the whole cell is no nearer than the best point
-                        c = (ix * dims[1] + iy) * dims[2] + iz
-                        for row in range(cell_start[c], cell_start[c + 1]):
-                            d2 = (
-                                (points[row, 0] - qx) ** 2
-                                + (points[row, 1] - qy) ** 2
-                                + (points[row, 2] - qz) ** 2
-                            )
-                            if d2 < best:
-                                best = d2
-                                best_row = row
-            # every point in an unscanned cell is at least ring * cell away
-            if best_row >= 0 and best <= (ring * cell) ** 2:
-                break
-        found[k] = best_row
+    # the query's cell, clamped to the grid: a query outside it is only farther
+    # from every cell beyond the clamped one, so the ring bound below holds
+    cx = min(max(int(np.floor((qx - origin[0]) / cell)), 0), dims[0] - 1)
+    cy = min(max(int(np.floor((qy - origin[1]) / cell)), 0), dims[1] - 1)
+    cz = min(max(int(np.floor((qz - origin[2]) / cell)), 0), dims[2] - 1)
+    best = bound2
+    best_row = -1
+    for ring in range(last_ring + 1):
+        for ix in range(max(cx - ring, 0), min(cx + ring + 1, dims[0])):
+            edge_x = ix == cx - ring or ix == cx + ring
+            low = origin[0] + ix * cell
+            gx = max(0.0, low - qx, qx - low - cell)
+            for iy in range(max(cy - ring, 0), min(cy + ring + 1, dims[1])):
+                edge_y = edge_x or iy == cy - ring or iy == cy + ring
+                low = origin[1] + iy * cell
+                gy = max(0.0, low - qy, qy - low - cell)
+                for iz in range(max(cz - ring, 0), min(cz + ring + 1, dims[2])):
+                    if not (edge_y or iz == cz - ring or iz == cz + ring):
+                        continue  # inside the shell: scanned in an earlier ring
+                    low = origin[2] + iz * cell
+                    gz = max(0.0, low - qz, qz - low - cell)
+                    if gx * gx + gy * gy + gz * gz >= best:
+                        continue  # the whole cell is no nearer than the best point
+                    c = (ix * dims[1] + iy) * dims[2] + iz
+                    for row in range(cell_start[c], cell_start[c + 1]):
+                        d2 = (
+                            (points[row, 0] - qx) ** 2
+                            + (points[row, 1] - qy) ** 2
+                            + (points[row, 2] - qz) ** 2
+                        )
+                        if d2 < best:
+                            best = d2
+                            best_row = row
+        # every point in an unscanned cell is at least ring * cell away
+        if best_row >= 0 and best <= (ring * cell) ** 2:
+            break
+    return best_row
+
+
+@njit(cache=True, nogil=True)
+def _nearest(
+    queries, points, cell_start, origin, cell, dims, bound2, last_ring
+):  # pragma: no cover - compiled
+    """:func:`_nearest_one` of every query row."""
+    found = np.empty(queries.shape[0], np.int64)
+    for k in range(queries.shape[0]):
+        found[k] = _nearest_one(
+            queries[k, 0], queries[k, 1], queries[k, 2],
+            points, cell_start, origin, cell, dims, bound2, last_ring,
+        )  # fmt: skip
     return found
+
+
+@njit(cache=True, nogil=True)
+def nearest_within_one(qx, qy, qz, grid) -> int:  # pragma: no cover - compiled
+    """In compiled code: :meth:`NearestWithin.query` of one point, ``grid`` being
+    :meth:`NearestWithin.kernel_args`."""
+    points, cell_start, origin, cell, dims, order, bound2 = grid
+    row = _nearest_one(qx, qy, qz, points, cell_start, origin, cell, dims, bound2, 1)
+    return order[row] if row >= 0 else -1
 
 
 class _CellGrid:
@@ -167,3 +185,13 @@ class NearestWithin(_CellGrid):
             raise ValueError(f"radius {radius} exceeds the grid's {self.radius}")
         # cells are at least the radius wide: rings 0 and 1 hold every point within it
         return self._query(queries, radius * radius, 1)
+
+    def kernel_args(self, radius: float | None = None) -> tuple:
+        """The grid as one tuple for :func:`nearest_within_one` (compiled callers)."""
+        radius = self.radius if radius is None else float(radius)
+        if radius > self.radius:
+            raise ValueError(f"radius {radius} exceeds the grid's {self.radius}")
+        return (
+            self.sorted, self.cell_start, np.asarray(self.origin, dtype=np.float64),
+            self.cell, self.dims, self.order, radius * radius,
+        )  # fmt: skip
