@@ -52,6 +52,9 @@ def main() -> None:
         lambda: fpsample.fps_sampling(points, args.samples, start_idx=start), args.repeats
     )
     t_partsym, ours = best_time(lambda: farthest_point_sampling(points, args.samples), args.repeats)
+    t_explicit, explicit = best_time(
+        lambda: farthest_point_sampling(points, args.samples, start=start), args.repeats
+    )
     # The bucket variant picks its own start; the reference from that start must match.
     ref_same_start = farthest_point_sampling_reference(points, args.samples, start=int(ours[0]))
     print(f"FPS of {args.samples} from {args.points} points (best of {args.repeats})")
@@ -60,6 +63,31 @@ def main() -> None:
           f"identical to baseline: {bool(np.array_equal(ref, exact))}")
     print(f"  partsym default (fpsample bucket)     {t_partsym * 1e3:9.1f} ms   ratio {t_numpy / t_partsym:6.1f}x   "
           f"identical to baseline from its start: {bool(np.array_equal(ref_same_start, ours))}")
+    print(f"  partsym explicit start (compiled)     {t_explicit * 1e3:9.1f} ms   ratio {t_numpy / t_explicit:6.1f}x   "
+          f"identical to baseline: {bool(np.array_equal(ref, explicit))}   "
+          f"fpsample.fps_sampling / compiled {t_exact / t_explicit:5.2f}")
+    regions(args.repeats)
+
+
+def regions(repeats: int) -> None:
+    """Explicit-start FPS of 512 from region-sized clouds (ICP's samples in detection)."""
+    mesh = trimesh.creation.box()
+    print("FPS of 512 from a region (explicit start; best of", repeats, "over 20 clouds)")
+    for n in (1024, 2048, 4096):
+        clouds = [trimesh.sample.sample_surface(mesh, n, seed=s)[0].astype(np.float32) for s in range(20)]
+        starts = [default_start(c) for c in clouds]
+        t_lib, lib = best_time(
+            lambda: [fpsample.fps_sampling(c, 512, start_idx=s) for c, s in zip(clouds, starts)], repeats
+        )
+        t_ours, ours = best_time(
+            lambda: [farthest_point_sampling(c, 512, start=s) for c, s in zip(clouds, starts)], repeats
+        )
+        refs = [farthest_point_sampling_reference(c, 512, start=s) for c, s in zip(clouds, starts)]
+        same_lib = sum(np.array_equal(a, r) for a, r in zip(lib, refs))
+        same_ours = sum(np.array_equal(a, r) for a, r in zip(ours, refs))
+        print(f"  {n:5d} points: fpsample {t_lib / 20 * 1e3:6.2f} ms, compiled {t_ours / 20 * 1e3:6.2f} ms, "
+              f"ratio {t_lib / t_ours:5.2f}; identical to the reference: fpsample {same_lib}/20, "
+              f"compiled {same_ours}/20")
 
 
 if __name__ == "__main__":

@@ -8,9 +8,32 @@ geometry).
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from partsym.errors import InputError
+
+
+def import_in_background() -> threading.Thread:
+    """Start importing scikit-learn's HDBSCAN in a thread; join it before clustering.
+
+    The import takes about a second of one core (scikit-learn pulls in SciPy's
+    statistics and pandas), which on a small mesh was a tenth of detection; the
+    embedding stage before clustering leaves a core free for it. Join the thread
+    before forking workers: a fork while another thread holds an import lock
+    leaves the child waiting on it.
+    """
+    thread = threading.Thread(target=_import_hdbscan, name="import-hdbscan", daemon=True)
+    thread.start()
+    return thread
+
+
+def _import_hdbscan() -> None:
+    try:
+        from sklearn.cluster import HDBSCAN  # noqa: F401
+    except ImportError:  # reported where clustering imports it
+        pass
 
 
 def cosine_distance_matrix(features: np.ndarray) -> np.ndarray:

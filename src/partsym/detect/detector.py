@@ -55,7 +55,7 @@ from partsym.errors import InputError
 from partsym.geometry.cloud import Cloud, sample_shape
 from partsym.geometry.geodesic import GeodesicSolver
 from partsym.geometry.patches import WORKER_STATE, PatchSet, compute_patches, run_tasks
-from partsym.icp.align import Alignment
+from partsym.icp.align import Alignment, remember_samples, sample_mark, samples_since
 
 log = logging.getLogger(__name__)
 
@@ -234,7 +234,11 @@ def find_symmetries(
         # by the GIL), and a false one stops at its first failing pair; results in
         # hypothesis order, so n_jobs changes nothing
         state = {"points": points, "hypotheses": hypotheses, "params": params}
-        outcomes = run_tasks(_verify_task, range(len(hypotheses)), n_jobs, state)
+        outcomes = []
+        for outcome, samples in run_tasks(_verify_task, range(len(hypotheses)), n_jobs, state):
+            # the regions' samples, for merging and orbit completion (forked later)
+            remember_samples(samples)
+            outcomes.append(outcome)
         for hypothesis, outcome in zip(hypotheses, outcomes, strict=True):
             bar.update(1)
             if outcome.accepted:
@@ -312,9 +316,11 @@ def find_symmetries(
 
 
 def _verify_task(index: int):
-    """:func:`verify_regions` of hypothesis ``index`` (a :func:`run_tasks` worker)."""
+    """:func:`verify_regions` of hypothesis ``index`` (a :func:`run_tasks` worker),
+    and the farthest-point samples it made (:func:`~partsym.icp.align.samples_since`)."""
     params = WORKER_STATE["params"]
-    return verify_regions(
+    mark = sample_mark()
+    outcome = verify_regions(
         WORKER_STATE["points"],
         WORKER_STATE["hypotheses"][index].regions,
         delta_sim=float(params["delta_sim"]),
@@ -323,6 +329,7 @@ def _verify_task(index: int):
         n_jobs=1,
         compose_pairs=bool(params["compose_pairs"]),
     )
+    return outcome, samples_since(mark)
 
 
 def drop_covered_groups(
@@ -509,15 +516,21 @@ def detect(
     solver = GeodesicSolver(cloud.points)
     patches = compute_patches(cloud.points, cloud.centres, sizes, solver=solver, n_jobs=n_jobs)
     lap("patches", f"sizes {list(sizes)}")
+    from partsym.detect.cluster import cluster_embeddings, import_in_background
+
+    # no workers fork between here and the join
+    importing = import_in_background()
     n_rows = len(cloud.centres) * len(sizes)
     bar = _progress_bar(n_rows, "embed", progress)
-    features = embed_patches(
-        cloud.points, patches, embedder, batch_size=int(params["batch_size"]), progress=bar.update
-    )
+    try:
+        features = embed_patches(
+            cloud.points, patches, embedder, batch_size=int(params["batch_size"]),
+            progress=bar.update,
+        )  # fmt: skip
+    finally:
+        importing.join()
     bar.close()
     lap("embed", f"{n_rows} patches with {embedder.name}")
-    from partsym.detect.cluster import cluster_embeddings
-
     labels = cluster_embeddings(features, **params["hdbscan"])
     lap("cluster", f"{int(labels.max()) + 1} clusters")
     symmetries, counts = find_symmetries(

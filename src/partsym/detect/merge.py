@@ -357,7 +357,10 @@ def _points_near(tree: cKDTree, carried: np.ndarray, radius: float) -> np.ndarra
     gap, near = tree.query(carried, k=TAKEN_NEIGHBOURS, distance_upper_bound=radius)
     if np.count_nonzero(np.isfinite(gap[:, 0])) < ON_CLOUD_SHARE * len(carried):
         return None
-    return np.unique(near[np.isfinite(gap)]).astype(np.int64)
+    # sorted and distinct by a mask over the cloud: cheaper than np.unique's sort
+    taken = np.zeros(tree.n, dtype=bool)
+    taken[near[np.isfinite(gap)]] = True
+    return np.flatnonzero(taken)
 
 
 #: Rounds of composing a symmetry's transforms in search of the copies it lacks
@@ -420,6 +423,7 @@ def complete_orbits(
     state = {
         "points": points,
         "tree": tree,
+        "nearest": NearestPoints(points),
         "radius": TRANSFER_SPACINGS * spacing,
         "symmetries": list(symmetries),
         "delta_sim": delta_sim,
@@ -434,7 +438,7 @@ def _complete_orbit_task(index: int):
     """:func:`_complete_orbit` of symmetry ``index`` (a ``run_tasks`` worker)."""
     state = WORKER_STATE
     return _complete_orbit(
-        state["points"], state["tree"], state["radius"], state["symmetries"][index],
+        state["points"], state["tree"], state["nearest"], state["radius"], state["symmetries"][index],
         state["delta_sim"], state["max_regions"],
     )  # fmt: skip
 
@@ -447,24 +451,25 @@ ORBIT_REFINE_ITERATIONS = 10
 ORBIT_REFINE_POINTS = 256
 
 
-def _refine_on_cloud(points, tree, base, m):
+def _refine_on_cloud(points, nearest: NearestPoints, base, m):
     """Point-to-point ICP of ``base`` mapped by ``m`` against the whole cloud (scale kept).
 
     On an even stride of at most :data:`ORBIT_REFINE_POINTS` points of ``base``:
     twelve parameters need far fewer, and the whole region cost most of the
-    orbit completion on large copies.
+    orbit completion on large copies. ``nearest`` is the cloud's (the compiled
+    grid answers as the k-d tree did, about three times faster).
     """
     base = base[:: max(1, -(-len(base) // ORBIT_REFINE_POINTS))]
     linear = m[:3, :3]
     determinant = float(np.linalg.det(linear))
     scale = float(np.cbrt(abs(determinant)))
     for _ in range(ORBIT_REFINE_ITERATIONS):
-        _, index = tree.query(apply_affine(m, base))
+        index = nearest.query(apply_affine(m, base))
         m = fit_similarity(base, points[index], determinant < 0, scale)
     return m
 
 
-def _complete_orbit(points, tree, radius, symmetry, delta_sim, max_regions):
+def _complete_orbit(points, tree, nearest, radius, symmetry, delta_sim, max_regions):
     """One symmetry of :func:`complete_orbits` (the same object when nothing is added)."""
     regions = list(symmetry.regions)
     alignments = list(symmetry.alignments)
@@ -489,7 +494,7 @@ def _complete_orbit(points, tree, radius, symmetry, delta_sim, max_regions):
                 if np.linalg.norm(np.asarray(centres) - centre, axis=1).min() < 0.5 * shape.radius:
                     continue  # an existing copy
                 # two seed alignments' errors add up: refine on the cloud before judging
-                m = _refine_on_cloud(points, tree, base, m)
+                m = _refine_on_cloud(points, nearest, base, m)
                 # off the shape: judged on the refinement's stride first (cheap), then all
                 sample = apply_affine(m, base[:: max(1, -(-len(base) // ORBIT_REFINE_POINTS))])
                 if not _on_cloud(tree, sample, radius):

@@ -8,14 +8,17 @@ Farthest point sampling uses :mod:`fpsample`, chosen by ``benchmarks/bench_fps.p
 its bucket (QuickFPS) variant returns exactly the textbook FPS sequence, tens of
 times faster than a NumPy loop. In fpsample 1.0.2 that variant reads its
 ``start_idx`` in an internal order, so with no explicit start partsym lets it pick
-its own (deterministic) first point; with an explicit start it uses fpsample's
-plain exact loop. See ``docs/decisions.md``.
+its own (deterministic) first point. With an explicit start (every ICP sample of
+a region) a compiled loop of our own runs, the textbook loop to the index:
+fpsample's plain exact loop took 2.4 times as long on regions of 1-4k points
+(``bench_fps.py`` prints both). See ``docs/decisions.md``.
 """
 
 from __future__ import annotations
 
 import fpsample
 import numpy as np
+from numba import njit
 
 
 def _as_points(points: np.ndarray) -> np.ndarray:
@@ -82,9 +85,32 @@ def farthest_point_sampling(
         raise ValueError(f"start index {start} out of range for {n} points")
     if n_samples == 1:
         return np.array([start], dtype=np.int64)
-    return np.asarray(
-        fpsample.fps_sampling(contiguous, n_samples, start_idx=int(start)), dtype=np.int64
-    )
+    return _farthest_from(contiguous, int(n_samples), int(start))
+
+
+@njit(cache=True, nogil=True)
+def _farthest_from(points: np.ndarray, n_samples: int, start: int) -> np.ndarray:  # pragma: no cover - compiled
+    """The textbook loop of :func:`farthest_point_sampling_reference`, compiled.
+
+    Float32 squared distances summed in the same order, the first of equal
+    maxima taken, so the indices are the reference's exactly.
+    """
+    n = points.shape[0]
+    x = np.ascontiguousarray(points[:, 0])
+    y = np.ascontiguousarray(points[:, 1])
+    z = np.ascontiguousarray(points[:, 2])
+    nearest = np.full(n, np.inf, np.float32)
+    indices = np.empty(n_samples, np.int64)
+    indices[0] = last = start
+    for k in range(1, n_samples):
+        px, py, pz = x[last], y[last], z[last]
+        # a loop of its own, without the running maximum, so that it vectorises
+        for i in range(n):
+            dx, dy, dz = x[i] - px, y[i] - py, z[i] - pz
+            nearest[i] = min(nearest[i], dx * dx + dy * dy + dz * dz)
+        last = np.argmax(nearest)
+        indices[k] = last
+    return indices
 
 
 def _bucket_height(n: int) -> int:

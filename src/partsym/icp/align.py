@@ -293,29 +293,60 @@ class _SampleCache:
     orbit completion, the growth bound), and the sampling is most of a
     preparation that needs no search structures. Keyed by a digest of the
     coordinates, so a hit is the same input; a bounded LRU of index arrays
-    (4 KiB each).
+    (4 KiB each). Each entry carries the count of puts when it was made, so a
+    forked worker can hand back what it sampled (:func:`samples_since`).
     """
 
     def __init__(self, size: int):
         self.size = size
-        self.entries: OrderedDict[tuple[bytes, int], np.ndarray] = OrderedDict()
+        self.entries: OrderedDict[tuple[bytes, int], tuple[int, np.ndarray]] = OrderedDict()
+        self.puts = 0
         self.lock = threading.Lock()
 
     def get(self, key: tuple[bytes, int]) -> np.ndarray | None:
         with self.lock:
             found = self.entries.get(key)
-            if found is not None:
-                self.entries.move_to_end(key)
-            return found
+            if found is None:
+                return None
+            self.entries.move_to_end(key)
+            return found[1]
 
     def put(self, key: tuple[bytes, int], sample: np.ndarray) -> None:
         with self.lock:
-            self.entries[key] = sample
+            self.puts += 1
+            self.entries[key] = (self.puts, sample)
             while len(self.entries) > self.size:
                 self.entries.popitem(last=False)
 
+    def since(self, mark: int) -> list[tuple[tuple[bytes, int], np.ndarray]]:
+        with self.lock:
+            return [(key, sample) for key, (made, sample) in self.entries.items() if made > mark]
+
 
 _SAMPLES = _SampleCache(4096)
+
+
+def sample_mark() -> int:
+    """A mark for :func:`samples_since`: how many samples this process has made so far."""
+    return _SAMPLES.puts
+
+
+def samples_since(mark: int) -> list[tuple[tuple[bytes, int], np.ndarray]]:
+    """The farthest-point samples this process made after ``mark`` (still cached).
+
+    A forked worker returns them with its result and the parent passes them to
+    :func:`remember_samples`, so the workers forked after it do not sample the same
+    regions again (each process has its own cache).
+    """
+    return _SAMPLES.since(mark)
+
+
+def remember_samples(samples: list[tuple[tuple[bytes, int], np.ndarray]]) -> None:
+    """Add samples made elsewhere (:func:`samples_since`) to this process's cache."""
+    for key, sample in samples:
+        if _SAMPLES.get(key) is None:
+            sample.flags.writeable = False  # shared by later hits
+            _SAMPLES.put(key, sample)
 
 
 def prepare(points: CloudLike, *, n_points: int = ICP_POINTS) -> PreparedCloud:
