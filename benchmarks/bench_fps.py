@@ -6,7 +6,10 @@ Prints the time of each implementation, their ratio, and whether they chose the
 same indices. fpsample's bucket variants are timed too: they are faster but, in
 fpsample 1.0.2, ignore ``start_idx`` and return a different (approximate) sample,
 so partsym lets them pick their own first point and checks that the sequence is
-the textbook FPS from that point.
+the textbook FPS from that point. A second table times the explicit-start path
+on region-sized clouds (512 of 1024-4096 points, as every ICP sample of a region
+in detection): fpsample's plain loop against partsym's compiled one, both
+checked against the NumPy loop.
 """
 
 from __future__ import annotations
@@ -72,19 +75,22 @@ def main() -> None:
 def regions(repeats: int) -> None:
     """Explicit-start FPS of 512 from region-sized clouds (ICP's samples in detection)."""
     mesh = trimesh.creation.box()
-    print("FPS of 512 from a region (explicit start; best of", repeats, "over 20 clouds)")
+    print(f"FPS of 512 from a region, explicit start (best of {repeats}, mean over 20 clouds)")
     for n in (1024, 2048, 4096):
         clouds = [trimesh.sample.sample_surface(mesh, n, seed=s)[0].astype(np.float32) for s in range(20)]
-        starts = [default_start(c) for c in clouds]
-        t_lib, lib = best_time(
-            lambda: [fpsample.fps_sampling(c, 512, start_idx=s) for c, s in zip(clouds, starts)], repeats
-        )
-        t_ours, ours = best_time(
-            lambda: [farthest_point_sampling(c, 512, start=s) for c, s in zip(clouds, starts)], repeats
-        )
-        refs = [farthest_point_sampling_reference(c, 512, start=s) for c, s in zip(clouds, starts)]
-        same_lib = sum(np.array_equal(a, r) for a, r in zip(lib, refs))
-        same_ours = sum(np.array_equal(a, r) for a, r in zip(ours, refs))
+        jobs = [(cloud, default_start(cloud)) for cloud in clouds]
+
+        def library(jobs=jobs):
+            return [fpsample.fps_sampling(cloud, 512, start_idx=start) for cloud, start in jobs]
+
+        def compiled(jobs=jobs):
+            return [farthest_point_sampling(cloud, 512, start=start) for cloud, start in jobs]
+
+        t_lib, lib = best_time(library, repeats)
+        t_ours, ours = best_time(compiled, repeats)
+        refs = [farthest_point_sampling_reference(cloud, 512, start=start) for cloud, start in jobs]
+        same_lib = sum(np.array_equal(a, r) for a, r in zip(lib, refs, strict=True))
+        same_ours = sum(np.array_equal(a, r) for a, r in zip(ours, refs, strict=True))
         print(f"  {n:5d} points: fpsample {t_lib / 20 * 1e3:6.2f} ms, compiled {t_ours / 20 * 1e3:6.2f} ms, "
               f"ratio {t_lib / t_ours:5.2f}; identical to the reference: fpsample {same_lib}/20, "
               f"compiled {same_ours}/20")

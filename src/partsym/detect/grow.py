@@ -573,7 +573,7 @@ class _CentreClaim:
 
     def __call__(self, transforms: np.ndarray) -> np.ndarray | None:
         images = _Images(self.nodes, self.grid, transforms, self.tolerance)
-        targets = images.of([self.centre])[:, 0]
+        targets = images.of(np.array([self.centre]))[:, 0]
         if (targets < 0).any() or len({*targets.tolist(), self.centre}) < len(transforms):
             return None
         start = np.full(len(self.nodes), -1, dtype=np.int64)

@@ -108,7 +108,7 @@ def _farthest_from(points: np.ndarray, n_samples: int, start: int) -> np.ndarray
         for i in range(n):
             dx, dy, dz = x[i] - px, y[i] - py, z[i] - pz
             nearest[i] = min(nearest[i], dx * dx + dy * dy + dz * dz)
-        last = np.argmax(nearest)
+        last = int(np.argmax(nearest))
         indices[k] = last
     return indices
 
