@@ -111,20 +111,27 @@ _POLISH = 1
 _POLISH_TOL = 1e-4
 
 
-# Nearest-neighbour table: cells about one point spacing wide, lists out to
-# 8 cells from the cloud where the cloud serves many pairs (the matrix functions)
-# and to 4 where it is built for one alignment; queries farther out search the
-# k-d tree. Nearest neighbours are exact either way, so the band changes only
-# the time: the wide table costs ~2× the narrow one to build (~31 ms against
-# ~14 ms) and saves ~3 ms per pair (fewer tree fallbacks); detection prepares
-# ~2 regions per alignment, a 64×64 matrix 64 clouds for 2016.
+# Nearest-neighbour table: lists out to a band of cells around the cloud; queries
+# farther out search the k-d tree. Nearest neighbours are exact either way, so
+# cell size and band change only the time. Where the cloud serves many pairs (the
+# matrix functions) cells are one point spacing wide, out to 8 cells: the table
+# costs ~2× a narrow one to build and saves ~3 ms per pair (fewer tree
+# fallbacks). Where it is built for an alignment or two (detection prepares ~2
+# regions per alignment) cells are two spacings wide, out to 2 cells (the same
+# 4 spacings as one-spacing cells out to 4, in a table an eighth the cells):
+# verifying a cube's 42 hypotheses took 2.8 s against 4.1 s with one-spacing
+# cells out to 4, the same distances (an ad-hoc sweep of 1-3 spacings and
+# bands of 1-4).
 _CELL_SPACINGS = 1.0
 
 
 _CELL_BAND = 8
 
 
-_CELL_BAND_NARROW = 4
+_CELL_SPACINGS_NARROW = 2.0
+
+
+_CELL_BAND_NARROW = 2
 
 
 _MAX_CELLS_PER_AXIS = 96
@@ -171,7 +178,7 @@ class PreparedCloud:
         """
         search = self._search
         if search is None:
-            search = _search_structures(self.points, _CELL_BAND_NARROW)
+            search = _search_structures(self.points, _CELL_BAND_NARROW, _CELL_SPACINGS_NARROW)
             object.__setattr__(self, "_search", search)
             object.__setattr__(self, "_band", _CELL_BAND_NARROW)
         return search
@@ -183,7 +190,9 @@ class PreparedCloud:
         table), only the time. Returns the cloud itself.
         """
         if self._band < _CELL_BAND:
-            object.__setattr__(self, "_search", _search_structures(self.points, _CELL_BAND))
+            object.__setattr__(
+                self, "_search", _search_structures(self.points, _CELL_BAND, _CELL_SPACINGS)
+            )
             object.__setattr__(self, "_band", _CELL_BAND)
         return self
 
@@ -400,18 +409,19 @@ def prepare(points: CloudLike, *, n_points: int = ICP_POINTS) -> PreparedCloud:
     )
 
 
-def _search_structures(normalized: np.ndarray, band: int) -> tuple:
+def _search_structures(normalized: np.ndarray, band: int, spacings: float) -> tuple:
     """``(ordered points, k-d tree, cell table, FPS rows)`` of a prepared cloud's points.
 
-    ``band``: cells of the table beyond the cloud (see ``_CELL_BAND``).
+    ``band``: cells of the table beyond the cloud; ``spacings``: cell width in mean
+    point spacings (see ``_CELL_BAND``).
     """
     ordered, order, tree = kernels.build_kdtree(normalized)
     fps_rows = np.empty(len(order), dtype=np.int64)
     fps_rows[order] = np.arange(len(order))  # row of `ordered` holding the k-th FPS sample
-    # cells about one point spacing wide, but never more than _MAX_CELLS_PER_AXIS across
+    # cells `spacings` point spacings wide, but never more than _MAX_CELLS_PER_AXIS across
     spacing = float(np.mean(cKDTree(normalized).query(normalized, k=2)[0][:, 1]))
     extent = float(np.max(normalized.max(axis=0) - normalized.min(axis=0)))
-    cell_size = max(_CELL_SPACINGS * spacing, extent / _MAX_CELLS_PER_AXIS, 1e-9)
+    cell_size = max(spacings * spacing, extent / _MAX_CELLS_PER_AXIS, 1e-9)
     table = kernels.build_cell_table(ordered, cell_size, band)
     return ordered, tree, table, fps_rows
 
