@@ -17,6 +17,13 @@ dataset:
 
 train:
   encoder: descriptor-mlp
+  symcl:
+    # A sharper temperature than the release recipe's 0.2 (chosen there for the
+    # VN-DGCNN): on the descriptor head SymCL's pooled real-set AUROC / mAP rose
+    # 0.942 / 0.917 (0.2) -> 0.944 / 0.920 (0.1) -> 0.947 / 0.922 (0.05) -> 0.952 /
+    # 0.921 (0.02), 0.949 / 0.919 at 0.01; chosen on half of the real meshes, reported
+    # on the other half too (docs/training.md, "A learned metric on the descriptor").
+    temperature: 0.02
   symml:
     # From the SymCL head, as the default config does (the release recipe trains the
     # VN-DGCNN SymML from scratch only so that the two can run side by side; these

@@ -15,6 +15,7 @@ to ``src/partsym/weights/pretrained-{symcl,symml}.pt`` and writes beside each
         --symml results/cache/models/symml/<key>/encoder.pt
     .venv/bin/python scripts/ship_weights.py --suffix=-descriptor \
         --configfile config/release.yaml config/descriptor_mlp.yaml   # pretrained-*-descriptor
+    .venv/bin/python scripts/ship_weights.py --methods symcl ...      # SymCL only
 
 ``--configfile`` (overlays on ``config/config.yaml``, as Snakemake's option) takes the
 encoders that config trains, at their cache keys. Without it or a path, the single
@@ -139,10 +140,17 @@ def main() -> None:
         help="ship as pretrained-{symcl,symml}SUFFIX (e.g. -descriptor: other weights beside "
         "the default names)",
     )
+    parser.add_argument(
+        "--methods",
+        nargs="+",
+        choices=("symcl", "symml"),
+        default=["symcl", "symml"],
+        help="ship only these (the other shipped file and its records stay as they are)",
+    )
     args = parser.parse_args()
     if args.suffix and not all(c.isalnum() or c in "-_" for c in args.suffix):
         parser.error(f"--suffix {args.suffix!r}: letters, digits, '-' and '_' only")
-    for method in ("symcl", "symml"):
+    for method in args.methods:
         source = getattr(args, method)
         if source is None and args.configfile:
             source = config_encoder(args.workdir, args.configfile, method)
