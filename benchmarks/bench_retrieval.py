@@ -10,9 +10,9 @@ every patch querying the others (:func:`partsym.train.pooled_retrieval_metrics`)
 
 Models, all in one run: the shipped ``pretrained-symcl`` and ``pretrained-symml``
 (VN-DGCNN), the shipped descriptor-mlp encoders ``pretrained-symcl-descriptor`` and
-``pretrained-symml-descriptor`` (``--shipped``), the main job's quickly trained SymCL and SymML (the newest
-``results/cache/models/{symcl,symml}/*/encoder.pt``, or ``--quick-symcl`` /
-``--quick-symml``), the untrained encoder, and the hand-crafted descriptor
+``pretrained-symml-descriptor`` (``--shipped``), the main job's quickly trained SymCL and SymML (the
+``results/cache/models/{symcl,symml}/<key>/encoder.pt`` of ``config/config.yaml``'s
+cache keys, or ``--quick-symcl`` / ``--quick-symml``), the untrained encoder, and the hand-crafted descriptor
 (:mod:`partsym.geometry.descriptors`). A model whose weights are absent is skipped
 with a message.
 
@@ -39,6 +39,7 @@ import pandas as pd
 import torch
 
 from partsym.bench.retrieval import REFERENCE_RESTARTS, load_or_build, retrieval_rows
+from partsym.config import load_config
 from partsym.datasets.real import build_real_meshes
 from partsym.datasets.synthetic import generate_shape, plan, write_shape
 from partsym.errors import InputError
@@ -46,6 +47,7 @@ from partsym.geometry.descriptors import describe
 from partsym.nn.encoder import embed
 from partsym.nn.weights import load_encoder
 from partsym.train.loop import untrained_encoder
+from partsym.workflow.keys import cache_keys
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -54,11 +56,15 @@ REPO = Path(__file__).resolve().parents[1]
 EXTRA_SHIPPED = ("pretrained-symcl-descriptor", "pretrained-symml-descriptor")
 
 
-def newest_quick_model(method: str) -> str | None:
-    """The main job's most recently trained encoder of a method, if any."""
-    found = sorted((REPO / "results/cache/models" / method).glob("*/encoder.pt"),
-                   key=lambda p: p.stat().st_mtime)  # fmt: skip
-    return str(found[-1]) if found else None
+def main_job_model(method: str) -> str | None:
+    """The main job's encoder of a method (``config/config.yaml``'s cache key), if trained.
+
+    Not merely the newest file under ``results/cache/models``: other configs (the
+    release recipe, a study's variants) train there too.
+    """
+    config = load_config(REPO / "config" / "config.yaml").to_dict()
+    path = REPO / "results/cache/models" / method / cache_keys(config)[method] / "encoder.pt"
+    return str(path) if path.is_file() else None
 
 
 def build_options(args) -> dict:
@@ -113,8 +119,8 @@ def synthetic_shapes(args) -> list:
 def models(args) -> dict:
     found = {}
     sources = [("pretrained-symcl", args.symcl), ("pretrained-symml", args.symml),
-               ("quick-symcl", args.quick_symcl or newest_quick_model("symcl")),
-               ("quick-symml", args.quick_symml or newest_quick_model("symml"))]  # fmt: skip
+               ("quick-symcl", args.quick_symcl or main_job_model("symcl")),
+               ("quick-symml", args.quick_symml or main_job_model("symml"))]  # fmt: skip
     sources += [(name, name) for name in args.shipped]
     for name, source in sources:
         if source is None:
@@ -162,8 +168,8 @@ def main() -> None:
     parser.add_argument("--real", action="store_true", help="the real-mesh set, not synthetic")
     parser.add_argument("--symcl", default="pretrained-symcl", help="encoder file or shipped name")
     parser.add_argument("--symml", default="pretrained-symml", help="encoder file or shipped name")
-    parser.add_argument("--quick-symcl", default=None, help="default: newest main-job SymCL")
-    parser.add_argument("--quick-symml", default=None, help="default: newest main-job SymML")
+    parser.add_argument("--quick-symcl", default=None, help="default: the main job's SymCL")
+    parser.add_argument("--quick-symml", default=None, help="default: the main job's SymML")
     parser.add_argument("--shipped", nargs="*", default=list(EXTRA_SHIPPED),
                         help="more shipped weights to score, by name")  # fmt: skip
     parser.add_argument("--categories", nargs="+",
