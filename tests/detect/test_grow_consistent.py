@@ -365,3 +365,26 @@ def test_nearest_within_matches_a_kdtree():
         np.testing.assert_array_equal(grid.query(queries, r), expected)
     with pytest.raises(ValueError, match="exceeds"):
         grid.query(queries, 2 * radius)
+
+
+def test_images_looked_up_when_needed_match_the_grid_queries():
+    """The lazy images of consistent growth equal a grid query of every node's image."""
+    from partsym.detect.grow import _UNKNOWN, _Images
+    from partsym.geometry.nearest import NearestWithin
+
+    rng = np.random.default_rng(3)
+    nodes = rng.uniform(-1.0, 1.0, size=(2000, 3))
+    turn = trimesh.transformations.rotation_matrix(0.3, [0.2, 0.5, 1.0])
+    shift = trimesh.transformations.translation_matrix([0.05, -0.02, 0.01])
+    transforms = np.stack([np.eye(4), turn, shift @ turn])
+    tolerance = 0.08
+    grid = NearestWithin(nodes, 0.1)
+    images = _Images(nodes, grid, transforms, tolerance)
+    some = rng.choice(len(nodes), 300, replace=False)
+    looked_up = images.of(some)
+    for k in (1, 2):
+        expected = grid.query(apply_affine(transforms[k], nodes[some]), tolerance)
+        assert np.array_equal(looked_up[k - 1], expected)
+    assert (looked_up >= 0).any() and (looked_up == -1).any()  # both kinds of answer
+    untouched = np.setdiff1d(np.arange(len(nodes)), some)
+    assert np.all(images.values[:, untouched] == _UNKNOWN)  # nothing else looked up

@@ -277,3 +277,23 @@ def test_narrow_and_wide_tables_give_identical_alignments(clouds):
         np.testing.assert_array_equal(narrow.normalized_translation, wide.normalized_translation)
     prepared = icp.prepare(clouds[0])
     assert prepared.kernel_args[2][1].prod() < prepared.widen().kernel_args[2][1].prod()
+
+
+def test_samples_handed_back_fill_another_processs_cache(monkeypatch):
+    """What a worker sampled (samples_since) spares the parent the sampling (remember_samples)."""
+    rng = np.random.default_rng(5)
+    cloud = rng.normal(size=(900, 3))
+    mark = align.sample_mark()
+    sampled = align.prepare(cloud)
+    handed = align.samples_since(mark)
+    assert len(handed) == 1 and np.array_equal(handed[0][1], sampled.sample_indices)
+    monkeypatch.setattr(align, "_SAMPLES", align._SampleCache(16))  # another process's
+    align.remember_samples([(key, sample.copy()) for key, sample in handed])
+
+    def no_sampling(*args, **kwargs):
+        raise AssertionError("sampled again")
+
+    monkeypatch.setattr(align, "farthest_point_sampling", no_sampling)
+    again = align.prepare(cloud)
+    assert np.array_equal(again.sample_indices, sampled.sample_indices)
+    np.testing.assert_array_equal(again.points, sampled.points)

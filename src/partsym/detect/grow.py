@@ -285,6 +285,7 @@ def _claim(
 
 
 def _claim_with(graph, order: np.ndarray, label: np.ndarray, images: _Images) -> np.ndarray:
+    """:func:`_claim` over the CSR ``graph`` with the lazily looked-up ``images``."""
     return _claim(
         graph.indptr, graph.indices, order, label,
         images.nodes, images.transforms, images.values, images.grid,
