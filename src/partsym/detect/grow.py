@@ -198,7 +198,9 @@ class _Images:
     off the surface (none within ``tolerance``), ``_UNKNOWN`` not looked up.
     """
 
-    def __init__(self, nodes: np.ndarray, grid: NearestWithin, transforms: np.ndarray, tolerance: float):
+    def __init__(
+        self, nodes: np.ndarray, grid: NearestWithin, transforms: np.ndarray, tolerance: float
+    ):
         self.nodes = nodes
         self.grid = grid.kernel_args(tolerance)
         self.transforms = np.ascontiguousarray(transforms[:, :3, :], dtype=np.float64)

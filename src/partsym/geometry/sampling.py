@@ -89,7 +89,9 @@ def farthest_point_sampling(
 
 
 @njit(cache=True, nogil=True)
-def _farthest_from(points: np.ndarray, n_samples: int, start: int) -> np.ndarray:  # pragma: no cover - compiled
+def _farthest_from(
+    points: np.ndarray, n_samples: int, start: int
+) -> np.ndarray:  # pragma: no cover - compiled
     """The textbook loop of :func:`farthest_point_sampling_reference`, compiled.
 
     Float32 squared distances summed in the same order, the first of equal
