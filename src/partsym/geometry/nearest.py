@@ -5,10 +5,11 @@ queries at a time, and a SciPy k-d tree answered both at about 0.5 µs a query
 plus its call overhead (``benchmarks/bench_nearest.py`` measures both against it):
 
 * local ICP (:func:`partsym.detect.merge.refine_symmetric`): the nearest of ~1000
-  points to each of ~1000 queries, tens of times per refinement
-  (:class:`NearestPoints`);
+  points to each of ~1000 queries, tens of times per refinement, and orbit
+  completion's refinement on the whole cloud (:class:`NearestPoints`);
 * consistent growth (:mod:`partsym.detect.grow`): the nearest of a 16k-point
-  cloud within a few spacings of each node's image (:class:`NearestWithin`).
+  cloud within a few spacings of each node's image (:class:`NearestWithin`; from
+  compiled code one query at a time, :func:`nearest_within_one`).
 
 Both sort the points by cell and scan the cells around a query ring by ring
 (Chebyshev distance in cells), skipping a cell whose box is no nearer than the
