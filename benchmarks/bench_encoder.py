@@ -1,6 +1,6 @@
 """VN-DGCNN patch encoder on a CPU: the literal formulation versus the fast one.
 
-Run: .venv/bin/python benchmarks/bench_encoder.py [--configs fast,paper] [--threads 2]
+Run: .venv/bin/python benchmarks/bench_encoder.py [--configs fast,paper,descriptor] [--threads 2]
      [--repeats 3] [--patches 32] [--pairs 16] [--compile]
 
 For each encoder config it builds the fast :class:`PatchEncoder` and the literal
@@ -15,6 +15,12 @@ run, which is less sensitive to other processes on a shared machine; then the
 largest output difference between the formulations (eval and train mode, float32
 and float64) and the largest gradient difference. ``--compile`` adds a
 ``torch.compile`` row for the fast formulation (compile time excluded, reported).
+
+``descriptor`` (in ``--configs``) times the learned metric on the hand-crafted
+descriptor (:class:`partsym.nn.descriptor_head.DescriptorHead`, the faster
+equivalent the real-mesh set prefers, docs/training.md) against the fast VN-DGCNN
+in the same run, interleaved, on the same patches: inference and one NT-Xent
+training step, with their ratio.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ import torch
 import torch.nn.functional as F
 
 from partsym.constants import PATCH_POINTS
+from partsym.nn.descriptor_head import DescriptorHead
 from partsym.nn.encoder import EncoderConfig, PatchEncoder
 from partsym.nn.literal import LiteralPatchEncoder
 
@@ -196,9 +203,56 @@ def bench_config(name: str, args: argparse.Namespace, rng: np.random.Generator) 
         )
 
 
+def bench_descriptor_head(args: argparse.Namespace, rng: np.random.Generator) -> None:
+    """The descriptor head against the fast VN-DGCNN, in one run (module notes)."""
+    torch.manual_seed(0)
+    models: dict[str, torch.nn.Module] = {
+        "vn-fast": PatchEncoder(EncoderConfig()),
+        "descriptor": DescriptorHead(),
+    }
+    patches = torch.as_tensor(surface_patches(args.patches, PATCH_POINTS, rng))
+    views = torch.as_tensor(surface_patches(2 * args.pairs, PATCH_POINTS, rng))
+    for label, model in models.items():
+        print(f"\n== {label}: {sum(p.numel() for p in model.parameters()):,} parameters")
+    inference, training = {}, {}
+    for label, model in models.items():
+
+        def run(model=model) -> None:
+            model.eval()
+            with torch.no_grad():
+                model(patches)
+
+        optimizer = torch.optim.Adam(model.parameters(), lr=1e-4)
+
+        def step(model=model, optimizer=optimizer) -> None:
+            model.train()
+            optimizer.zero_grad()
+            nt_xent(model(views)).backward()
+            optimizer.step()
+
+        run()  # warm-up
+        step()
+        inference[label], training[label] = run, step
+    for title, functions, count, unit in (
+        (f"inference, {args.patches} patches of {PATCH_POINTS} points per call", inference,
+         args.patches, "patches/s"),
+        (f"training, NT-Xent step over {args.pairs} view pairs", training, args.pairs, "pairs/s"),
+    ):  # fmt: skip
+        timings = best_of(functions, args.repeats)
+        print(f"{title} (best of {args.repeats})")
+        base_wall = timings["vn-fast"][0]
+        for label, (wall, cpu) in timings.items():
+            print(
+                f"  {label:10s} {count / wall:9.1f} {unit}   {base_wall / wall:7.1f} x vn-fast"
+                f"   cpu {cpu / count * 1e3:7.2f} ms each"
+            )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--configs", default="fast,paper", help="comma-separated: fast, paper")
+    parser.add_argument(
+        "--configs", default="fast,paper", help="comma-separated: fast, paper, descriptor"
+    )
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--patches", type=int, default=32, help="patches per inference call")
@@ -214,7 +268,10 @@ def main() -> None:
     )
     rng = np.random.default_rng(0)
     for name in args.configs.split(","):
-        bench_config(name.strip(), args, rng)
+        if name.strip() == "descriptor":
+            bench_descriptor_head(args, rng)
+        else:
+            bench_config(name.strip(), args, rng)
 
 
 if __name__ == "__main__":
