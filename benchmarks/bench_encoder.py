@@ -121,6 +121,30 @@ def max_difference(
     return result
 
 
+def inference_call(model: torch.nn.Module, patches: torch.Tensor) -> Callable[[], None]:
+    """One eval-mode, no-grad forward pass over ``patches``, as a timed function."""
+
+    def run() -> None:
+        model.eval()
+        with torch.no_grad():
+            model(patches)
+
+    return run
+
+
+def training_step(model: torch.nn.Module, views: torch.Tensor) -> Callable[[], None]:
+    """One NT-Xent step (forward, backward, Adam) over ``views``, as a timed function."""
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-4)
+
+    def step() -> None:
+        model.train()
+        optimizer.zero_grad()
+        nt_xent(model(views)).backward()
+        optimizer.step()
+
+    return step
+
+
 def bench_config(name: str, args: argparse.Namespace, rng: np.random.Generator) -> None:
     config = CONFIGS[name]()
     torch.manual_seed(0)
@@ -151,12 +175,7 @@ def bench_config(name: str, args: argparse.Namespace, rng: np.random.Generator) 
     for label, model in models.items():
         if label == "compiled-train":
             continue
-        model.eval()
-
-        def run(model=model) -> None:
-            with torch.no_grad():
-                model(patches)
-
+        run = inference_call(model, patches)
         run()  # warm-up
         inference[label.replace("-eval", "")] = run
     timings = best_of(inference, args.repeats)
@@ -172,14 +191,7 @@ def bench_config(name: str, args: argparse.Namespace, rng: np.random.Generator) 
     for label, model in models.items():
         if label == "compiled-eval":
             continue
-        model.train()
-        optimizer = torch.optim.Adam(model.parameters(), lr=1e-4)
-
-        def step(model=model, optimizer=optimizer) -> None:
-            optimizer.zero_grad()
-            nt_xent(model(views)).backward()
-            optimizer.step()
-
+        step = training_step(model, views)
         step()  # warm-up
         training[label.replace("-train", "")] = step
     timings = best_of(training, args.repeats)
@@ -214,25 +226,10 @@ def bench_descriptor_head(args: argparse.Namespace, rng: np.random.Generator) ->
     views = torch.as_tensor(surface_patches(2 * args.pairs, PATCH_POINTS, rng))
     for label, model in models.items():
         print(f"\n== {label}: {sum(p.numel() for p in model.parameters()):,} parameters")
-    inference, training = {}, {}
-    for label, model in models.items():
-
-        def run(model=model) -> None:
-            model.eval()
-            with torch.no_grad():
-                model(patches)
-
-        optimizer = torch.optim.Adam(model.parameters(), lr=1e-4)
-
-        def step(model=model, optimizer=optimizer) -> None:
-            model.train()
-            optimizer.zero_grad()
-            nt_xent(model(views)).backward()
-            optimizer.step()
-
-        run()  # warm-up
-        step()
-        inference[label], training[label] = run, step
+    inference = {label: inference_call(model, patches) for label, model in models.items()}
+    training = {label: training_step(model, views) for label, model in models.items()}
+    for function in (*inference.values(), *training.values()):
+        function()  # warm-up
     for title, functions, count, unit in (
         (f"inference, {args.patches} patches of {PATCH_POINTS} points per call", inference,
          args.patches, "patches/s"),

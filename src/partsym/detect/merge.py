@@ -193,7 +193,6 @@ def merge_symmetries(
         links: dict[tuple[int, int], list[tuple[int, int]]] = {}
         for row in run(_links_task, list(range(len(symmetries)))):
             links.update(row)
-        state["links"] = links
         # Greedy: hypotheses with more regions first; each joins the first group it
         # is linked to whose merge with it stays consistent, else starts its own.
         # One bad link then costs only that hypothesis, not its whole neighbourhood.
