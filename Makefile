@@ -9,7 +9,7 @@ CORES ?= 2
 # The main job: both chair benchmark tables (results/psb_chair.csv, results/pspsb_chair.csv) and the report.
 TARGET ?= results/report.md
 
-.PHONY: setup run test release lint clean-results
+.PHONY: setup run test release release-vn lint clean-results
 
 setup: $(STAMP)
 
@@ -30,10 +30,18 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -n $(CORES) --dist load --maxschedchunk 1 --durations=15
 
-# The release training (config/release.yaml): SymCL and SymML side by side, one core
-# each, ~2.5 h on 2 cores; rerun to continue from the checkpoints. Then
-# scripts/ship_weights.py --configfile config/release.yaml.
+# The release training of the shipped pretrained-symcl / pretrained-symml (the
+# descriptor-mlp heads: config/release.yaml + config/descriptor_mlp.yaml; ~25 min of
+# data stages, a few minutes of training); rerun to continue from the checkpoints. Then
+# scripts/ship_weights.py --configfile config/release.yaml config/descriptor_mlp.yaml.
 release: $(STAMP)
+	$(BIN)/snakemake --cores $(CORES) --rerun-incomplete --configfile config/release.yaml \
+		config/descriptor_mlp.yaml -- train_symcl train_symml
+
+# The VN-DGCNN's (config/release.yaml alone): SymCL and SymML side by side, one core
+# each, ~2.5 h on 2 cores. Then scripts/ship_weights.py --suffix=-vn --configfile
+# config/release.yaml (pretrained-symcl-vn, pretrained-symml-vn).
+release-vn: $(STAMP)
 	$(BIN)/snakemake --cores $(CORES) --rerun-incomplete --configfile config/release.yaml \
 		--set-threads train_symcl=1 train_symml=1 -- train_symcl train_symml
 

@@ -6,9 +6,10 @@ model asked for, runs the detection with the CLI's defaults (16384 points, 256
 centres, sizes 512 1024 2048) and writes its outputs (``symmetries.json``, PLYs,
 ``preview.png``) to ``--out/<model>/<mesh>/``, so that the previews can be
 opened. Prints per mesh the number of reference pairs within δ_sim (from the
-retrieval cache, when built) and per model the verified symmetries with at least
-two regions, and at the end for each model on how many meshes *with* reference
-pairs within δ_sim it found one.
+retrieval cache, when built; "apart": those of two patches that share no point)
+and per model the verified symmetries with at least two regions, and at the end
+for each model on how many meshes *with* reference pairs within δ_sim (and with
+such pairs apart) it found one.
 
     .venv/bin/python benchmarks/bench_detect_real.py                       # the default model
     .venv/bin/python benchmarks/bench_detect_real.py --models descriptor pretrained-symml \
@@ -33,14 +34,26 @@ from partsym.errors import InputError
 REPO = Path(__file__).resolve().parents[1]
 
 
-def reference_pairs(cache: Path, name: str) -> int | None:
-    """Pairs within δ_sim in the mesh's cached reference matrix, None when not built."""
+def reference_pairs(cache: Path, name: str) -> tuple[int, int] | None:
+    """Pairs within δ_sim in the mesh's cached reference matrix, and how many of them
+    are of two patches that share no point; None when the matrix is not built.
+
+    Two overlapping patches within δ_sim (a patch and its neighbour on a plane or a
+    cylinder) are one region to the detector, which joins neighbouring centres
+    (``neighbourhood``), so only the disjoint pairs ask for two regions.
+    """
     stored = cache / "retrieval" / f"{name}.npz"
     if not stored.exists():
         return None
     with np.load(stored) as data:
-        matrix = data["matrix"]
-    return int((matrix[np.triu_indices(len(matrix), 1)] <= DELTA_SIM).sum())
+        matrix, patches = data["matrix"], data["patches"]
+    rows, cols = np.triu_indices(len(matrix), 1)
+    within = matrix[rows, cols] <= DELTA_SIM
+    # the patches' points are rows of one cloud: a shared point is an equal row
+    keys = [set(map(bytes, np.ascontiguousarray(p, dtype=np.float32))) for p in patches]
+    pairs = zip(rows[within], cols[within], strict=True)
+    apart = sum(keys[i].isdisjoint(keys[j]) for i, j in pairs)
+    return int(within.sum()), int(apart)
 
 
 def main() -> None:
@@ -59,9 +72,10 @@ def main() -> None:
         entries = [e for e in entries if e["name"] in args.only]
     entries = entries[: args.max_shapes] if args.max_shapes else entries
 
-    found: dict[str, list[tuple[int | None, int]]] = {m: [] for m in args.models}
+    found: dict[str, list[tuple[tuple[int, int] | None, int]]] = {m: [] for m in args.models}
     width = max(len(e["name"]) for e in entries)
-    print(f"{'mesh':<{width}} {'ref':>4} " + " ".join(f"{m[:18]:>18}" for m in args.models))
+    print(f"{'mesh':<{width}} {'ref':>4} {'apart':>5} "
+          + " ".join(f"{m[:18]:>18}" for m in args.models))  # fmt: skip
     for entry in entries:
         pairs = reference_pairs(cache, entry["name"])
         cells = []
@@ -77,14 +91,17 @@ def main() -> None:
             kept = sum(len(s.regions) >= 2 for s in detection.symmetries)
             found[model].append((pairs, kept))
             cells.append(f"{kept:>8} ({time.perf_counter() - started:>5.0f} s)")
-        ref = "?" if pairs is None else str(pairs)
-        print(f"{entry['name']:<{width}} {ref:>4} " + " ".join(cells), flush=True)
+        ref, apart = ("?", "?") if pairs is None else map(str, pairs)
+        print(f"{entry['name']:<{width}} {ref:>4} {apart:>5} " + " ".join(cells), flush=True)
     print()
     for model, results in found.items():
-        with_pairs = [kept for pairs, kept in results if pairs]
+        with_pairs = [kept for pairs, kept in results if pairs and pairs[0]]
+        with_apart = [kept for pairs, kept in results if pairs and pairs[1]]
         print(f"{model}: symmetries on {sum(k > 0 for k in with_pairs)} of {len(with_pairs)} "
-              f"meshes with reference pairs within delta_sim; "
-              f"{sum(k > 0 for _, k in results)} of {len(results)} meshes in all")  # fmt: skip
+              f"meshes with reference pairs within delta_sim, "
+              f"{sum(k > 0 for k in with_apart)} of {len(with_apart)} with such pairs of "
+              f"disjoint patches; {sum(k > 0 for _, k in results)} of {len(results)} "
+              f"meshes in all")  # fmt: skip
 
 
 if __name__ == "__main__":

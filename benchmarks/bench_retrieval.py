@@ -9,12 +9,14 @@ rest, the Spearman correlation with d_ICP, and the mean average precision of
 every patch querying the others (:func:`partsym.train.pooled_retrieval_metrics`).
 
 Models, all in one run: the shipped ``pretrained-symcl`` and ``pretrained-symml``
-(VN-DGCNN), the shipped descriptor-mlp encoders ``pretrained-symcl-descriptor`` and
-``pretrained-symml-descriptor`` (``--shipped``), the main job's quickly trained SymCL and SymML (the
+(learned metrics on the descriptor, ``descriptor-mlp``), the shipped VN-DGCNN
+encoders ``pretrained-symcl-vn`` and ``pretrained-symml-vn`` (``--shipped``), the
+main job's quickly trained SymCL and SymML (the
 ``results/cache/models/{symcl,symml}/<key>/encoder.pt`` of ``config/config.yaml``'s
-cache keys, or ``--quick-symcl`` / ``--quick-symml``), the untrained encoder, and the hand-crafted descriptor
-(:mod:`partsym.geometry.descriptors`). A model whose weights are absent is skipped
-with a message.
+cache keys, or ``--quick-symcl`` / ``--quick-symml``), the untrained VN-DGCNN, and
+the hand-crafted descriptor (:mod:`partsym.geometry.descriptors`), which is also
+the untrained descriptor-mlp head (its last layer starts at zero). A model whose
+weights are absent is skipped with a message.
 
     .venv/bin/python benchmarks/bench_retrieval.py            # held-out synthetic shapes
     .venv/bin/python benchmarks/bench_retrieval.py --real     # the real-mesh set
@@ -55,8 +57,8 @@ from partsym.workflow.keys import cache_keys
 REPO = Path(__file__).resolve().parents[1]
 
 
-#: Shipped weights scored beside the default names: the descriptor-mlp encoders.
-EXTRA_SHIPPED = ("pretrained-symcl-descriptor", "pretrained-symml-descriptor")
+#: Shipped weights scored beside the default names: the VN-DGCNN encoders.
+EXTRA_SHIPPED = ("pretrained-symcl-vn", "pretrained-symml-vn")
 
 
 def main_job_model(method: str) -> str | None:

@@ -1,10 +1,10 @@
 # The learned descriptor metric (partsym.nn.descriptor_head, issue 14): SymCL and
 # SymML train a residual MLP on the hand-crafted descriptor instead of the VN-DGCNN,
 # on furniture, Mechanical and Freeform shapes; the rest as config/release.yaml.
-# Use it on top of the release recipe:
+# On top of the release recipe it is what `make release` trains, the shipped
+# pretrained-symcl and pretrained-symml:
 #   .venv/bin/snakemake --cores 2 --rerun-incomplete \
-#       --configfile config/release.yaml config/descriptor_mlp.yaml \
-#       --set-threads train_symcl=1 train_symml=1 -- train_symcl train_symml
+#       --configfile config/release.yaml config/descriptor_mlp.yaml -- train_symcl train_symml
 # About 25 minutes of data stages and a few minutes of training on 2 cores
 # (docs/training.md, "A learned metric on the descriptor").
 run: descriptor_mlp

@@ -1,11 +1,16 @@
-# The release training recipe: the shipped pretrained-symcl and pretrained-symml.
-# About two hours of training on 2 CPU cores (plus ~45 min of data stages), resumable:
-#   make release
-# (= snakemake --cores 2 --rerun-incomplete --configfile config/release.yaml
-#    --set-threads train_symcl=1 train_symml=1 -- train_symcl train_symml: SymCL and
-#    SymML side by side, one core each; rerun it after an interruption and it
-#    continues from the newest checkpoints), then ship the two encoders with
-#   .venv/bin/python scripts/ship_weights.py --configfile config/release.yaml
+# The release training recipe. Alone, it trains the VN-DGCNN encoders shipped as
+# pretrained-symcl-vn and pretrained-symml-vn; with config/descriptor_mlp.yaml on top,
+# the descriptor-mlp heads shipped as pretrained-symcl and pretrained-symml (the
+# better ones on the real-mesh set, docs/training.md):
+#   make release      (= snakemake --cores 2 --rerun-incomplete --configfile
+#                      config/release.yaml config/descriptor_mlp.yaml -- train_symcl train_symml)
+#   .venv/bin/python scripts/ship_weights.py --configfile config/release.yaml config/descriptor_mlp.yaml
+#   make release-vn   (= snakemake --cores 2 --rerun-incomplete --configfile config/release.yaml
+#                      --set-threads train_symcl=1 train_symml=1 -- train_symcl train_symml:
+#                      about two hours of training on 2 CPU cores plus ~45 min of data
+#                      stages, SymCL and SymML side by side, one core each)
+#   .venv/bin/python scripts/ship_weights.py --suffix=-vn --configfile config/release.yaml
+# Rerun either after an interruption and it continues from the newest checkpoints.
 # docs/training.md has the reasons for each choice and the measured results.
 run: release
 

@@ -2,7 +2,7 @@
 
 Two steps, because the GPU machine has PyTorch but not the geometry stack:
 
-1. Here, after the workflow's data stages of a config have run (``make release``
+1. Here, after the workflow's data stages of a config have run (``make release-vn``
    builds those of config/release.yaml first), pack the training data into one
    bundle (views as float16, ~35 MB for the release config)::
 
@@ -91,7 +91,7 @@ def pack(
     def stage(name: str, sid: str, ext: str) -> Path:
         path = cache / name / keys[name] / f"{sid}{ext}"
         if not path.exists():
-            raise SystemExit(f"{path}: missing; run the config's data stages first (make release)")
+            raise SystemExit(f"{path}: missing; run the config's data stages first (make release-vn)")
         return path
 
     def icp_triples(split: str) -> list:

@@ -4,17 +4,18 @@ Copies SymCL's and SymML's ``encoder.pt`` (trained by the workflow's train stage
 to ``src/partsym/weights/pretrained-{symcl,symml}.pt`` and writes beside each
 
 * ``pretrained-*.json``: the training config, data fingerprint, final validation
-  metrics, epochs, the source file and its SHA-256, the git commit of the checkout,
+  metrics and those before the first step, epochs, the source file and its SHA-256, the git commit of the checkout,
   the command that shipped it;
 * ``pretrained-*.train_log.csv``: the training log (step, epoch, loss, lr, and the
   validation metrics at each epoch end).
 
     .venv/bin/python scripts/ship_weights.py                  # the only trained models under results/
-    .venv/bin/python scripts/ship_weights.py --configfile config/release.yaml  # that config's
+    .venv/bin/python scripts/ship_weights.py \
+        --configfile config/release.yaml config/descriptor_mlp.yaml   # the shipped pretrained-*
+    .venv/bin/python scripts/ship_weights.py --suffix=-vn \
+        --configfile config/release.yaml                  # the VN-DGCNN's, pretrained-*-vn
     .venv/bin/python scripts/ship_weights.py --symcl results/cache/models/symcl/<key>/encoder.pt \
         --symml results/cache/models/symml/<key>/encoder.pt
-    .venv/bin/python scripts/ship_weights.py --suffix=-descriptor \
-        --configfile config/release.yaml config/descriptor_mlp.yaml   # pretrained-*-descriptor
     .venv/bin/python scripts/ship_weights.py --methods symcl ...      # SymCL only
 
 ``--configfile`` (overlays on ``config/config.yaml``, as Snakemake's option) takes the
@@ -110,6 +111,7 @@ def ship(method: str, source: Path, workdir: Path, suffix: str = "") -> None:
             "fingerprint": extra.get("fingerprint"),
             "epochs": extra.get("epochs"),
             "validation": extra.get("validation"),
+            "validation_start": extra.get("validation_start"),
             "validation_shapes": extra.get("validation_shapes"),
             "source": str(source),
             "sha256": hashlib.sha256(target.read_bytes()).hexdigest(),
@@ -137,7 +139,7 @@ def main() -> None:
     parser.add_argument(
         "--suffix",
         default="",
-        help="ship as pretrained-{symcl,symml}SUFFIX (e.g. -descriptor: other weights beside "
+        help="ship as pretrained-{symcl,symml}SUFFIX (e.g. -vn: the VN-DGCNN's weights beside "
         "the default names)",
     )
     parser.add_argument(

@@ -198,3 +198,25 @@ def test_default_model_is_the_measured_one():
     assert args.model == DEFAULT_MODEL
     assert inspect.signature(detect).parameters["model"].default == DEFAULT_MODEL
     assert resolve_embedder(DEFAULT_MODEL).name == DEFAULT_MODEL
+
+
+def test_summary_says_why_nothing_was_found_and_what_may_help():
+    from types import SimpleNamespace
+
+    from partsym.detect.output import summary
+
+    rejected = {"single region": 2, "too many regions": 0, "degenerate region": 0,
+                "d_icp above delta_sim": 1}  # fmt: skip
+    counts = {"clusters": 3, "hypotheses": 3, "rejected": rejected}
+    paper = SimpleNamespace(symmetries=[], counts=counts, params={"split_rejected": False})
+    line = summary(paper)
+    assert line.startswith("no symmetry found: 3 clusters, 3 hypotheses rejected (single region 2, ")
+    assert line.endswith("; --split (split_rejected) keeps the groups inside them that pass")
+    # already split, or nothing rejected for its distances: no hint
+    split = SimpleNamespace(symmetries=[], counts=counts, params={"split_rejected": True})
+    assert "--split" not in summary(split)
+    single = dict(counts, rejected=dict(rejected, **{"d_icp above delta_sim": 0}))
+    alone = SimpleNamespace(symmetries=[], counts=single, params={"split_rejected": False})
+    assert summary(alone) == "no symmetry found: 3 clusters, 3 hypotheses rejected (single region 2)"
+    nothing = SimpleNamespace(symmetries=[], counts={"clusters": 0}, params={})
+    assert "HDBSCAN found no cluster" in summary(nothing)

@@ -226,9 +226,10 @@ def build_parser() -> argparse.ArgumentParser:
     detect_cmd.add_argument(
         "--model",
         default=DEFAULT_MODEL,
-        help=f"pretrained-symcl, pretrained-symml (VN-DGCNN), pretrained-symcl-descriptor, "
-        f"pretrained-symml-descriptor (descriptor-mlp), descriptor, or an encoder .pt file "
-        f"(default {DEFAULT_MODEL}: the best on the real-mesh set)",
+        help=f"pretrained-symcl, pretrained-symml (learned metrics on the descriptor), "
+        f"pretrained-symcl-vn, pretrained-symml-vn (the paper's VN-DGCNN), descriptor, or "
+        f"an encoder .pt file (default {DEFAULT_MODEL}: the best in detection on the "
+        f"known answers and the real-mesh set, docs/training.md)",
     )
     detect_cmd.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
     detect_cmd.add_argument(

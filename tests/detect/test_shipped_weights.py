@@ -15,8 +15,7 @@ import trimesh
 
 from partsym.nn.weights import load_encoder, shipped_weights_path
 
-NAMES = ("pretrained-symcl", "pretrained-symml", "pretrained-symcl-descriptor",
-         "pretrained-symml-descriptor")  # fmt: skip
+NAMES = ("pretrained-symcl", "pretrained-symml", "pretrained-symcl-vn", "pretrained-symml-vn")
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -12,6 +12,7 @@ import pytest
 import torch
 from scipy.stats import spearmanr
 
+from partsym.nn.encoder import embed
 from partsym.nn.weights import load_encoder
 from partsym.train.data import IcpShape
 from partsym.train.loop import (
@@ -238,6 +239,11 @@ def test_symcl_trains_logs_and_is_deterministic(tmp_path):
     assert extra["validation"]["auroc"] == pytest.approx(epoch_ends["val_auroc"].iloc[-1])
     assert extra["validation"]["map"] == pytest.approx(epoch_ends["val_map"].iloc[-1])
     assert extra["epochs"] == 8 and extra["fingerprint"] == meta["fingerprint"]
+    # The curve's start: the same validation of the model before its first step.
+    start = retrieval_metrics(embed(shape.patches, untrained_encoder(params)), shape.matrix)
+    assert set(extra["validation_start"]) == {"spearman", "auroc", "map"}
+    expected = {k: start[k] for k in ("spearman", "auroc", "map")}
+    assert extra["validation_start"] == pytest.approx(expected)
     # Same inputs and seed: identical weights; another seed: different ones.
     train_symcl([views], tmp_path / "b", params=params, validation=[shape], progress=False)
     _assert_identical(_state(path), _state(tmp_path / "b" / "encoder.pt"))
@@ -260,19 +266,24 @@ def _stop_after(epochs: int):
 def test_interrupted_symcl_resumes_bit_identically(tmp_path, caplog):
     views, shape = _tiny_problem()
     params = _params(epochs=4)
-    reference = train_symcl([views], tmp_path / "ref", params=params, progress=False)
+    reference = train_symcl([views], tmp_path / "ref", params=params, validation=[shape],
+                            progress=False)  # fmt: skip
     with pytest.raises(_Interrupt):
-        train_symcl(
-            [views], tmp_path / "run", params=params, progress=False, on_epoch_end=_stop_after(2)
-        )
+        train_symcl([views], tmp_path / "run", params=params, validation=[shape], progress=False,
+                    on_epoch_end=_stop_after(2))  # fmt: skip
     assert not (tmp_path / "run" / "encoder.pt").exists()
     with caplog.at_level(logging.INFO, logger="partsym.train"):
-        resumed = train_symcl([views], tmp_path / "run", params=params, progress=False)
+        resumed = train_symcl([views], tmp_path / "run", params=params, validation=[shape],
+                              progress=False)  # fmt: skip
     assert "resuming from" in caplog.text and "epoch 2 done" in caplog.text
     _assert_identical(_state(reference), _state(resumed))
     ref_log = read_train_log(tmp_path / "ref" / "train_log.parquet")
     run_log = read_train_log(tmp_path / "run" / "train_log.parquet")
     assert ref_log.equals(run_log)
+    # the validation before training survives the interruption
+    start = load_encoder(reference).provenance["extra"]["validation_start"]
+    assert start["auroc"] is not None
+    assert load_encoder(resumed).provenance["extra"]["validation_start"] == start
 
 
 def test_damaged_checkpoint_is_ignored(tmp_path, caplog):

@@ -270,10 +270,16 @@ def summary(detection: Detection) -> str:
     counts = detection.counts
     if not counts.get("clusters"):
         return "no symmetry found: no patches clustered together (HDBSCAN found no cluster)"
-    reasons = ", ".join(f"{k} {v}" for k, v in counts.get("rejected", {}).items() if v)
+    rejected = counts.get("rejected", {})
+    reasons = ", ".join(f"{k} {v}" for k, v in rejected.items() if v)
+    # the paper's rule rejects a cluster whole for one pair of near copies in it;
+    # splitting (docs/detect.md) often finds the copies inside
+    hint = ""
+    if rejected.get("d_icp above delta_sim") and not detection.params.get("split_rejected"):
+        hint = "; --split (split_rejected) keeps the groups inside them that pass"
     return (
         f"no symmetry found: {counts['clusters']} clusters, {counts['hypotheses']} "
-        f"hypotheses rejected ({reasons or 'none verified'})"
+        f"hypotheses rejected ({reasons or 'none verified'}){hint}"
     )
 
 

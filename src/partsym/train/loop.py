@@ -201,7 +201,10 @@ def _run(
     records: dict[str, list] = {column: [] for column in LOG_COLUMNS}
     start_epoch = 0
     checkpoint = latest_checkpoint(out_dir, identity)
+    start: dict | None = None
     if checkpoint is not None:
+        # absent from a checkpoint written before the start was validated
+        start = checkpoint.get("validation_start")
         model.load_state_dict(checkpoint["model"])
         optimizer.load_state_dict(checkpoint["optimizer"])
         set_rng_state(checkpoint["rng"], generator)
@@ -212,6 +215,15 @@ def _run(
         start_epoch = int(checkpoint["epoch"])
     elif (out_dir / CHECKPOINT_DIR).exists():
         log.info("no usable checkpoint in %s; training from the start", out_dir / CHECKPOINT_DIR)
+    if checkpoint is None:
+        # The model before its first step: what the curve rises from (for a
+        # descriptor-mlp head, the descriptor itself). Draws no random number.
+        start = _validate(model, validation, device)
+        model.train()
+        log.info(
+            "%s before training: val spearman %.3f, val auroc %.3f, val map %.3f",
+            task.method, start["spearman"], start["auroc"], start["map"],
+        )  # fmt: skip
     log.info(
         "%s: %d epochs x %d steps on %s (from epoch %d)",
         task.method,
@@ -282,6 +294,7 @@ def _run(
                     "optimizer": optimizer.state_dict(),
                     "rng": rng_state(generator),
                     "log": records,
+                    "validation_start": start,
                 },
             )
         if on_epoch_end is not None:
@@ -298,6 +311,9 @@ def _run(
         "fingerprint": fingerprint,
         "epochs": task.epochs,
         "validation": final,
+        "validation_start": (
+            None if start is None else {k: _json_number(v) for k, v in start.items()}
+        ),
         "validation_shapes": [s.sid for s in validation],
     }
     _write_log(out_dir / "train_log.parquet", records, extra)
