@@ -430,11 +430,16 @@ properties:
     properties:
       models:
         type: array
-        items: {type: string, enum: [symcl, symml, untrained, descriptor, oracle]}
+        items:
+          type: string
+          enum: [symcl, symml, untrained, descriptor, oracle, pretrained-symcl, pretrained-symml]
         minItems: 1
         uniqueItems: true
-        default: [symcl, symml, untrained, descriptor, oracle]
-        description: models in the benchmark tables
+        default: [symcl, symml, untrained, descriptor, oracle, pretrained-symcl, pretrained-symml]
+        description: >-
+          models in the benchmark tables: the encoders this config trains (symcl,
+          symml, untrained), the hand-crafted descriptor, the ICP oracle, and the
+          package's shipped weights (pretrained-symcl, pretrained-symml)
       part_points: {type: integer, minimum: 16, default: 512}
       iou_points: {type: integer, minimum: 16, default: 4096}
       oracle_shapes:

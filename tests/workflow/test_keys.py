@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 
+import pytest
 import yaml
 
 from partsym.config import Config
@@ -12,9 +13,11 @@ from partsym.workflow.detect_jobs import DETECT_MODELS, DETECT_STAGES, detect_st
 from partsym.workflow.keys import (
     DETECT_KEY_STAGES,
     OPERATIONAL,
+    SHIPPED_MODELS,
     STAGE_PARAMS,
     cache_keys,
     detect_keys,
+    shipped_model_key,
     spec_paths,
     stage_params,
 )
@@ -69,7 +72,36 @@ def default_detect_keys(config: dict) -> dict:
 def test_default_keys_are_unchanged():
     config = Config.defaults().to_dict()
     assert cache_keys(config) == DEFAULT_KEYS
-    assert default_detect_keys(config) == DEFAULT_DETECT_KEYS
+    # the shipped models' keys follow their files (next test)
+    found = default_detect_keys(config)
+    pinned = {stage: {m: k for m, k in keys.items() if m not in SHIPPED_MODELS}
+              for stage, keys in found.items()}  # fmt: skip
+    assert pinned == DEFAULT_DETECT_KEYS
+
+
+def test_shipped_models_are_keyed_by_their_weights(tmp_path):
+    import hashlib
+
+    from partsym.nn.weights import shipped_weights_path
+
+    for name in SHIPPED_MODELS:
+        path = shipped_weights_path(name)
+        assert shipped_model_key(name) == hashlib.sha256(path.read_bytes()).hexdigest()[:10]
+        assert shipped_model_key(name, str(path)) == shipped_model_key(name)
+        other = tmp_path / f"{name}.pt"
+        other.write_bytes(path.read_bytes() + b"\0")  # other weights: another key
+        assert shipped_model_key(name, str(other)) != shipped_model_key(name)
+    with pytest.raises(KeyError, match="not one of the shipped models"):
+        shipped_model_key("symcl")
+    # their detections hang off that key: other weights, other embed key
+    config = Config.defaults().to_dict()
+    keys = cache_keys(config)
+    models = {m: keys[m] for m in ("symcl", "symml", "untrained")}
+    default = detect_keys(config, keys["patches"], models, SHIPPED_MODELS)
+    moved = detect_keys(config, keys["patches"], {**models, "pretrained-symcl": "0123456789"},
+                        SHIPPED_MODELS)  # fmt: skip
+    assert moved["embed"]["pretrained-symcl"] != default["embed"]["pretrained-symcl"]
+    assert moved["grown"]["pretrained-symml"] == default["grown"]["pretrained-symml"]
 
 
 def test_operational_settings_are_in_no_key():

@@ -274,7 +274,8 @@ def test_bad_shape_is_recorded_and_skipped(tmp_path, snakemake, write_minimal_pa
 def test_tiny_end_to_end_benchmark(snakemake, tiny_e2e_run, read_png):
     """The main job's whole DAG on a tiny config: dataset to report (the shared run)."""
     workdir, e2e_config = tiny_e2e_run
-    models = ["symcl", "symml", "untrained", "descriptor", "oracle"]
+    models = ["symcl", "symml", "untrained", "descriptor", "oracle", "pretrained-symcl",
+              "pretrained-symml"]  # fmt: skip
     # 3 chairs per category: one test chair (chair_0000) is benchmarked.
     test_chairs = [sid for sid, shape in generated(e2e_config["dataset"]).items()
                    if sid.startswith("chair") and shape.spec.split == "test"]  # fmt: skip

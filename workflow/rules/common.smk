@@ -17,6 +17,7 @@ from partsym.workflow.batches import BATCH_PATTERN, plan_batches  # noqa: E402
 from partsym.workflow.batches import ShapePaths  # noqa: E402
 from partsym.datasets.index import category_slug, plan_dataset  # noqa: E402
 from partsym.errors import InputError  # noqa: E402
+from partsym.workflow.keys import SHIPPED_MODELS, shipped_model_key  # noqa: E402
 from partsym.workflow.keys import cache_keys, stage_params  # noqa: E402
 
 ENV = "../../envs/partsym.yaml"
@@ -49,10 +50,21 @@ SYMCL_KEY = KEYS["symcl"]
 SYMML_KEY = KEYS["symml"]
 UNTRAINED_KEY = KEYS["untrained"]
 MODEL_KEYS = {"symcl": SYMCL_KEY, "symml": SYMML_KEY, "untrained": UNTRAINED_KEY}
+# The package's shipped weights (this checkout's), keyed by their content: no rule
+# makes them, and shipping new ones reruns their detections.
+SHIPPED_PATHS = {
+    name: os.path.join(SRC_DIR, "partsym", "weights", f"{name}.pt")
+    for name in SHIPPED_MODELS
+}
+MODEL_KEYS.update(
+    {name: shipped_model_key(name, path) for name, path in SHIPPED_PATHS.items()}
+)
 
 
 def model_path(name):
-    """The encoder file of a trained (or untrained) model of this config."""
+    """The encoder file of a model: trained (or untrained) by this config, or shipped."""
+    if name in SHIPPED_PATHS:
+        return SHIPPED_PATHS[name]
     return f"{CACHE}/models/{name}/{MODEL_KEYS[name]}/encoder.pt"
 
 

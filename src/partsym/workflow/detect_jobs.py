@@ -29,11 +29,14 @@ from partsym.io.artefacts import (
     write_clusters,
     write_record,
 )
+from partsym.workflow.keys import SHIPPED_MODELS
 from partsym.workflow.runner import run_job
 
-#: Models the workflow detects with: encoder files, the descriptor baseline, and the
-#: ICP oracle (d_ICP between a subset of patches in place of the latent distance).
-DETECT_MODELS = ("symcl", "symml", "untrained", "descriptor", "oracle")
+#: Models the workflow detects with: encoder files (trained by the workflow, or the
+#: shipped ones, :data:`~partsym.workflow.keys.SHIPPED_MODELS`), the descriptor
+#: baseline, and the ICP oracle (d_ICP between a subset of patches in place of the
+#: latent distance).
+DETECT_MODELS = ("symcl", "symml", "untrained", "descriptor", "oracle", *SHIPPED_MODELS)
 
 
 #: Artefact folder and file suffix of each detection stage, in order.

@@ -21,6 +21,7 @@ import copy
 import hashlib
 import json
 import zlib
+from importlib import resources
 from collections.abc import Iterable, Mapping
 from typing import Any, TypeAlias
 
@@ -212,6 +213,29 @@ def cache_keys(config: Mapping[str, Any]) -> dict[str, str]:
     return keys
 
 
+#: The shipped encoders (``partsym/weights``) the workflow can benchmark beside the
+#: ones it trains (``bench.models``). No stage makes them, so their cache key is
+#: their content's: shipping new weights reruns their detections, nothing else.
+SHIPPED_MODELS = ("pretrained-symcl", "pretrained-symml")
+
+
+def shipped_model_key(name: str, path: str | None = None) -> str:
+    """The cache key of shipped weights: the first 10 hex digits of their SHA-256.
+
+    The file is ``path``, by default ``partsym/weights/{name}.pt`` of the imported
+    package, where :func:`partsym.nn.weights.shipped_weights_path` finds it (not
+    imported here: it imports torch, and the Snakefile computes keys at every parse).
+    """
+    if name not in SHIPPED_MODELS:
+        raise KeyError(f"{name!r} is not one of the shipped models {SHIPPED_MODELS}")
+    if path is None:
+        data = resources.files("partsym").joinpath("weights", f"{name}.pt").read_bytes()
+    else:
+        with open(path, "rb") as handle:
+            data = handle.read()
+    return hashlib.sha256(data).hexdigest()[:10]
+
+
 def detect_keys(
     config: Mapping[str, Any],
     patch_key: str,
@@ -221,7 +245,8 @@ def detect_keys(
     """Cache keys ``stage -> model -> key`` of the detection stages (:data:`DETECT_KEY_STAGES`).
 
     ``embed`` hashes the model name over the patches' key and the encoder's key
-    (``model_keys``; ``"descriptor"`` for the hand-crafted baseline); ``clusters``,
+    (``model_keys``; ``"descriptor"`` for the hand-crafted baseline; for a shipped
+    model not in ``model_keys``, :func:`shipped_model_key`); ``clusters``,
     ``symmetries`` and ``grown`` hash the ``cluster``, ``verify`` and ``grow``
     parameters over the stage before. The oracle (``"oracle"``) has no embedding:
     its clusters hash ``oracle_cluster`` over the patches' key.
@@ -233,7 +258,12 @@ def detect_keys(
                 "oracle_cluster", stage_params(config, "oracle_cluster"), patch_key
             )
         else:
-            upstream = "descriptor" if model == "descriptor" else model_keys[model]
+            if model == "descriptor":
+                upstream = "descriptor"
+            elif model in model_keys or model not in SHIPPED_MODELS:
+                upstream = model_keys[model]
+            else:
+                upstream = shipped_model_key(model)
             embed = stage_key("embed", {"model": model}, patch_key + upstream)
             keys["embed"][model] = embed
             clusters = stage_key("cluster", stage_params(config, "cluster"), embed)
