@@ -21,8 +21,8 @@ import copy
 import hashlib
 import json
 import zlib
-from importlib import resources
 from collections.abc import Iterable, Mapping
+from importlib import resources
 from typing import Any, TypeAlias
 
 import numpy as np
