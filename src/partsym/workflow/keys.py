@@ -260,10 +260,10 @@ def detect_keys(
         else:
             if model == "descriptor":
                 upstream = "descriptor"
-            elif model in model_keys or model not in SHIPPED_MODELS:
-                upstream = model_keys[model]
-            else:
+            elif model in SHIPPED_MODELS and model not in model_keys:
                 upstream = shipped_model_key(model)
+            else:
+                upstream = model_keys[model]
             embed = stage_key("embed", {"model": model}, patch_key + upstream)
             keys["embed"][model] = embed
             clusters = stage_key("cluster", stage_params(config, "cluster"), embed)
