@@ -22,8 +22,10 @@ $(STAMP): pyproject.toml constraints.txt scripts/system-deps.sh
 		|| { echo "setup: a dependency fails to import (see above)" >&2; exit 1; }
 	touch $(STAMP)
 
+# SymCL and SymML train side by side (train.symml.init: scratch), one core each: a
+# 2-thread training job keeps only ~1.3 cores busy.
 run: $(STAMP)
-	$(BIN)/snakemake --cores $(CORES) $(TARGET)
+	$(BIN)/snakemake --cores $(CORES) --set-threads train_symcl=1 train_symml=1 -- $(TARGET)
 
 # Two workers: most of the suite's time is single-threaded (Snakemake and Python
 # start-up); the slow tests go first (tests/conftest.py), handed out one at a time.

@@ -257,8 +257,11 @@ properties:
           init:
             type: string
             enum: [symcl, scratch]
-            default: symcl
-            description: "symcl: start from the SymCL encoder of this config; scratch: from the seeded untrained one"
+            default: scratch
+            description: >-
+              scratch: from the seeded untrained encoder, as the paper trains SymML
+              (its own model), so that it can train beside SymCL; symcl: start from
+              the SymCL encoder of this config (after it)
           epochs: {type: integer, minimum: 1, default: 3}
           batch_patches: {type: integer, minimum: 3, default: 16}
           batches_per_shape: {type: integer, minimum: 1, default: 2}

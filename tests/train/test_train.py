@@ -398,7 +398,8 @@ def test_workflow_trains_all_three_models(tmp_path, snakemake_command):
     import yaml
 
     (tmp_path / "overlay.yaml").write_text(yaml.safe_dump(TINY_RUN))
-    command = snakemake_command(tmp_path, "train_symml", "untrained_model",
+    # SymML trains from scratch by default (train.symml.init), beside SymCL
+    command = snakemake_command(tmp_path, "train_symcl", "train_symml", "untrained_model",
                                 configfile=tmp_path / "overlay.yaml")  # fmt: skip
     result = subprocess.run(command, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr[-4000:]

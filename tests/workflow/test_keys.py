@@ -26,25 +26,26 @@ from partsym.workflow.keys import (
 #: named its cache folders. A changed key moves that stage's cache (and everything
 #: downstream) to a new folder: change these only on purpose.
 #: Every key from "data" down moved on purpose with the issue-19 generator (data stage
-#: version 2), "parts" and "gt" also with annotate.points_per_part 1024 -> 4096.
+#: version 2), "parts" and "gt" also with annotate.points_per_part 1024 -> 4096;
+#: "symml" (and its detections) with train.symml.init symcl -> scratch.
 DEFAULT_KEYS = {
     "data": "cf32639f4a", "sample": "41fdcfb256", "patches": "af71afeb6a",
     "views": "306a904ffb", "icp": "ceac6d9c66", "parts": "a34b0eb896", "gt": "9a6aab1d07",
-    "symcl": "8ee423ac16", "symml": "a306b48f96", "untrained": "7a3a17ea5e",
+    "symcl": "8ee423ac16", "symml": "57c955cece", "untrained": "7a3a17ea5e",
 }  # fmt: skip
 DEFAULT_DETECT_KEYS = {
-    "embed": {"symcl": "61136ac4ca", "symml": "3578ad9130", "untrained": "5ddabcfdb9",
+    "embed": {"symcl": "61136ac4ca", "symml": "87b7e5c3f6", "untrained": "5ddabcfdb9",
               "descriptor": "dd4c6e991f"},
     # Moved on purpose with detect.hdbscan.scale_with_patches, with
     # detect.hdbscan.max_cluster_share, and with data version 2.
-    "clusters": {"symcl": "0058d72205", "symml": "5ef8b6ee0b", "untrained": "398fdb4987",
+    "clusters": {"symcl": "0058d72205", "symml": "ae96613311", "untrained": "398fdb4987",
                  "descriptor": "76805b66f8", "oracle": "08f9fe139f"},
     # Moved on purpose when verification gained the merge of whole symmetries, again
     # with detect.compose_pairs, with detect.component_hypotheses, with data version 2
     # and with detect.hdbscan.max_cluster_share (upstream).
-    "symmetries": {"symcl": "e7a85d2cf8", "symml": "a2fa7ac899", "untrained": "fcad2c54ea",
+    "symmetries": {"symcl": "e7a85d2cf8", "symml": "a6ffc06920", "untrained": "fcad2c54ea",
                    "descriptor": "a63c0b82bc", "oracle": "4db145aff3"},
-    "grown": {"symcl": "7223c03ffa", "symml": "d4a7da7716", "untrained": "6ee58752f2",
+    "grown": {"symcl": "7223c03ffa", "symml": "cfc49e8cb6", "untrained": "6ee58752f2",
               "descriptor": "ad984ea41b", "oracle": "1292d19f24"},
 }  # fmt: skip
 
