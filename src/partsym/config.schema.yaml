@@ -475,7 +475,8 @@ properties:
       thresholds:
         type: object
         default: {}
-        propertyNames: {enum: [symcl, symml, untrained, descriptor, oracle]}
+        propertyNames:
+          enum: [symcl, symml, untrained, descriptor, oracle, pretrained-symcl, pretrained-symml]
         additionalProperties: {type: number, exclusiveMinimum: 0}
         description: >-
           fixed PSPSB delta_sym per model instead of the sweep, e.g. the paper's
