@@ -355,8 +355,12 @@ def test_save_rejects_non_json_extra(tmp_path: Path):
 def test_load_errors(tmp_path: Path):
     with pytest.raises(InputError, match="not found"):
         load_encoder(tmp_path / "missing.pt")
-    with pytest.raises(InputError, match="pretrained-none.pt"):
+    with pytest.raises(InputError, match="pretrained-none.pt") as error:
         load_encoder("pretrained-none")  # no shipped weights of that name
+    # the message lists what is shipped, and says what an old name is called now
+    assert "shipped: pretrained-symcl, pretrained-symcl-vn, pretrained-symml" in str(error.value)
+    with pytest.raises(InputError, match="it is now called 'pretrained-symml'"):
+        load_encoder("pretrained-symml-descriptor")
     not_encoder = tmp_path / "other.pt"
     torch.save({"something": 1}, not_encoder)
     with pytest.raises(InputError, match="not a partsym encoder"):

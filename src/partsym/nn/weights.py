@@ -97,6 +97,19 @@ def shipped_weights_path(name: str) -> Path:
     return Path(str(importlib.resources.files("partsym"))) / "weights" / f"{name}.pt"
 
 
+#: Shipped names of earlier releases -> today's (session 13: the shipped names went
+#: to the descriptor heads, the VN-DGCNN's weights became ``pretrained-*-vn``).
+RENAMED_WEIGHTS = {
+    "pretrained-symcl-descriptor": "pretrained-symcl",
+    "pretrained-symml-descriptor": "pretrained-symml",
+}
+
+
+def shipped_weight_names() -> list[str]:
+    """The names of the shipped weights (``partsym/weights/*.pt``), sorted."""
+    return sorted(p.stem for p in shipped_weights_path("x").parent.glob("*.pt"))
+
+
 def _resolve_encoder_path(path_or_name: str | os.PathLike) -> Path:
     path = Path(path_or_name)
     if path.is_file():
@@ -107,10 +120,13 @@ def _resolve_encoder_path(path_or_name: str | os.PathLike) -> Path:
         shipped = shipped_weights_path(text)
         if shipped.is_file():
             return shipped
+        renamed = RENAMED_WEIGHTS.get(text)
+        hint = f"; it is now called {renamed!r}" if renamed else ""
         raise InputError(
             shipped,
-            f"no shipped encoder weights named {text!r} (this file is missing; train an "
-            "encoder and save it with partsym.nn.save_encoder, or pass the path of a .pt file)",
+            f"no shipped encoder weights named {text!r}{hint} (shipped: "
+            f"{', '.join(shipped_weight_names())}; or train an encoder, save it with "
+            "partsym.nn.save_encoder and pass the path of its .pt file)",
         )
     raise InputError(path, "encoder file not found")
 
