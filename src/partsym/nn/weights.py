@@ -92,9 +92,14 @@ def save_encoder(
     return path
 
 
+def shipped_weights_dir() -> Path:
+    """The folder of the shipped weights, ``partsym/weights``."""
+    return Path(str(importlib.resources.files("partsym"))) / "weights"
+
+
 def shipped_weights_path(name: str) -> Path:
     """Where the shipped weights called ``name`` live: ``partsym/weights/{name}.pt``."""
-    return Path(str(importlib.resources.files("partsym"))) / "weights" / f"{name}.pt"
+    return shipped_weights_dir() / f"{name}.pt"
 
 
 #: Shipped names of earlier releases -> today's (session 13: the shipped names went
@@ -107,7 +112,7 @@ RENAMED_WEIGHTS = {
 
 def shipped_weight_names() -> list[str]:
     """The names of the shipped weights (``partsym/weights/*.pt``), sorted."""
-    return sorted(p.stem for p in shipped_weights_path("x").parent.glob("*.pt"))
+    return sorted(p.stem for p in shipped_weights_dir().glob("*.pt"))
 
 
 def _resolve_encoder_path(path_or_name: str | os.PathLike) -> Path:
