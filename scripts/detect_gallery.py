@@ -29,7 +29,7 @@ from partsym.detect.output import summary, write_detection  # noqa: E402
 from partsym.io import load_any  # noqa: E402
 
 REAL = REPO / "results" / "cache" / "real" / "meshes"
-DEFAULT_REAL = ("wheel-pymeshlab_cow.obj", "openscad-Old_example006.stl")
+DEFAULT_REAL = ("wheel-pymeshlab_cow.obj", "openscad-Old_example006.stl", "openscad-Old_example018.stl")
 
 
 def screenshot(page: Path, shot: Path, size: str = "1000,640") -> bool:

@@ -83,3 +83,29 @@ def test_deterministic_for_a_seed():
     assert len(first) == 1 and len(first[0].regions) == 3
     for a, b in zip(first[0].regions, again[0].regions, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_small_copies_are_found_by_their_mesh_pieces():
+    # four copies of the L (rotated, reflected, scaled) and a rod, 300-400 cloud
+    # points each: below the smallest patch size, and too sparse for their cloud
+    # points to pass d_ICP; their pieces' subdivision samples do
+    from scipy.spatial.transform import Rotation
+
+    from partsym.geometry.pieces import PieceSampler
+
+    meshes = []
+    for i, (scale, flip) in enumerate([(1.0, 1), (1.0, -1), (0.7, 1), (1.3, 1)]):
+        matrix = np.eye(4)
+        matrix[:3, :3] = scale * Rotation.random(random_state=i).as_matrix() @ np.diag([1, 1, flip])
+        matrix[:3, 3] = (3.0 * i, 0.0, 0.0)
+        meshes.append(ELL.copy().apply_transform(matrix))
+    meshes.append(ROD.copy().apply_translation((0, 4, 0)))
+    mesh = trimesh.util.concatenate(meshes)
+    points, face = trimesh.sample.sample_surface(mesh, 1800, seed=0)
+    solver = GeodesicSolver(np.asarray(points, dtype=np.float32))
+    assert component_hypotheses(solver, min_points=512, delta_sim=0.005) == []
+    sampler = PieceSampler(mesh.vertices, mesh.faces, face)
+    (hypothesis,) = component_hypotheses(solver, min_points=512, delta_sim=0.005, sampler=sampler)
+    # the four Ls (each two pieces of the mesh: two overlapping boxes), not the rod
+    copies = {frozenset(np.flatnonzero(sampler.point_piece // 2 == i).tolist()) for i in range(4)}
+    assert {frozenset(region.tolist()) for region in hypothesis.regions} == copies

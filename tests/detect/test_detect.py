@@ -30,6 +30,7 @@ from partsym.detect.verify import split_regions, verify_regions
 from partsym.geometry.cloud import sample_shape
 from partsym.geometry.geodesic import GeodesicSolver
 from partsym.geometry.patches import compute_patches
+from partsym.geometry.pieces import PieceSampler
 from partsym.icp.align import chamfer_distance, icp_distance
 from partsym.io.mesh import shape_from_arrays
 
@@ -388,14 +389,15 @@ def test_detected_symmetries_pass_their_own_icp_check(detection):
     assert detection.symmetries, "the invariant descriptor should find the copies"
     points = detection.cloud.points
     delta = detection.params["delta_sim"]
+    # the scene's copies are separate pieces: d_ICP compares their subdivision samples
+    pieces = PieceSampler.from_cloud(detection.shape, detection.cloud)
     for symmetry in detection.symmetries:
         regions = symmetry.regions
         assert 2 <= len(regions) <= detection.params["max_regions"]
+        clouds = [points[r] if pieces.samples(r) is None else pieces.samples(r) for r in regions]
         for i in range(len(regions)):
             for j in range(i + 1, len(regions)):
-                value = icp_distance(
-                    points[regions[i]], points[regions[j]], seed=detection.params["seed"]
-                )
+                value = icp_distance(clouds[i], clouds[j], seed=detection.params["seed"])
                 if i == 0:  # region 0 onto each copy: ICP's d_ICP itself
                     assert value == pytest.approx(symmetry.pairwise[i, j], abs=1e-12)
                 else:  # the others may be the bound under composed maps (compose_pairs)
@@ -531,3 +533,33 @@ def test_a_cluster_of_most_patches_is_clustered_again(tmp_path):
     best_face = [np.bincount(cube_face[r], minlength=6) for r in found.growth.regions]
     assert sorted(int(np.argmax(b)) for b in best_face) == list(range(6))
     assert min(b.max() / points_per_face[np.argmax(b)] for b in best_face) >= 0.9
+
+
+def test_small_separate_copies_are_found_through_the_mesh(l_bracket):
+    # four brackets (two mirrored) beside a large slab: ~120 cloud points each, below the smallest patch size and too sparse for d_ICP on their cloud
+    # points; given the mesh, detect compares their pieces' subdivision samples
+    parts = []
+    for i, matrix in enumerate([np.eye(3), ROTATE_Z, REFLECT_X, REFLECT_X @ ROTATE_Z]):
+        transform = np.eye(4)
+        transform[:3, :3], transform[:3, 3] = matrix, (1.5 * i, 3.0, 0.0)
+        parts.append(l_bracket(0.6, 0.4, 0.3).apply_transform(transform))
+    parts.append(trimesh.creation.box((3.0, 3.0, 0.2)))
+    mesh = trimesh.util.concatenate(parts)
+    face_part = np.repeat(np.arange(len(parts)), [len(p.faces) for p in parts])
+    shape = shape_from_arrays(mesh.vertices, mesh.faces, face_part=face_part,
+                              part_names=list("abcds"), part_ids=[0, 1, 2, 3, 4], source="small")  # fmt: skip
+    options = {"model": invariant_descriptor, "n_points": 4096, "n_centres": 48,
+               "sizes": (256, 512), "grow": False}  # fmt: skip
+    found = detect(shape, **options)
+    assert found.counts["piece_sampled"] >= 1
+    copies = [s for s in found.symmetries if sorted(np.unique(found.cloud.part[np.concatenate(s.regions)])) == [0, 1, 2, 3]]
+    assert len(copies) == 1 and len(copies[0].regions) == 4
+    for region in copies[0].regions:
+        (part,) = np.unique(found.cloud.part[region])
+        assert len(region) == np.count_nonzero(found.cloud.part == part) < 256  # whole, small
+    assert np.nanmax(copies[0].pairwise) <= 0.005
+    # the same cloud without its mesh: the copies' cloud points are too sparse
+    alone = detect(found.cloud, **options)
+    assert alone.counts["piece_sampled"] == 0
+    assert not any(set(np.unique(alone.cloud.part[np.concatenate(s.regions)])) <= {0, 1, 2, 3}
+                   for s in alone.symmetries)  # fmt: skip

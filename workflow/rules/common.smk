@@ -106,8 +106,10 @@ STAGE_DIRS = {
 }
 
 
+# "grown_" starts no category: results/psb_grown_chair.csv is psb_grown's, not psb's
+# (an unknown category still reaches the input functions and their clear error)
 wildcard_constraints:
-    category="[a-z0-9_]+",
+    category="(?!grown_)[a-z0-9_]+",
     batch=BATCH_PATTERN,
 
 

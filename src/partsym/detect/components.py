@@ -12,6 +12,14 @@ descriptor (:func:`partsym.geometry.descriptors.describe`, invariant to scale), 
 with its :data:`PARTNERS` nearest, and those pairs by d_ICP; the groups of pairs
 within ``delta_sim`` (connected through such pairs) become hypotheses, which the
 verification then checks like any other.
+
+With the mesh at hand (a :class:`~partsym.geometry.pieces.PieceSampler`, which
+:func:`partsym.detect.detector.detect` builds for mesh input), a component made
+of whole mesh pieces is compared by its pieces' subdivision samples instead of
+its cloud points, which lets small pieces take part: any component of at least
+:data:`MIN_PIECE_POINTS` points, up to :data:`MAX_PIECES` of them. Sparse random
+samples of two copies of a small piece are far apart in d_ICP; their subdivision
+samples are not (:mod:`partsym.geometry.pieces`).
 """
 
 from __future__ import annotations
@@ -25,12 +33,17 @@ from scipy.sparse.csgraph import connected_components
 from partsym.detect.regions import Hypothesis
 from partsym.geometry.descriptors import describe
 from partsym.geometry.geodesic import GeodesicSolver
+from partsym.geometry.pieces import PieceSampler
 from partsym.icp.align import icp_distance
 
 #: Nearest components (by descriptor) each component is compared with by d_ICP.
 PARTNERS = 2
 #: At most this many components (the largest) are compared.
 MAX_COMPONENTS = 64
+#: With a :class:`PieceSampler`: components of whole pieces need this many cloud
+#: points (a region to report), and at most this many of them are compared.
+MIN_PIECE_POINTS = 16
+MAX_PIECES = 128
 #: Points per component for its descriptor (a seeded subsample).
 DESCRIPTOR_POINTS = 512
 #: Label of a component hypothesis in ``Hypothesis.clusters`` (no HDBSCAN cluster).
@@ -49,6 +62,7 @@ def component_hypotheses(
     delta_sim: float,
     seed: int = 0,
     pool: ThreadPoolExecutor | None = None,
+    sampler: PieceSampler | None = None,
 ) -> list[Hypothesis]:
     """Groups of connected components that are copies, as hypotheses (module notes).
 
@@ -65,6 +79,9 @@ def component_hypotheses(
         Seeds the descriptor subsamples and the ICP restarts.
     pool : ThreadPoolExecutor, optional
         Runs the ICP pairs.
+    sampler : PieceSampler, optional
+        The mesh's pieces: components made of whole pieces are compared by
+        their subdivision samples and need only :data:`MIN_PIECE_POINTS` points.
 
     Returns
     -------
@@ -75,18 +92,26 @@ def component_hypotheses(
     """
     labels = point_components(solver)
     sizes = np.bincount(labels)
-    eligible = np.flatnonzero(sizes >= int(min_points))
+    points = np.asarray(solver.points, dtype=np.float64)
+    clouds: dict[int, np.ndarray] = {}
+    if sampler is not None:
+        for c in np.flatnonzero(sizes >= MIN_PIECE_POINTS):
+            found = sampler.samples(np.flatnonzero(labels == c))
+            if found is not None:
+                clouds[int(c)] = found
+    eligible = np.flatnonzero((sizes >= int(min_points)) | np.isin(np.arange(len(sizes)), list(clouds)))
     if len(eligible) < 2:
         return []
     # the largest, ties by component label (deterministic)
-    eligible = eligible[np.argsort(-sizes[eligible], kind="stable")][:MAX_COMPONENTS]
-    points = np.asarray(solver.points, dtype=np.float64)
+    limit = MAX_PIECES if clouds else MAX_COMPONENTS
+    eligible = eligible[np.argsort(-sizes[eligible], kind="stable")][:limit]
     members = [np.flatnonzero(labels == c) for c in eligible]
+    compared = [clouds.get(int(c), points[m]) for c, m in zip(eligible, members, strict=True)]
     rng = np.random.default_rng(seed)
     samples = np.stack(
         [
-            points[rng.choice(m, DESCRIPTOR_POINTS, replace=len(m) < DESCRIPTOR_POINTS)]
-            for m in members
+            cloud[rng.choice(len(cloud), DESCRIPTOR_POINTS, replace=len(cloud) < DESCRIPTOR_POINTS)]
+            for cloud in compared
         ]
     )
     features = describe(samples).astype(np.float64)
@@ -100,7 +125,7 @@ def component_hypotheses(
 
     def d_icp(pair: tuple[int, int]) -> float:
         i, j = pair
-        return icp_distance(points[members[i]], points[members[j]], seed=seed)
+        return icp_distance(compared[i], compared[j], seed=seed)
 
     distances = list(pool.map(d_icp, pairs)) if pool is not None else [d_icp(p) for p in pairs]
     close = [pair for pair, d in zip(pairs, distances, strict=True) if d <= delta_sim]

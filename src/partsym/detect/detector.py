@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from partsym.constants import DEFAULT_MODEL, config_defaults
-from partsym.detect.components import component_hypotheses
+from partsym.detect.components import COMPONENT_CLUSTER, component_hypotheses
 from partsym.detect.grow import Growth, grow_regions
 from partsym.detect.merge import complete_orbits, merge_symmetries, region_transforms
 from partsym.detect.regions import (
@@ -55,6 +55,7 @@ from partsym.errors import InputError
 from partsym.geometry.cloud import Cloud, sample_shape
 from partsym.geometry.geodesic import GeodesicSolver
 from partsym.geometry.patches import WORKER_STATE, PatchSet, compute_patches, run_tasks
+from partsym.geometry.pieces import PieceSampler
 from partsym.icp.align import Alignment, remember_samples, sample_mark, samples_since
 
 log = logging.getLogger(__name__)
@@ -174,6 +175,7 @@ def find_symmetries(
     params: dict | None = None,
     *,
     solver: GeodesicSolver | None = None,
+    pieces: PieceSampler | None = None,
     n_jobs: int = 2,
     progress: bool = False,
 ) -> tuple[list[Symmetry], dict[str, Any]]:
@@ -190,6 +192,13 @@ def find_symmetries(
         Detection parameters (:func:`detection_params`).
     solver : GeodesicSolver, optional
         Reuse one built on ``points``.
+    pieces : PieceSampler, optional
+        The mesh's separate pieces (:func:`detect` builds it for mesh input): a
+        region made of whole pieces is compared in d_ICP by its pieces'
+        subdivision samples, not its cloud points, and pieces too small for a
+        patch take part in the component hypotheses
+        (:mod:`partsym.geometry.pieces`). None: the cloud points alone, as the
+        workflow's ``verify`` stage runs.
     n_jobs : int
         ICP threads.
     progress : bool
@@ -202,8 +211,9 @@ def find_symmetries(
     counts : dict
         ``clusters``, ``hypotheses`` (from the clusters), ``component_hypotheses``
         (:mod:`partsym.detect.components`), ``duplicates_merged``, ``accepted``,
-        ``rejected`` (reason -> count) and ``split`` (rejected hypotheses that
-        ``split_rejected`` split into accepted groups, and those groups).
+        ``rejected`` (reason -> count), ``split`` (rejected hypotheses that
+        ``split_rejected`` split into accepted groups, and those groups) and
+        ``piece_sampled`` (hypotheses with a region compared by piece samples).
     """
     params = detection_params(params)
     points = np.asarray(points, dtype=np.float32)
@@ -218,28 +228,30 @@ def find_symmetries(
     split = {"hypotheses": 0, "groups": 0, "covered": 0}
     symmetries: list[Symmetry] = []
     with ThreadPoolExecutor(max_workers=max(1, n_jobs)) as pool:
-        pieces: list[Hypothesis] = []
+        components: list[Hypothesis] = []
         if params["component_hypotheses"]:
-            pieces = component_hypotheses(
+            components = component_hypotheses(
                 solver,
                 min_points=min(patches.sizes),
                 delta_sim=float(params["delta_sim"]),
                 seed=int(params["seed"]),
                 pool=pool,
+                sampler=pieces,
             )
-            hypotheses = merge_duplicates(hypotheses + pieces)
+            hypotheses = merge_duplicates(hypotheses + components)
         bar = _progress_bar(len(hypotheses), "verify", progress)
         # one hypothesis per forked process, its pairs one at a time: every core
         # busy whatever the hypotheses' sizes (threads were held to ~1.2 cores of 2
         # by the GIL), and a false one stops at its first failing pair; results in
         # hypothesis order, so n_jobs changes nothing
-        state = {"points": points, "hypotheses": hypotheses, "params": params}
+        clouds = [pieces.clouds(h.regions) if pieces is not None else None for h in hypotheses]
+        state = {"points": points, "hypotheses": hypotheses, "params": params, "clouds": clouds}
         outcomes = []
         for outcome, samples in run_tasks(_verify_task, range(len(hypotheses)), n_jobs, state):
             # the regions' samples, for merging and orbit completion (forked later)
             remember_samples(samples)
             outcomes.append(outcome)
-        for hypothesis, outcome in zip(hypotheses, outcomes, strict=True):
+        for index, (hypothesis, outcome) in enumerate(zip(hypotheses, outcomes, strict=True)):
             bar.update(1)
             if outcome.accepted:
                 symmetries.append(
@@ -252,7 +264,13 @@ def find_symmetries(
                 )
                 continue
             groups = []
-            if params["split_rejected"] and outcome.reason == "d_icp above delta_sim":
+            # Pieces joined through pairs of copies (a chain of near copies among
+            # them) are split with the mesh at hand, whatever ``split_rejected``
+            # says: that rule is about HDBSCAN's clusters of similar patches.
+            pieces_split = pieces is not None and COMPONENT_CLUSTER in hypothesis.clusters
+            if outcome.reason == "d_icp above delta_sim" and (
+                params["split_rejected"] or pieces_split
+            ):
                 groups = split_regions(
                     points,
                     hypothesis.regions,
@@ -260,6 +278,7 @@ def find_symmetries(
                     seed=int(params["seed"]),
                     pool=pool,
                     known=outcome,
+                    clouds=clouds[index],
                 )
             if not groups:
                 rejected[outcome.reason] += 1
@@ -290,6 +309,7 @@ def find_symmetries(
             min_overlap=float(params["merge_overlap"]),
             delta_sim=float(params["delta_sim"]),
             n_jobs=n_jobs,
+            pieces=pieces,
         )
         merged.update(found)
     if params["merge"] and symmetries:
@@ -299,18 +319,20 @@ def find_symmetries(
             delta_sim=float(params["delta_sim"]),
             max_regions=int(params["max_regions"]),
             n_jobs=n_jobs,
+            pieces=pieces,
         )
     counts = {
         "clusters": int(len(np.unique(labels[labels >= 0]))),
         "hypotheses": len(raw),
-        "component_hypotheses": len(pieces),
-        "duplicates_merged": len(raw) + len(pieces) - len(hypotheses),
+        "component_hypotheses": len(components),
+        "duplicates_merged": len(raw) + len(components) - len(hypotheses),
         "regions_joined": sum(h is not j for h, j in zip(raw, joined, strict=True)),
         "accepted": accepted,
         "rejected": {reason: int(rejected.get(reason, 0)) for reason in REASONS[1:]},
         "split": split,
         "merge": merged,
         "centre_spacing": neighbourhood.spacing,
+        "piece_sampled": sum(c is not None and any(x is not None for x in c) for c in clouds),
     }
     return symmetries, counts
 
@@ -328,6 +350,7 @@ def _verify_task(index: int):
         seed=int(params["seed"]),
         n_jobs=1,
         compose_pairs=bool(params["compose_pairs"]),
+        clouds=WORKER_STATE["clouds"][index],
     )
     return outcome, samples_since(mark)
 
@@ -533,9 +556,11 @@ def detect(
     lap("embed", f"{n_rows} patches with {embedder.name}")
     labels = cluster_embeddings(features, **params["hdbscan"])
     lap("cluster", f"{int(labels.max()) + 1} clusters")
+    pieces = PieceSampler.from_cloud(shape, cloud) if params["component_hypotheses"] else None
     symmetries, counts = find_symmetries(
-        cloud.points, patches, labels, params, solver=solver, n_jobs=n_jobs, progress=progress
-    )
+        cloud.points, patches, labels, params, solver=solver, pieces=pieces, n_jobs=n_jobs,
+        progress=progress,
+    )  # fmt: skip
     lap("verify", f"{len(symmetries)} accepted")
     if params["grow"]:
         grow_symmetries(

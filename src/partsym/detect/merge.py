@@ -40,6 +40,7 @@ from scipy.spatial import cKDTree
 from partsym.detect.regions import region_overlap
 from partsym.geometry.nearest import NearestPoints
 from partsym.geometry.patches import WORKER_STATE, run_tasks, worker_pool
+from partsym.geometry.pieces import PieceSampler
 from partsym.icp.align import DELTA_SIM, Alignment, PreparedCloud, chamfer_distance, prepare
 
 #: A :class:`partsym.detect.detector.Symmetry` (not imported: the detector imports
@@ -92,14 +93,19 @@ def composed_alignment(
     b: np.ndarray,
     m: np.ndarray,
     prepared: tuple[PreparedCloud, PreparedCloud] | None = None,
+    pieces: PieceSampler | None = None,
 ):
     """The affine map ``m`` (region ``a`` onto region ``b``) as an Alignment with its residual.
 
     ``prepared``: the two regions' :func:`~partsym.icp.align.prepare` results, when
-    the caller has them (preparing costs more than the residual).
+    the caller has them (preparing costs more than the residual). ``pieces``: a
+    region made of whole mesh pieces is compared by their subdivision samples, as
+    in verification (:mod:`partsym.geometry.pieces`).
     """
     scale, rotation, translation = _split_affine(m)
-    pa, pb = prepared if prepared is not None else (prepare(points[a]), prepare(points[b]))
+    if prepared is None:
+        prepared = (prepare(_region_cloud(points, a, pieces)), prepare(_region_cloud(points, b, pieces)))
+    pa, pb = prepared
     # In the normalised frames: b_n ≈ k a_n R^T + t_n, k = scale * s_a / s_b (≈ 1).
     k = scale * pa.scale / pb.scale
     normalized = (scale * rotation @ pa.centre + translation - pb.centre) / pb.scale
@@ -116,6 +122,13 @@ def composed_alignment(
         scale_a=pa.scale,
         scale_b=pb.scale,
     )
+
+
+def _region_cloud(points: np.ndarray, region: np.ndarray, pieces: PieceSampler | None) -> np.ndarray:
+    """The points d_ICP compares for a region: its pieces' samples where it is made of
+    whole pieces (and ``pieces`` is given), else its cloud points."""
+    found = None if pieces is None else pieces.samples(region)
+    return points[region] if found is None else found
 
 
 # ------------------------------------------------------------------------ merging
@@ -142,6 +155,7 @@ def merge_symmetries(
     min_overlap: float = 0.5,
     delta_sim: float = DELTA_SIM,
     n_jobs: int = 1,
+    pieces: PieceSampler | None = None,
 ) -> tuple[list[Symmetry], dict[str, int]]:
     """Merge hypotheses that share a copy and whose transforms compose.
 
@@ -158,6 +172,9 @@ def merge_symmetries(
         Bound on the composed transforms' residual.
     n_jobs : int
         Worker processes (the result does not depend on it).
+    pieces : PieceSampler, optional
+        Residuals of regions made of whole mesh pieces on their subdivision
+        samples, as verification computed them.
 
     Returns
     -------
@@ -183,6 +200,7 @@ def merge_symmetries(
         "cloud": cloud,
         "min_overlap": min_overlap,
         "delta_sim": delta_sim,
+        "pieces": pieces,
     }
     # forked workers (the symmetries inherited) find the links, a row of pairs each,
     # then try the groups each hypothesis may join, all of them at once; the first
@@ -245,9 +263,9 @@ def _links_task(i: int) -> dict[tuple[int, int], list[tuple[int, int]]]:
             if region_overlap(a, b) >= min_overlap
         ]
         if not matched:
-            matched = _correspondence(points, symmetries, shapes, i, j, delta_sim)
+            matched = _correspondence(points, symmetries, shapes, i, j, delta_sim, state["pieces"])
         if not matched:
-            reverse = _correspondence(points, symmetries, shapes, j, i, delta_sim)
+            reverse = _correspondence(points, symmetries, shapes, j, i, delta_sim, state["pieces"])
             matched = [(ri, rj) for rj, ri in reverse]
         if matched:
             links[(i, j)] = matched
@@ -270,7 +288,7 @@ def _trial_task(task: tuple[list[int], dict]) -> Symmetry | None:
                 copies.union(node_of[(a, ra)], node_of[(b, rb)])
     return _merge_component(
         state["points"], state["symmetries"], trial, nodes, node_of, copies,
-        state["delta_sim"], state["cloud"],
+        state["delta_sim"], state["cloud"], state["pieces"],
     )  # fmt: skip
 
 
@@ -377,6 +395,7 @@ def complete_orbits(
     delta_sim: float = DELTA_SIM,
     max_regions: int = 30,
     n_jobs: int = 1,
+    pieces: PieceSampler | None = None,
 ) -> tuple[list[Symmetry], int]:
     """Add the copies that a symmetry's transforms imply but no cluster found.
 
@@ -405,6 +424,8 @@ def complete_orbits(
     max_regions : int
     n_jobs : int
         Worker processes (symmetries complete independently).
+    pieces : PieceSampler, optional
+        As for :func:`merge_symmetries`.
 
     Returns
     -------
@@ -427,6 +448,7 @@ def complete_orbits(
         "symmetries": list(symmetries),
         "delta_sim": delta_sim,
         "max_regions": max_regions,
+        "pieces": pieces,
     }
     out = run_tasks(_complete_orbit_task, range(len(symmetries)), n_jobs, state)
     added = sum(len(c.regions) - len(s.regions) for c, s in zip(out, symmetries, strict=True))
@@ -438,7 +460,7 @@ def _complete_orbit_task(index: int):
     state = WORKER_STATE
     return _complete_orbit(
         state["points"], state["tree"], state["nearest"], state["radius"], state["symmetries"][index],
-        state["delta_sim"], state["max_regions"],
+        state["delta_sim"], state["max_regions"], state["pieces"],
     )  # fmt: skip
 
 
@@ -468,7 +490,7 @@ def _refine_on_cloud(points, nearest: NearestPoints, base, m):
     return m
 
 
-def _complete_orbit(points, tree, nearest, radius, symmetry, delta_sim, max_regions):
+def _complete_orbit(points, tree, nearest, radius, symmetry, delta_sim, max_regions, pieces=None):
     """One symmetry of :func:`complete_orbits` (the same object when nothing is added)."""
     regions = list(symmetry.regions)
     alignments = list(symmetry.alignments)
@@ -503,7 +525,7 @@ def _complete_orbit(points, tree, nearest, radius, symmetry, delta_sim, max_regi
                     continue
                 if any(region_overlap(taken, r) > limit for r in regions):
                     continue  # not a copy of its own
-                alignment = composed_alignment(points, regions[0], taken, m)
+                alignment = composed_alignment(points, regions[0], taken, m, pieces=pieces)
                 if alignment.distance > delta_sim:
                     continue
                 regions.append(taken)
@@ -687,7 +709,7 @@ def _touching(a: np.ndarray, b: np.ndarray) -> bool:
     return gap <= TOUCH_SPACINGS * spacing
 
 
-def _correspondence(points, symmetries, shapes, i, j, delta_sim) -> list[tuple[int, int]]:
+def _correspondence(points, symmetries, shapes, i, j, delta_sim, pieces=None) -> list[tuple[int, int]]:
     """Pairs (region of i, region of j) that are parts of one copy under i's transforms.
 
     The part of copy 0 in ``j`` is ``b0``, the region of ``j`` nearest (by centroid) to
@@ -715,7 +737,8 @@ def _correspondence(points, symmetries, shapes, i, j, delta_sim) -> list[tuple[i
         hit = int(np.argmin(distance))
         if hit in used or distance[hit] >= 0.5 * shapes[j][hit].radius:
             return []
-        if composed_alignment(points, b.regions[b0], b.regions[hit], m).distance > delta_sim:
+        residual = composed_alignment(points, b.regions[b0], b.regions[hit], m, pieces=pieces)
+        if residual.distance > delta_sim:
             return []
         pairs.append((k, hit))
         used.add(hit)
@@ -746,7 +769,8 @@ class _CloudIndex:
         return self._spacing
 
 
-def _merge_component(points, symmetries, component, nodes, node_of, copies, delta_sim, cloud):
+def _merge_component(points, symmetries, component, nodes, node_of, copies, delta_sim, cloud,
+                     pieces=None):  # fmt: skip
     # The copies: classes of matched regions (the same copy, or parts of one copy).
     classes: dict[int, list[int]] = {}
     for s in component:
@@ -800,7 +824,7 @@ def _merge_component(points, symmetries, component, nodes, node_of, copies, delt
     known[~np.outer(single, single)] = np.nan
     alignments = []
     for k in range(1, len(regions)):
-        alignment = composed_alignment(points, regions[0], regions[k], to_copy[k])
+        alignment = composed_alignment(points, regions[0], regions[k], to_copy[k], pieces=pieces)
         if alignment.distance > delta_sim:
             return None
         alignments.append(alignment)
@@ -811,7 +835,7 @@ def _merge_component(points, symmetries, component, nodes, node_of, copies, delt
             value = min(given) if given else np.nan
             if not given:
                 m = to_copy[b] @ np.linalg.inv(to_copy[a])
-                value = composed_alignment(points, regions[a], regions[b], m).distance
+                value = composed_alignment(points, regions[a], regions[b], m, pieces=pieces).distance
                 if value > delta_sim:
                     return None
             pairwise[a, b] = pairwise[b, a] = value

@@ -83,6 +83,7 @@ def verify_regions(
     n_jobs: int = 2,
     pool: ThreadPoolExecutor | None = None,
     compose_pairs: bool = False,
+    clouds: list[np.ndarray | None] | None = None,
 ) -> Verification:
     """Accept or reject one hypothesis by the d_ICP between its regions.
 
@@ -108,6 +109,11 @@ def verify_regions(
         ``delta_sim`` the pair passes with that value, an upper bound of its
         d_ICP, and costs no ICP (:func:`_composed_pairs`). False: every pair by
         ICP, the paper's rule.
+    clouds : list of (k_i, 3) float or None, optional
+        Per region, points that stand for it in d_ICP in place of its cloud
+        points (the subdivision samples of a region of whole mesh pieces,
+        :meth:`partsym.geometry.pieces.PieceSampler.clouds`); None entries, or
+        no list, use the cloud points.
 
     Returns
     -------
@@ -121,14 +127,14 @@ def verify_regions(
     if n_regions > max_regions:
         return Verification(False, "too many regions", pairwise)
     points = np.asarray(points, dtype=np.float64)
-    clouds = [points[np.asarray(region, dtype=np.int64)] for region in regions]
+    compared = region_clouds(points, regions, clouds)
     try:
-        for cloud in clouds:
+        for cloud in compared:
             validate_cloud(cloud)
     except InputError:
         # fewer than 3 distinct points or collinear: nothing to compare
         return Verification(False, "degenerate region", pairwise)
-    prepared = _Prepared(clouds)
+    prepared = _Prepared(compared)
     own_pool = pool is None and n_jobs > 1
     runner: ThreadPoolExecutor | _Inline
     if pool is not None:
@@ -166,6 +172,20 @@ def verify_regions(
         if own_pool:
             runner.shutdown()
     return Verification(True, "accepted", pairwise, alignments)
+
+
+def region_clouds(
+    points: np.ndarray, regions: list[np.ndarray], clouds: list[np.ndarray | None] | None = None
+) -> list[np.ndarray]:
+    """The points d_ICP compares for each region: ``clouds[i]`` where given, else
+    the region's cloud points."""
+    given = clouds if clouds is not None else [None] * len(regions)
+    if len(given) != len(regions):
+        raise ValueError(f"{len(given)} clouds for {len(regions)} regions")
+    return [
+        points[np.asarray(region, dtype=np.int64)] if cloud is None else np.asarray(cloud)
+        for region, cloud in zip(regions, given, strict=True)
+    ]
 
 
 class _Prepared:
@@ -247,6 +267,7 @@ def split_regions(
     n_jobs: int = 2,
     pool: ThreadPoolExecutor | None = None,
     known: Verification | None = None,
+    clouds: list[np.ndarray | None] | None = None,
 ) -> list[tuple[list[int], Verification]]:
     """Groups of regions within ``delta_sim`` of each other, from a rejected hypothesis.
 
@@ -268,6 +289,8 @@ def split_regions(
         As for :func:`verify_regions`.
     known : Verification, optional
         The rejected verification of the same regions.
+    clouds : list of (k_i, 3) float or None, optional
+        As for :func:`verify_regions`.
 
     Returns
     -------
@@ -279,13 +302,13 @@ def split_regions(
     """
     points = np.asarray(points, dtype=np.float64)
     prepared: list[PreparedCloud | None] = []
-    for region in regions:
+    for cloud in region_clouds(points, regions, clouds):
         try:
-            prepared.append(prepare(points[np.asarray(region, dtype=np.int64)]))
+            prepared.append(prepare(cloud))
         except InputError:
             prepared.append(None)
     # Only the regions that prepared (not None) are ever paired below.
-    clouds = cast("list[PreparedCloud]", prepared)
+    ready = cast("list[PreparedCloud]", prepared)
     distance: dict[tuple[int, int], float] = {}
     alignment: dict[tuple[int, int], Alignment] = {}
     if known is not None:
@@ -301,7 +324,7 @@ def split_regions(
 
     def compute(pairs: list[tuple[int, int]], *, need_alignment: bool = False) -> None:
         todo = [p for p in pairs if p not in (alignment if need_alignment else distance)]
-        runs = pool.map(lambda p: icp_align(clouds[p[0]], clouds[p[1]],
+        runs = pool.map(lambda p: icp_align(ready[p[0]], ready[p[1]],
                                             restarts=restarts, seed=seed), todo)  # fmt: skip
         for pair, result in zip(todo, runs, strict=True):
             distance[pair], alignment[pair] = result.distance, result
