@@ -355,7 +355,9 @@ properties:
         type: integer
         minimum: 2
         default: 30
-        description: more regions reject the hypothesis
+        description: >-
+          more regions reject the hypothesis (one of a mesh's whole pieces, from
+          partsym detect: up to partsym.detect.components.MAX_PIECES, 128)
       split_rejected:
         type: boolean
         default: false

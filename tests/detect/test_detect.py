@@ -563,3 +563,22 @@ def test_small_separate_copies_are_found_through_the_mesh(l_bracket):
     assert alone.counts["piece_sampled"] == 0
     assert not any(set(np.unique(alone.cloud.part[np.concatenate(s.regions)])) <= {0, 1, 2, 3}
                    for s in alone.symmetries)  # fmt: skip
+
+
+def test_more_separate_copies_than_max_regions_are_one_symmetry(l_bracket):
+    # 36 equal brackets on a grid: more copies than max_regions (30), which bounds
+    # the hypotheses of patch clusters, not those of a mesh's pieces
+    parts = [l_bracket(0.6, 0.4, 0.3).apply_translation((1.2 * (i % 6), 1.2 * (i // 6), 0.0))
+             for i in range(36)]  # fmt: skip
+    mesh = trimesh.util.concatenate(parts)
+    face_part = np.repeat(np.arange(36), [len(p.faces) for p in parts])
+    shape = shape_from_arrays(mesh.vertices, mesh.faces, face_part=face_part,
+                              part_names=[f"b{i}" for i in range(36)], part_ids=list(range(36)),
+                              source="grid")  # fmt: skip
+    found = detect(shape, model=invariant_descriptor, n_points=8192, n_centres=48,
+                   sizes=(256, 512), grow=False)  # fmt: skip
+    assert found.params["max_regions"] == 30
+    largest = max(found.symmetries, key=lambda s: len(s.regions))
+    assert len(largest.regions) == 36
+    assert sorted(int(np.unique(found.cloud.part[r])[0]) for r in largest.regions) == list(range(36))
+    assert np.nanmax(largest.pairwise) <= 0.005

@@ -111,3 +111,11 @@ def test_bad_input_is_refused():
         subdivision_samples(np.zeros((0, 3, 3)))
     with pytest.raises(ValueError, match="index the faces"):
         PieceSampler(ELL.vertices, ELL.faces, np.array([0, len(ELL.faces)]))
+
+
+def test_a_zero_area_triangle_gives_its_centroid_once(recwarn):
+    triangles = np.array([[[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 0, 0], [1, 0, 0], [2, 0, 0]]], float)
+    samples = subdivision_samples(triangles, n_points=50)
+    assert len(samples) == 7**2 + 1  # the largest k with k^2 + 1 <= 50, and the sliver once
+    np.testing.assert_allclose(samples[np.isclose(samples[:, 1], 0.0)].mean(axis=0), [1.0, 0.0, 0.0])
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from partsym.constants import DEFAULT_MODEL, config_defaults
-from partsym.detect.components import COMPONENT_CLUSTER, component_hypotheses
+from partsym.detect.components import COMPONENT_CLUSTER, MAX_PIECES, component_hypotheses
 from partsym.detect.grow import Growth, grow_regions
 from partsym.detect.merge import complete_orbits, merge_symmetries, region_transforms
 from partsym.detect.regions import (
@@ -245,7 +245,15 @@ def find_symmetries(
         # by the GIL), and a false one stops at its first failing pair; results in
         # hypothesis order, so n_jobs changes nothing
         clouds = [pieces.clouds(h.regions) if pieces is not None else None for h in hypotheses]
-        state = {"points": points, "hypotheses": hypotheses, "params": params, "clouds": clouds}
+        # Copies among a mesh's pieces often outnumber max_regions (a grid of 60
+        # bolts); their hypotheses are verified up to the pieces compared.
+        limits = [
+            MAX_PIECES if pieces is not None and COMPONENT_CLUSTER in h.clusters
+            else int(params["max_regions"])
+            for h in hypotheses
+        ]  # fmt: skip
+        state = {"points": points, "hypotheses": hypotheses, "params": params, "clouds": clouds,
+                 "max_regions": limits}  # fmt: skip
         outcomes = []
         for outcome, samples in run_tasks(_verify_task, range(len(hypotheses)), n_jobs, state):
             # the regions' samples, for merging and orbit completion (forked later)
@@ -346,7 +354,7 @@ def _verify_task(index: int):
         WORKER_STATE["points"],
         WORKER_STATE["hypotheses"][index].regions,
         delta_sim=float(params["delta_sim"]),
-        max_regions=int(params["max_regions"]),
+        max_regions=WORKER_STATE["max_regions"][index],
         seed=int(params["seed"]),
         n_jobs=1,
         compose_pairs=bool(params["compose_pairs"]),

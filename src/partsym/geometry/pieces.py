@@ -88,15 +88,25 @@ def _subdivisions(share: np.ndarray, n_points: int) -> np.ndarray:
     """
     largest = int(np.floor(np.sqrt(n_points))) + 1
     m = np.arange(1, largest + 1, dtype=np.float64)
-    breakpoints = np.unique((share[:, None] / m[None, :] ** 2).ravel())
+    positive = share[share > 0]  # a zero-area triangle keeps k = 1 at any sub-area
+    breakpoints = np.unique((positive[:, None] / m[None, :] ** 2).ravel())
     distinct = np.concatenate([[True], breakpoints[1:] > breakpoints[:-1] * (1 + BREAKPOINT_TOLERANCE)])
     breakpoints = breakpoints[distinct]
     # one sub-area per plateau between breakpoints, and one above them all (k = 1)
     candidates = np.concatenate([np.sqrt(breakpoints[:-1] * breakpoints[1:]), [2 * breakpoints[-1]]])
-    counts = (np.maximum(1, np.floor(np.sqrt(share[None, :] / candidates[:, None]))) ** 2).sum(axis=1)
-    # counts fall as the sub-area grows: the first plateau that fits
-    chosen = candidates[int(np.argmax(counts <= n_points))]
-    return np.maximum(1, np.floor(np.sqrt(share / chosen))).astype(np.int64)
+
+    def subdivisions(sub_area: float) -> np.ndarray:
+        return np.maximum(1, np.floor(np.sqrt(share / sub_area))).astype(np.int64)
+
+    # the count falls as the sub-area grows: the first plateau that fits, by bisection
+    low, high = 0, len(candidates) - 1  # the last always fits (f < n_points, k = 1)
+    while low < high:
+        middle = (low + high) // 2
+        if int((subdivisions(float(candidates[middle])) ** 2).sum()) <= n_points:
+            high = middle
+        else:
+            low = middle + 1
+    return subdivisions(float(candidates[low]))
 
 
 def subdivision_samples(triangles: np.ndarray, n_points: int = ICP_POINTS) -> np.ndarray:
