@@ -558,9 +558,13 @@ def test_small_separate_copies_are_found_through_the_mesh(l_bracket):
         (part,) = np.unique(found.cloud.part[region])
         assert len(region) == np.count_nonzero(found.cloud.part == part) < 256  # whole, small
     assert np.nanmax(copies[0].pairwise) <= 0.005
+    assert copies[0].whole_pieces == [True] * 4
+    record = detection_record(found)["symmetries"][found.symmetries.index(copies[0])]
+    assert record["whole_pieces"] == [True] * 4
     # the same cloud without its mesh: the copies' cloud points are too sparse
     alone = detect(found.cloud, **options)
     assert alone.counts["piece_sampled"] == 0
+    assert all(s.whole_pieces is None for s in alone.symmetries)
     assert not any(set(np.unique(alone.cloud.part[np.concatenate(s.regions)])) <= {0, 1, 2, 3}
                    for s in alone.symmetries)  # fmt: skip
 

@@ -110,6 +110,10 @@ class Symmetry:
     merged_from : list of list of int or None
         The clusters of each hypothesis merged into this one (``merge``,
         :func:`partsym.detect.merge.merge_symmetries`); None if it was not merged.
+    whole_pieces : list of bool or None
+        Per region, whether it is made of whole mesh pieces, so that its d_ICP
+        was computed on their subdivision samples (:mod:`partsym.geometry.pieces`);
+        None where no mesh was at hand.
     """
 
     regions: list[np.ndarray]
@@ -119,6 +123,7 @@ class Symmetry:
     growth: Growth | None = None
     split_from: int | None = None
     merged_from: list[list[int]] | None = None
+    whole_pieces: list[bool] | None = None
 
 
 @dataclass
@@ -329,6 +334,9 @@ def find_symmetries(
             n_jobs=n_jobs,
             pieces=pieces,
         )
+    if pieces is not None:
+        for symmetry in symmetries:
+            symmetry.whole_pieces = [pieces.pieces_of(r) is not None for r in symmetry.regions]
     counts = {
         "clusters": int(len(np.unique(labels[labels >= 0]))),
         "hypotheses": len(raw),

@@ -67,6 +67,7 @@ def symmetry_record(symmetry: Symmetry, index: int) -> dict[str, Any]:
         "clusters": [int(c) for c in symmetry.clusters],
         "split_from": symmetry.split_from,
         "merged_from": symmetry.merged_from,
+        "whole_pieces": symmetry.whole_pieces,
         "group": symmetry_group(symmetry.alignments),
         "regions": [region.astype(int).tolist() for region in symmetry.regions],
         "region_sizes": [int(len(region)) for region in symmetry.regions],
