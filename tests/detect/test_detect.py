@@ -536,7 +536,8 @@ def test_a_cluster_of_most_patches_is_clustered_again(tmp_path):
 
 
 def test_small_separate_copies_are_found_through_the_mesh(l_bracket):
-    # four brackets (two mirrored) beside a large slab: ~120 cloud points each, below the smallest patch size and too sparse for d_ICP on their cloud
+    # four brackets (two mirrored) beside a large slab: ~120 cloud points each,
+    # below the smallest patch size and too sparse for d_ICP on their cloud
     # points; given the mesh, detect compares their pieces' subdivision samples
     parts = []
     for i, matrix in enumerate([np.eye(3), ROTATE_Z, REFLECT_X, REFLECT_X @ ROTATE_Z]):
@@ -552,7 +553,10 @@ def test_small_separate_copies_are_found_through_the_mesh(l_bracket):
                "sizes": (256, 512), "grow": False}  # fmt: skip
     found = detect(shape, **options)
     assert found.counts["piece_sampled"] >= 1
-    copies = [s for s in found.symmetries if sorted(np.unique(found.cloud.part[np.concatenate(s.regions)])) == [0, 1, 2, 3]]
+    copies = [
+        s for s in found.symmetries
+        if sorted(np.unique(found.cloud.part[np.concatenate(s.regions)])) == [0, 1, 2, 3]
+    ]  # fmt: skip
     assert len(copies) == 1 and len(copies[0].regions) == 4
     for region in copies[0].regions:
         (part,) = np.unique(found.cloud.part[region])
