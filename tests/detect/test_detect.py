@@ -394,7 +394,7 @@ def test_detected_symmetries_pass_their_own_icp_check(detection):
     for symmetry in detection.symmetries:
         regions = symmetry.regions
         assert 2 <= len(regions) <= detection.params["max_regions"]
-        clouds = [points[r] if pieces.samples(r) is None else pieces.samples(r) for r in regions]
+        clouds = [points[r] if (found := pieces.samples(r)) is None else found for r in regions]
         for i in range(len(regions)):
             for j in range(i + 1, len(regions)):
                 value = icp_distance(clouds[i], clouds[j], seed=detection.params["seed"])

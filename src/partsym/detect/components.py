@@ -99,7 +99,9 @@ def component_hypotheses(
             found = sampler.samples(np.flatnonzero(labels == c))
             if found is not None:
                 clouds[int(c)] = found
-    eligible = np.flatnonzero((sizes >= int(min_points)) | np.isin(np.arange(len(sizes)), list(clouds)))
+    wanted = sizes >= int(min_points)
+    wanted[list(clouds)] = True  # whole pieces, however small
+    eligible = np.flatnonzero(wanted)
     if len(eligible) < 2:
         return []
     # the largest, ties by component label (deterministic)

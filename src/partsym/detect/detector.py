@@ -250,13 +250,13 @@ def find_symmetries(
         # by the GIL), and a false one stops at its first failing pair; results in
         # hypothesis order, so n_jobs changes nothing
         clouds = [pieces.clouds(h.regions) if pieces is not None else None for h in hypotheses]
-        # Copies among a mesh's pieces often outnumber max_regions (a grid of 60
-        # bolts); their hypotheses are verified up to the pieces compared.
-        limits = [
-            MAX_PIECES if pieces is not None and COMPONENT_CLUSTER in h.clusters
-            else int(params["max_regions"])
-            for h in hypotheses
-        ]  # fmt: skip
+        # Hypotheses of a mesh's whole pieces (pieces joined through pairs of copies):
+        # copies among pieces often outnumber max_regions (a grid of 60 bolts), so
+        # they are verified up to the pieces compared; and a chain of near copies
+        # among them is split whatever ``split_rejected`` says (that rule is about
+        # HDBSCAN's clusters of similar patches).
+        of_pieces = [pieces is not None and COMPONENT_CLUSTER in h.clusters for h in hypotheses]
+        limits = [MAX_PIECES if whole else int(params["max_regions"]) for whole in of_pieces]
         state = {"points": points, "hypotheses": hypotheses, "params": params, "clouds": clouds,
                  "max_regions": limits}  # fmt: skip
         outcomes = []
@@ -277,12 +277,8 @@ def find_symmetries(
                 )
                 continue
             groups = []
-            # Pieces joined through pairs of copies (a chain of near copies among
-            # them) are split with the mesh at hand, whatever ``split_rejected``
-            # says: that rule is about HDBSCAN's clusters of similar patches.
-            pieces_split = pieces is not None and COMPONENT_CLUSTER in hypothesis.clusters
             if outcome.reason == "d_icp above delta_sim" and (
-                params["split_rejected"] or pieces_split
+                params["split_rejected"] or of_pieces[index]
             ):
                 groups = split_regions(
                     points,
