@@ -51,7 +51,7 @@ SCALES = {
 STAGES = ("sample", "patches", "embed", "cluster", "verify", "grow")
 #: The paper's rules where partsym has its own (``--timing``'s baseline).
 PAPER_RULES = {"grow_method": "paper", "merge": False, "compose_pairs": False, "select": False,
-               "hdbscan": {"max_cluster_share": 1.0}}  # fmt: skip
+               "split_fallback": False, "hdbscan": {"max_cluster_share": 1.0}}  # fmt: skip
 
 
 def chair_folder(root: Path) -> Path:
@@ -81,7 +81,7 @@ def run(scale: str, model, shape_path: Path, n_jobs: int) -> dict:
     }
 
 
-def run_known(scale: str, model, name: str, n_jobs: int) -> dict:
+def run_known(scale: str, model, name: str, n_jobs: int, params: dict | None = None) -> dict:
     """Detect one known case and score it (a row of ``--known``)."""
     from partsym.bench.known import score_detection
     from partsym.datasets.known import known_case
@@ -89,7 +89,9 @@ def run_known(scale: str, model, name: str, n_jobs: int) -> dict:
 
     case = known_case(name)
     started = time.perf_counter()
-    detection = detect(case.shape, model=model, n_jobs=n_jobs, seed=0, **SCALES[scale])
+    detection = detect(
+        case.shape, model=model, n_jobs=n_jobs, seed=0, params=params, **SCALES[scale]
+    )
     total = time.perf_counter() - started
     score = score_detection(detection, case)
     return {
@@ -214,10 +216,21 @@ def main() -> None:
         action="append",
         help="with --known: only this case (repeatable)",
     )
+    rule = parser.add_mutually_exclusive_group()
+    rule.add_argument(
+        "--split",
+        action="store_true",
+        help="with --known: detect.split_rejected on (partsym detect --split)",
+    )
+    rule.add_argument(
+        "--paper-rule",
+        action="store_true",
+        help="with --known: detect.split_fallback off (partsym detect --paper-rule)",
+    )
     args = parser.parse_args()
     scales = ["default", "paper"] if args.scale == "both" else [args.scale]
-    if args.case and not args.known:
-        parser.error("--case needs --known")
+    if (args.case or args.split or args.paper_rule) and not args.known:
+        parser.error("--case, --split and --paper-rule need --known")
     if args.timing:
         from partsym.constants import DEFAULT_MODEL
 
@@ -231,10 +244,15 @@ def main() -> None:
         model = args.model or DEFAULT_MODEL
         rows = []
         for scale in scales:
-            print(f"{scale}: {SCALES[scale]}, model {model}")
+            rule = ", --split" if args.split else ", --paper-rule" if args.paper_rule else ""
+            print(f"{scale}: {SCALES[scale]}, model {model}{rule}")
             print(KNOWN_HEAD, flush=True)
             for name in args.case or CASES:
-                rows.append(run_known(scale, model, name, args.jobs))
+                params = (
+                    {"split_rejected": True} if args.split
+                    else {"split_fallback": False} if args.paper_rule else None
+                )  # fmt: skip
+                rows.append(run_known(scale, model, name, args.jobs, params))
                 print("\n".join(known_lines(rows[-1])), flush=True)
         print(
             f"{sum(row['passed'] for row in rows)} of {len(rows)} pass. expected: pieces; "

@@ -56,6 +56,14 @@ def reference_pairs(cache: Path, name: str) -> tuple[int, int] | None:
     return int(within.sum()), int(apart)
 
 
+#: ``--split`` / ``--paper-rule`` / neither, as partsym detect's flags set them.
+VERIFICATION: dict[str, dict | None] = {
+    "split": {"split_rejected": True},
+    "paper": {"split_rejected": False, "split_fallback": False},
+    "default": None,
+}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--models", nargs="+", default=[DEFAULT_MODEL])
@@ -64,7 +72,17 @@ def main() -> None:
     parser.add_argument("--max-shapes", type=int, default=None)
     parser.add_argument("--only", nargs="+", default=None, help="mesh names")
     parser.add_argument("--threads", type=int, default=2)
+    rule = parser.add_mutually_exclusive_group()
+    rule.add_argument(
+        "--split", action="store_true", help="detect.split_rejected on (partsym detect --split)"
+    )
+    rule.add_argument(
+        "--paper-rule",
+        action="store_true",
+        help="detect.split_fallback off (partsym detect --paper-rule)",
+    )
     args = parser.parse_args()
+    params = VERIFICATION["split" if args.split else "paper" if args.paper_rule else "default"]
     torch.set_num_threads(args.threads)
     cache = Path(args.cache)
     entries = read_manifest(cache).meshes
@@ -82,7 +100,9 @@ def main() -> None:
         for model in args.models:
             started = time.perf_counter()
             try:
-                detection = detect(cache / entry["file"], model=model, n_jobs=args.threads)
+                detection = detect(
+                    cache / entry["file"], model=model, n_jobs=args.threads, params=params
+                )
             except InputError as error:
                 cells.append(f"{'failed':>18}")
                 print(f"  {entry['name']} {model}: {error}")

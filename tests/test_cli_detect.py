@@ -135,10 +135,18 @@ def test_split_flag_reaches_the_detection(inputs, capsys):
     assert code == 0
     record = json.loads((out / "symmetries.json").read_text())
     assert record["parameters"]["split_rejected"] is True
-    assert set(record["counts"]["split"]) == {"hypotheses", "groups", "covered"}
+    assert set(record["counts"]["split"]) == {"hypotheses", "groups", "covered", "fallback"}
     from partsym.detect.detector import detection_params
 
-    assert detection_params()["split_rejected"] is False  # the paper's rule by default
+    # the paper's rule by default, split only where nothing passes it
+    assert detection_params()["split_rejected"] is False
+    assert detection_params()["split_fallback"] is True
+    out = inputs / "paper_rule"
+    code = main(["-q", "detect", str(inputs / "pair.obj"), "-o", str(out), "--model", model,
+                 "--paper-rule", "--no-grow", *ARGS])  # fmt: skip
+    assert code == 0
+    parameters = json.loads((out / "symmetries.json").read_text())["parameters"]
+    assert parameters["split_rejected"] is False and parameters["split_fallback"] is False
 
 
 @pytest.mark.parametrize(
@@ -208,13 +216,25 @@ def test_summary_says_why_nothing_was_found_and_what_may_help():
     rejected = {"single region": 2, "too many regions": 0, "degenerate region": 0,
                 "d_icp above delta_sim": 1}  # fmt: skip
     counts = {"clusters": 3, "hypotheses": 3, "rejected": rejected}
-    paper = SimpleNamespace(symmetries=[], counts=counts, params={"split_rejected": False})
+    paper = SimpleNamespace(symmetries=[], counts=counts,
+                            params={"split_rejected": False, "split_fallback": False})  # fmt: skip
     line = summary(paper)
     assert line.startswith("no symmetry found: 3 clusters, 3 hypotheses rejected (single region 2, ")
     assert line.endswith("; --split (split_rejected) keeps the groups inside them that pass")
     # already split, or nothing rejected for its distances: no hint
     split = SimpleNamespace(symmetries=[], counts=counts, params={"split_rejected": True})
     assert "--split" not in summary(split)
+    fallback = SimpleNamespace(symmetries=[], counts=counts,
+                               params={"split_rejected": False, "split_fallback": True})  # fmt: skip
+    assert "--split" not in summary(fallback)
+    # groups the fallback split out say so
+    found = SimpleNamespace(
+        symmetries=[SimpleNamespace(growth=None, regions=[0, 1])],
+        counts=dict(counts, split={"fallback": True}),
+        params={},
+    )
+    assert summary(found).startswith("1 symmetry: 2 regions (split from hypotheses the paper's")
+    assert "--paper-rule" in summary(found)
     single = dict(counts, rejected=dict(rejected, **{"d_icp above delta_sim": 0}))
     alone = SimpleNamespace(symmetries=[], counts=single, params={"split_rejected": False})
     assert summary(alone) == "no symmetry found: 3 clusters, 3 hypotheses rejected (single region 2)"

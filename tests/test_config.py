@@ -72,7 +72,8 @@ def test_the_config_the_schema_and_detection_agree():
                     "scale_with_patches": True, "max_cluster_share": 0.5},
         "neighbourhood": 1.5, "refine_epsilon": 2.0, "delta_sim": 0.005, "compose_pairs": True,
         "component_hypotheses": True, "max_regions": 30,
-        "split_rejected": False, "split_cover_iou": 0.5, "merge": True, "merge_overlap": 0.5,
+        "split_rejected": False, "split_fallback": True, "split_cover_iou": 0.5, "merge": True,
+        "merge_overlap": 0.5,
         "grow": True, "grow_steps": 100,
         "grow_delta": 0.01, "grow_method": "consistent", "select": True, "seed": 0,
     }  # fmt: skip

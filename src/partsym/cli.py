@@ -123,6 +123,15 @@ def _cmd_index(args: argparse.Namespace) -> int:
     return 0
 
 
+def _verification_params(args: argparse.Namespace) -> dict | None:
+    """``--split`` / ``--paper-rule`` as detection parameters (None: the defaults)."""
+    if args.split:
+        return {"split_rejected": True}
+    if args.paper_rule:
+        return {"split_rejected": False, "split_fallback": False}
+    return None
+
+
 def _cmd_detect(args: argparse.Namespace) -> int:
     from partsym.detect.detector import detect
     from partsym.detect.output import summary, write_detection
@@ -140,7 +149,7 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         n_centres=args.centres,
         sizes=tuple(args.sizes),
         grow=False if args.no_grow else None,
-        params={"split_rejected": True} if args.split else None,
+        params=_verification_params(args),
         n_jobs=args.jobs,
         progress=not args.quiet,
     )
@@ -246,11 +255,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="patch sizes (default 512 1024 2048)",
     )
     detect_cmd.add_argument("--no-grow", action="store_true", help="skip region growing")
-    detect_cmd.add_argument(
+    verification = detect_cmd.add_mutually_exclusive_group()
+    verification.add_argument(
         "--split",
         action="store_true",
         help="split a hypothesis whose regions are not all within delta_sim into groups "
         "that are, instead of rejecting it (the paper's rule)",
+    )
+    verification.add_argument(
+        "--paper-rule",
+        action="store_true",
+        help="the paper's rule alone: where no hypothesis passes, report nothing "
+        "(default: split the rejected ones then, as --split does)",
     )
     detect_cmd.add_argument(
         "--jobs", type=int, default=2, help="worker processes/threads (default 2)"

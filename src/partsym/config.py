@@ -226,6 +226,7 @@ class DetectConfig(_Section):
     component_hypotheses: bool
     max_regions: int
     split_rejected: bool
+    split_fallback: bool
     split_cover_iou: float
     merge: bool
     merge_overlap: float

@@ -366,6 +366,14 @@ properties:
           its regions whose pairs are all within delta_sim (ours, docs/detect.md: more
           shapes and true groups found, lower IoU, ~2.2x the verify+grow time);
           false: the paper's rule, reject it whole
+      split_fallback:
+        type: boolean
+        default: true
+        description: >-
+          partsym detect: when no hypothesis passes the paper's rule (and
+          split_rejected is off), split those rejected for their distances as
+          split_rejected would, rather than report nothing (docs/detect.md); the
+          workflow's verify stage keeps the paper's rule and does not use it
       split_cover_iou:
         type: number
         exclusiveMinimum: 0

@@ -324,13 +324,43 @@ def test_find_symmetries_splits_or_rejects_a_mixed_cluster(scene):
                                     dict(params, split_rejected=True), solver=solver)  # fmt: skip
     whole, whole_counts = find_symmetries(cloud.points, patches, labels, params, solver=solver)
     assert whole == [] and whole_counts["rejected"]["d_icp above delta_sim"] == 1
-    assert counts["split"] == {"hypotheses": 1, "groups": len(split), "covered": 0} and split
+    assert counts["split"] == {
+        "hypotheses": 1, "groups": len(split), "covered": 0, "fallback": False,
+    } and split  # fmt: skip
     for symmetry in split:
         assert symmetry.split_from == 4 and np.nanmax(symmetry.pairwise) <= 0.005
     # the accepted group is the three copies: each region lies in one copy
     parts = [set(np.unique(cloud.part[r])) for r in split[0].regions]
     assert len(split[0].regions) == 3 and all(len(p) == 1 for p in parts)
     assert set().union(*parts) == {0, 1, 2}
+
+
+def test_the_fallback_splits_only_where_nothing_passes(scene):
+    cloud, solver, patches = scene
+    sizes, positions = patch_rows(patches)
+    centre_part = cloud.part[patches.centres[positions]]
+    mixed = np.where((sizes == 128) & (centre_part >= 0), 0, -1)
+    params = {"refine_epsilon": 3.0, "component_hypotheses": False}
+    split, _ = find_symmetries(cloud.points, patches, mixed,
+                               dict(params, split_rejected=True), solver=solver)  # fmt: skip
+    # nothing passes the paper's rule: the fallback gives split_rejected's groups
+    fallback, counts = find_symmetries(
+        cloud.points, patches, mixed, params, solver=solver, split_fallback=True
+    )
+    assert counts["split"]["fallback"] is True and counts["split"]["groups"] == len(split)
+    assert counts["rejected"]["d_icp above delta_sim"] == 0
+    assert [[r.tolist() for r in s.regions] for s in fallback] == [
+        [r.tolist() for r in s.regions] for s in split
+    ]
+    # a second cluster, of the three copies alone at the larger size, passes whole:
+    # then the mixed one stays rejected, as the paper's rule has it
+    copies = np.where((sizes == 256) & (centre_part >= 0) & (centre_part <= 2), 1, mixed)
+    kept, counts = find_symmetries(
+        cloud.points, patches, copies, params, solver=solver, split_fallback=True
+    )
+    assert counts["split"] == {"hypotheses": 0, "groups": 0, "covered": 0, "fallback": False}
+    assert counts["rejected"]["d_icp above delta_sim"] == 1
+    assert [s.clusters for s in kept] == [[1]] and len(kept[0].regions) == 3
 
 
 def test_find_symmetries_finds_separate_copies_without_clusters(scene):

@@ -24,6 +24,7 @@ from partsym.datasets.known import (
     CASES,
     Criterion,
     ExpectedSymmetry,
+    blob,
     gear,
     known_case,
     known_cases,
@@ -118,6 +119,31 @@ def test_the_blob_has_no_principal_mirror_or_half_turn(cases):
         for matrix in (mirror, half_turn):
             gap = tree.query(centred @ matrix.T)[0]
             assert np.quantile(gap, 0.9) > 0.05 * extent
+
+
+def largest_bare_share(case) -> float:
+    """Area share of the largest connected stretch of the bare ellipsoid (radius
+    within 2 % of it) on a blob: there its local mirror and point symmetries are
+    partial symmetries of the blob."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    mesh = case.mesh
+    radius = np.linalg.norm(mesh.vertices / np.array([1.0, 0.8, 1.3]), axis=1)
+    bare = (np.abs(radius - 1.0) < 0.02)[mesh.faces].all(axis=1)
+    pairs = mesh.face_adjacency[bare[mesh.face_adjacency].all(axis=1)]
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(bare),) * 2)
+    _, label = connected_components(graph, directed=False)
+    return float(np.bincount(label[bare], weights=mesh.area_faces[bare]).max() / mesh.area)
+
+
+def test_the_blob_leaves_no_bare_stretch_as_large_as_a_patch(cases):
+    # the smallest patch of the default sampling: 512 of 16384 points
+    patch_share = 512 / 16384
+    assert largest_bare_share(cases["blob"]) < 0.5 * patch_share
+    # the earlier default left the ellipsoid's caps bare (docs/detect.md, "The fallback")
+    earlier = blob(bumps=60, heights=(0.1, 0.3), widths=(0.1, 0.35))
+    assert largest_bare_share(earlier) > patch_share
 
 
 def test_volumes_and_areas_of_the_cube_and_the_bracket(cases):

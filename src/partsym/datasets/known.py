@@ -610,14 +610,23 @@ def fence(pickets: int = 6, cell: float = 0.04) -> KnownCase:
                     transforms, Criterion(min_mean_iou=MEAN_IOU))  # fmt: skip
 
 
-def blob(bumps: int = 60, subdivisions: int = 5, seed: int = 7) -> KnownCase:
+def blob(
+    bumps: int = 300,
+    subdivisions: int = 5,
+    seed: int = 7,
+    heights: tuple[float, float] = (0.05, 0.15),
+    widths: tuple[float, float] = (0.06, 0.2),
+) -> KnownCase:
     """A lumpy blob with no symmetry: a detection should report none.
 
     A stretched icosphere (axes 1, 0.8, 1.3) whose radius carries ``bumps``
-    Gaussian bumps and dents (heights 0.1-0.3, widths 0.1-0.35) at random
-    directions: no two patches of it are alike within ``delta_sim``, and the
-    bumps break the ellipsoid's mirror planes. The pass criterion is no symmetry
-    at all (:attr:`KnownCase.symmetries` is empty).
+    Gaussian bumps and dents at random directions, covering the whole surface:
+    where a smooth stretch of the bare ellipsoid is left, its local mirror and
+    point symmetries are real partial symmetries. (The earlier default, 60 bumps
+    of heights 0.1-0.3 and widths 0.1-0.35, left the ellipsoid's caps bare: 128
+    patches of it held pairs within ``delta_sim``;
+    ``benchmarks/blob_reference.py`` prints both.) The pass criterion is no
+    symmetry at all (:attr:`KnownCase.symmetries` is empty).
 
     Parameters
     ----------
@@ -626,16 +635,19 @@ def blob(bumps: int = 60, subdivisions: int = 5, seed: int = 7) -> KnownCase:
         Of the icosphere (5: 20480 triangles).
     seed : int
         Places the bumps.
+    heights, widths : (2,) float
+        Ranges of the bumps' heights (each a bump or a dent) and widths, on the
+        unit sphere.
     """
     rng = np.random.default_rng(seed)
     sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
     vertices = np.asarray(sphere.vertices, dtype=np.float64)
     directions = rng.normal(size=(bumps, 3))
     directions /= np.linalg.norm(directions, axis=1, keepdims=True)
-    heights = rng.uniform(0.1, 0.3, bumps) * rng.choice([-1.0, 1.0], bumps)
-    widths = rng.uniform(0.1, 0.35, bumps)
+    height = rng.uniform(*heights, bumps) * rng.choice([-1.0, 1.0], bumps)
+    width = rng.uniform(*widths, bumps)
     radius = 1.0 + np.sum(
-        heights * np.exp(-((vertices[:, None, :] - directions) ** 2).sum(axis=2) / (2 * widths**2)),
+        height * np.exp(-((vertices[:, None, :] - directions) ** 2).sum(axis=2) / (2 * width**2)),
         axis=1,
     )
     vertices = vertices * radius[:, None] * np.array([1.0, 0.8, 1.3])

@@ -181,6 +181,7 @@ def find_symmetries(
     *,
     solver: GeodesicSolver | None = None,
     pieces: PieceSampler | None = None,
+    split_fallback: bool = False,
     n_jobs: int = 2,
     progress: bool = False,
 ) -> tuple[list[Symmetry], dict[str, Any]]:
@@ -204,6 +205,11 @@ def find_symmetries(
         patch take part in the component hypotheses
         (:mod:`partsym.geometry.pieces`). None: the cloud points alone, as the
         workflow's ``verify`` stage runs.
+    split_fallback : bool
+        When no hypothesis passes (and ``split_rejected`` is off), split those
+        rejected for their distances as ``split_rejected`` would, rather than
+        return nothing (``detect.split_fallback``, :func:`detect`'s; the
+        workflow's ``verify`` stage keeps the paper's rule).
     n_jobs : int
         ICP threads.
     progress : bool
@@ -217,7 +223,9 @@ def find_symmetries(
         ``clusters``, ``hypotheses`` (from the clusters), ``component_hypotheses``
         (:mod:`partsym.detect.components`), ``duplicates_merged``, ``accepted``,
         ``rejected`` (reason -> count), ``split`` (rejected hypotheses that
-        ``split_rejected`` split into accepted groups, and those groups) and
+        ``split_rejected`` or the fallback split into accepted groups, those
+        groups, the groups ``split_cover_iou`` left out, and ``fallback``: whether
+        the groups come from ``split_fallback``) and
         ``piece_sampled`` (hypotheses with a region compared by piece samples).
     """
     params = detection_params(params)
@@ -230,7 +238,7 @@ def find_symmetries(
     joined = [join_overlapping_regions(h, float(params["merge_overlap"])) for h in raw]
     hypotheses: list[Hypothesis] = merge_duplicates(joined)
     rejected: Counter[str] = Counter()
-    split = {"hypotheses": 0, "groups": 0, "covered": 0}
+    split: dict[str, Any] = {"hypotheses": 0, "groups": 0, "covered": 0, "fallback": False}
     symmetries: list[Symmetry] = []
     with ThreadPoolExecutor(max_workers=max(1, n_jobs)) as pool:
         components: list[Hypothesis] = []
@@ -260,6 +268,35 @@ def find_symmetries(
         state = {"points": points, "hypotheses": hypotheses, "params": params, "clouds": clouds,
                  "max_regions": limits}  # fmt: skip
         outcomes = []
+        unsplit: list[tuple[int, Any]] = []  # rejected for distances, not split
+
+        def split_into(index: int, outcome: Any) -> bool:
+            """Add the groups within ``delta_sim`` of a rejected hypothesis; any?"""
+            hypothesis = hypotheses[index]
+            groups = split_regions(
+                points,
+                hypothesis.regions,
+                delta_sim=float(params["delta_sim"]),
+                seed=int(params["seed"]),
+                pool=pool,
+                known=outcome,
+                clouds=clouds[index],
+            )
+            if groups:
+                split["hypotheses"] += 1
+                split["groups"] += len(groups)
+            for members, group in groups:
+                symmetries.append(
+                    Symmetry(
+                        regions=[hypothesis.regions[k] for k in members],
+                        pairwise=group.pairwise,
+                        alignments=group.alignments,
+                        clusters=hypothesis.clusters,
+                        split_from=len(hypothesis.regions),
+                    )
+                )
+            return bool(groups)
+
         for outcome, samples in run_tasks(_verify_task, range(len(hypotheses)), n_jobs, state):
             # the regions' samples, for merging and orbit completion (forked later)
             remember_samples(samples)
@@ -276,34 +313,20 @@ def find_symmetries(
                     )
                 )
                 continue
-            groups = []
-            if outcome.reason == "d_icp above delta_sim" and (
-                params["split_rejected"] or of_pieces[index]
-            ):
-                groups = split_regions(
-                    points,
-                    hypothesis.regions,
-                    delta_sim=float(params["delta_sim"]),
-                    seed=int(params["seed"]),
-                    pool=pool,
-                    known=outcome,
-                    clouds=clouds[index],
-                )
-            if not groups:
-                rejected[outcome.reason] += 1
-                continue
-            split["hypotheses"] += 1
-            split["groups"] += len(groups)
-            for members, group in groups:
-                symmetries.append(
-                    Symmetry(
-                        regions=[hypothesis.regions[k] for k in members],
-                        pairwise=group.pairwise,
-                        alignments=group.alignments,
-                        clusters=hypothesis.clusters,
-                        split_from=len(hypothesis.regions),
-                    )
-                )
+            if outcome.reason == "d_icp above delta_sim":
+                if params["split_rejected"] or of_pieces[index]:
+                    if split_into(index, outcome):
+                        continue
+                else:
+                    unsplit.append((index, outcome))
+            rejected[outcome.reason] += 1
+        # The fallback: nothing passed the paper's rule, so report the groups inside
+        # the rejected hypotheses that do pass rather than nothing.
+        if split_fallback and not symmetries and unsplit:
+            split["fallback"] = True
+            for index, outcome in unsplit:
+                if split_into(index, outcome):
+                    rejected[outcome.reason] -= 1
     bar.close()
     if split["groups"]:
         symmetries, split["covered"] = drop_covered_groups(
@@ -570,8 +593,8 @@ def detect(
     lap("cluster", f"{int(labels.max()) + 1} clusters")
     pieces = PieceSampler.from_cloud(shape, cloud) if params["component_hypotheses"] else None
     symmetries, counts = find_symmetries(
-        cloud.points, patches, labels, params, solver=solver, pieces=pieces, n_jobs=n_jobs,
-        progress=progress,
+        cloud.points, patches, labels, params, solver=solver, pieces=pieces,
+        split_fallback=bool(params["split_fallback"]), n_jobs=n_jobs, progress=progress,
     )  # fmt: skip
     lap("verify", f"{len(symmetries)} accepted")
     if params["grow"]:

@@ -266,7 +266,14 @@ def summary(detection: Detection) -> str:
             str(len(s.growth.regions if s.growth is not None else s.regions)) for s in symmetries
         )
         noun = "symmetry" if len(symmetries) == 1 else "symmetries"
-        return f"{len(symmetries)} {noun}: {sizes} regions"
+        line = f"{len(symmetries)} {noun}: {sizes} regions"
+        if detection.counts.get("split", {}).get("fallback"):
+            # a user should know these groups fail the paper's rule as clusters
+            line += (
+                " (split from hypotheses the paper's rule rejects: none passed it whole;"
+                " --paper-rule reports nothing then)"
+            )
+        return line
     counts = detection.counts
     if not counts.get("clusters"):
         return "no symmetry found: no patches clustered together (HDBSCAN found no cluster)"
@@ -275,7 +282,8 @@ def summary(detection: Detection) -> str:
     # the paper's rule rejects a cluster whole for one pair of near copies in it;
     # splitting (docs/detect.md) often finds the copies inside
     hint = ""
-    if rejected.get("d_icp above delta_sim") and not detection.params.get("split_rejected"):
+    split_tried = detection.params.get("split_rejected") or detection.params.get("split_fallback")
+    if rejected.get("d_icp above delta_sim") and not split_tried:
         hint = "; --split (split_rejected) keeps the groups inside them that pass"
     return (
         f"no symmetry found: {counts['clusters']} clusters, {counts['hypotheses']} "

@@ -126,6 +126,8 @@ OPERATIONAL = (
     "batching.detect_shapes_per_job",
     # partsym detect's choice of what to report; the workflow scores every grown symmetry
     "detect.select",
+    # partsym detect's fallback where nothing passes; the workflow keeps the paper's rule
+    "detect.split_fallback",
 )
 
 #: Cache folders of the detection stages (``results/cache/<stage>/<model>/<key>``).
