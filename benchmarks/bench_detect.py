@@ -244,13 +244,14 @@ def main() -> None:
         model = args.model or DEFAULT_MODEL
         rows = []
         for scale in scales:
-            rule = ", --split" if args.split else ", --paper-rule" if args.paper_rule else ""
-            print(f"{scale}: {SCALES[scale]}, model {model}{rule}")
+            flag = ", --split" if args.split else ", --paper-rule" if args.paper_rule else ""
+            print(f"{scale}: {SCALES[scale]}, model {model}{flag}")
             print(KNOWN_HEAD, flush=True)
             for name in args.case or CASES:
                 params = (
                     {"split_rejected": True} if args.split
-                    else {"split_fallback": False} if args.paper_rule else None
+                    else {"split_rejected": False, "split_fallback": False} if args.paper_rule
+                    else None
                 )  # fmt: skip
                 rows.append(run_known(scale, model, name, args.jobs, params))
                 print("\n".join(known_lines(rows[-1])), flush=True)
