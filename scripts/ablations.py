@@ -2,7 +2,9 @@
 
 Each overlay is its own Snakemake run (its own results folder, `run: <name>`),
 reusing every cached artefact whose parameters it does not change; the table
-then lists, per ablation and model, the PSB and PSPSB rows beside the base run's.
+then lists, per ablation and model, the PSB and PSPSB rows beside the base run's
+(of every overlay run so far, so that runs made one at a time with `--only` add
+up).
 On the default config the runs are `results/<overlay>/` and the table
 `results/ablations_{category}.csv`; with `--base config/bench.yaml` (the
 benchmark run, issue 16) they are `results/<base run>_<overlay>/` and the table
@@ -78,9 +80,16 @@ def main() -> int:
         subprocess.run(command, cwd=REPO, check=True)
     if args.dry_run:
         return 0
+    # The table holds every overlay run so far, not only those of this call, so that
+    # runs made one at a time (``--only``) add up.
+    every = [(base_run or "default", None)] + [
+        (prefix + run_name(o), o) for o in sorted((REPO / "config" / "ablations").glob("*.yaml"))
+    ]
     frames = []
-    for name, _ in runs:
+    for name, _ in every:
         folder = REPO / ("results" if name == "default" else f"results/{name}")
+        if not all((folder / f"{b}_{args.category}.csv").exists() for b in ("psb", "pspsb")):
+            continue
         for bench in ("psb", "pspsb"):
             table = pd.read_csv(folder / f"{bench}_{args.category}.csv")
             if args.models:
