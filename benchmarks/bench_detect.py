@@ -240,19 +240,16 @@ def main() -> None:
         return
     if args.known:
         from partsym.constants import DEFAULT_MODEL
+        from partsym.detect.detector import VERIFICATION_RULES
 
         model = args.model or DEFAULT_MODEL
+        params = VERIFICATION_RULES["split" if args.split else "paper" if args.paper_rule else "default"]
         rows = []
         for scale in scales:
             flag = ", --split" if args.split else ", --paper-rule" if args.paper_rule else ""
             print(f"{scale}: {SCALES[scale]}, model {model}{flag}")
             print(KNOWN_HEAD, flush=True)
             for name in args.case or CASES:
-                params = (
-                    {"split_rejected": True} if args.split
-                    else {"split_rejected": False, "split_fallback": False} if args.paper_rule
-                    else None
-                )  # fmt: skip
                 rows.append(run_known(scale, model, name, args.jobs, params))
                 print("\n".join(known_lines(rows[-1])), flush=True)
         print(

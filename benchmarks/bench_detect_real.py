@@ -27,7 +27,7 @@ import torch
 
 from partsym.constants import DEFAULT_MODEL, DELTA_SIM
 from partsym.datasets.real import read_manifest
-from partsym.detect.detector import detect
+from partsym.detect.detector import VERIFICATION_RULES, detect
 from partsym.detect.output import write_detection
 from partsym.errors import InputError
 
@@ -56,14 +56,6 @@ def reference_pairs(cache: Path, name: str) -> tuple[int, int] | None:
     return int(within.sum()), int(apart)
 
 
-#: ``--split`` / ``--paper-rule`` / neither, as partsym detect's flags set them.
-VERIFICATION: dict[str, dict | None] = {
-    "split": {"split_rejected": True},
-    "paper": {"split_rejected": False, "split_fallback": False},
-    "default": None,
-}
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--models", nargs="+", default=[DEFAULT_MODEL])
@@ -82,7 +74,7 @@ def main() -> None:
         help="detect.split_fallback off (partsym detect --paper-rule)",
     )
     args = parser.parse_args()
-    params = VERIFICATION["split" if args.split else "paper" if args.paper_rule else "default"]
+    params = VERIFICATION_RULES["split" if args.split else "paper" if args.paper_rule else "default"]
     torch.set_num_threads(args.threads)
     cache = Path(args.cache)
     entries = read_manifest(cache).meshes

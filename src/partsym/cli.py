@@ -123,17 +123,8 @@ def _cmd_index(args: argparse.Namespace) -> int:
     return 0
 
 
-def _verification_params(args: argparse.Namespace) -> dict | None:
-    """``--split`` / ``--paper-rule`` as detection parameters (None: the defaults)."""
-    if args.split:
-        return {"split_rejected": True}
-    if args.paper_rule:
-        return {"split_rejected": False, "split_fallback": False}
-    return None
-
-
 def _cmd_detect(args: argparse.Namespace) -> int:
-    from partsym.detect.detector import detect
+    from partsym.detect.detector import VERIFICATION_RULES, detect
     from partsym.detect.output import summary, write_detection
 
     # The run's log goes beside its outputs as well as to stderr.
@@ -149,7 +140,9 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         n_centres=args.centres,
         sizes=tuple(args.sizes),
         grow=False if args.no_grow else None,
-        params=_verification_params(args),
+        params=VERIFICATION_RULES[
+            "split" if args.split else "paper" if args.paper_rule else "default"
+        ],
         n_jobs=args.jobs,
         progress=not args.quiet,
     )

@@ -312,17 +312,27 @@ def test_groups_obey_the_bound_for_every_pair():
     assert [m for m, _ in groups] == [[0, 1]]
 
 
-def test_find_symmetries_splits_or_rejects_a_mixed_cluster(scene):
+#: The copies are separate pieces: component hypotheses off, the clusters alone.
+MIXED_PARAMS = {"refine_epsilon": 3.0, "component_hypotheses": False}
+
+
+@pytest.fixture(scope="module")
+def mixed_cluster(scene):
+    """One cluster over the three copies and the near miss, at the smaller size: its
+    labels, the patch rows' sizes and centre parts, and split_rejected's result."""
     cloud, solver, patches = scene
     sizes, positions = patch_rows(patches)
     centre_part = cloud.part[patches.centres[positions]]
-    # one cluster over the three copies and the near miss, at the smaller size
     labels = np.where((sizes == 128) & (centre_part >= 0), 0, -1)
-    # the copies are separate pieces: component hypotheses off, the cluster alone
-    params = {"refine_epsilon": 3.0, "component_hypotheses": False}
-    split, counts = find_symmetries(cloud.points, patches, labels,
-                                    dict(params, split_rejected=True), solver=solver)  # fmt: skip
-    whole, whole_counts = find_symmetries(cloud.points, patches, labels, params, solver=solver)
+    split = find_symmetries(cloud.points, patches, labels,
+                            dict(MIXED_PARAMS, split_rejected=True), solver=solver)  # fmt: skip
+    return labels, sizes, centre_part, split
+
+
+def test_find_symmetries_splits_or_rejects_a_mixed_cluster(scene, mixed_cluster):
+    cloud, solver, patches = scene
+    labels, _, _, (split, counts) = mixed_cluster
+    whole, whole_counts = find_symmetries(cloud.points, patches, labels, MIXED_PARAMS, solver=solver)
     assert whole == [] and whole_counts["rejected"]["d_icp above delta_sim"] == 1
     assert counts["split"] == {
         "hypotheses": 1, "groups": len(split), "covered": 0, "fallback": False,
@@ -335,14 +345,10 @@ def test_find_symmetries_splits_or_rejects_a_mixed_cluster(scene):
     assert set().union(*parts) == {0, 1, 2}
 
 
-def test_the_fallback_splits_only_where_nothing_passes(scene):
+def test_the_fallback_splits_only_where_nothing_passes(scene, mixed_cluster):
     cloud, solver, patches = scene
-    sizes, positions = patch_rows(patches)
-    centre_part = cloud.part[patches.centres[positions]]
-    mixed = np.where((sizes == 128) & (centre_part >= 0), 0, -1)
-    params = {"refine_epsilon": 3.0, "component_hypotheses": False}
-    split, _ = find_symmetries(cloud.points, patches, mixed,
-                               dict(params, split_rejected=True), solver=solver)  # fmt: skip
+    mixed, sizes, centre_part, (split, _) = mixed_cluster
+    params = MIXED_PARAMS
     # nothing passes the paper's rule: the fallback gives split_rejected's groups
     fallback, counts = find_symmetries(
         cloud.points, patches, mixed, params, solver=solver, split_fallback=True

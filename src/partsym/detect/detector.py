@@ -66,6 +66,16 @@ log = logging.getLogger(__name__)
 DEFAULT_PARAMS: dict[str, Any] = config_defaults("detect")
 
 
+#: ``partsym detect``'s verification flags as detection parameters: none (the
+#: defaults: the paper's rule, split where nothing passes), ``--split`` (split every
+#: rejected hypothesis), ``--paper-rule`` (the paper's rule alone).
+VERIFICATION_RULES: dict[str, dict[str, bool] | None] = {
+    "default": None,
+    "split": {"split_rejected": True},
+    "paper": {"split_rejected": False, "split_fallback": False},
+}
+
+
 def detection_params(params: dict | None = None) -> dict[str, Any]:
     """The defaults updated by ``params`` (nested for ``hdbscan``); unknown keys raise.
 
