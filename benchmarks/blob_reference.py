@@ -11,7 +11,7 @@ symmetries ``partsym detect --split`` (every rejected hypothesis split) finds on
 each under sampling seeds 0-2.
 
     .venv/bin/python benchmarks/blob_reference.py                 # ~20 min on 2 cores
-    .venv/bin/python benchmarks/blob_reference.py --sizes 512 --detect
+    .venv/bin/python benchmarks/blob_reference.py --sizes --detect    # detection only
 """
 
 from __future__ import annotations
@@ -37,7 +37,9 @@ VARIANTS = {
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--patches", type=int, default=128)
-    parser.add_argument("--sizes", type=int, nargs="+", default=[512, 1024, 2048])
+    parser.add_argument(
+        "--sizes", type=int, nargs="*", default=[512, 1024, 2048], help="none: no reference"
+    )
     parser.add_argument("--detect", action="store_true", help="also partsym detect --split")
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
@@ -57,12 +59,21 @@ def main() -> None:
             if args.detect:
                 from partsym.detect.detector import detect
 
-                found = [
-                    len(detect(shape, model="descriptor", seed=seed, n_jobs=args.threads,
-                               params={"split_rejected": True}).symmetries)  # fmt: skip
+                detections = [
+                    detect(shape, model="descriptor", seed=seed, n_jobs=args.threads,
+                           params={"split_rejected": True})  # fmt: skip
                     for seed in range(3)
                 ]
+                found = [len(d.symmetries) for d in detections]
                 print(f"{name:<20} partsym detect --split, seeds 0-2: {found} symmetries")
+                for symmetry in detections[0].symmetries:  # seed 0, what each one is
+                    grown = symmetry.growth
+                    if grown is None:
+                        continue
+                    print(f"{'':<20}   seed 0: {len(symmetry.regions)} regions, max d_ICP "
+                          f"{np.nanmax(symmetry.pairwise):.4f}; grown to "
+                          f"{[len(r) for r in grown.regions]} points at max d_ICP "
+                          f"{np.nanmax(grown.pairwise):.4f}")  # fmt: skip
 
 
 if __name__ == "__main__":
