@@ -397,6 +397,9 @@ def handle_template(style: str, width: float) -> list[TriMesh]:
         section = rounded_rectangle_section(0.012, 0.008, 0.003, n_corner=3)
         return [tube(path, section, up=np.array([0.0, 1.0, 0.0]))]
     if style == "pull":
-        lip = box((width, 0.008, 0.03), (0.0, 0.0, 0.015), edge=0.02)
-        return [lip]
+        # an edge pull: a plate on the front and a lip standing out from its top edge
+        # (an L section: a flat lip alone looked like a flat drawer front once normalised)
+        plate = box((width, 0.03, 0.004), (0.0, 0.0, 0.002), edge=0.02)
+        lip = box((width, 0.004, 0.025), (0.0, 0.013, 0.004 + 0.0125), edge=0.02)
+        return [plate, lip]
     raise ValueError(f"unknown handle style {style!r}")

@@ -55,7 +55,13 @@ def build_storage(asm: Assembly, rng: np.random.Generator) -> None:
 
     side_height = height - t
     y0 = base_height
-    side = box((t, side_height, depth), (0.0, side_height / 2, 0.0))
+    # each side with a pilaster down its front outer edge (an L section: the plain
+    # sides and the divider were the same board but for its depth)
+    stile = float(rng.uniform(0.015, 0.025))
+    side = [
+        box((t, side_height, depth), (0.0, side_height / 2, 0.0)),
+        box((stile, side_height, t), (t / 2 + stile / 2, side_height / 2, depth / 2 - t / 2)),
+    ]
     x_side = width / 2 - t / 2
     asm.group(
         frame,
@@ -68,17 +74,21 @@ def build_storage(asm: Assembly, rng: np.random.Generator) -> None:
     asm.part(
         frame,
         "top_panel",
-        box((width + 2 * overhang, top_t, depth + overhang)).transformed(
-            translation(0.0, y0 + side_height + top_t / 2, overhang / 2)
-        ),
+        [
+            piece.transformed(translation(0.0, y0 + side_height + top_t / 2, overhang / 2))
+            for piece in _top_with_apron(width + 2 * overhang, top_t, depth + overhang, rng)
+        ],
     )
     back_t = 0.006
     asm.part(
         frame,
         "back_panel",
-        box((width - 2 * t, side_height - t, back_t)).transformed(
-            translation(0.0, y0 + t + (side_height - t) / 2, -depth / 2 + back_t / 2)
-        ),
+        [
+            piece.transformed(
+                translation(0.0, y0 + t + (side_height - t) / 2, -depth / 2 + back_t / 2)
+            )
+            for piece in _battened_back(width - 2 * t, side_height - t, back_t)
+        ],
     )
 
     inner_w = width - 2 * t
@@ -163,6 +173,50 @@ def build_storage(asm: Assembly, rng: np.random.Generator) -> None:
             _place(asm, [frame] * len(shelf_at), "shelf", shelf, shelf_at)
     else:
         _place(asm, [frame] * len(board_at), board_names, board, board_at)
+
+
+def _top_with_apron(width, thickness, depth, rng) -> list:
+    """The top board and the apron under its front and side edges (centred on the board).
+
+    The carcass is made of boards, and plain boards of near aspect look alike once
+    normalised (d_ICP is scale invariant: a top and a bottom panel were 0.0018
+    apart, below δ_sym): the apron gives the top an inverted-U section of its own.
+    """
+    apron = thickness * float(rng.uniform(1.5, 2.5))
+    lip = 0.6 * thickness
+    below = -thickness / 2 - apron / 2
+    return [
+        box((width, thickness, depth)),
+        box((width, apron, lip), (0.0, below, depth / 2 - lip / 2)),
+        box((lip, apron, depth - lip), (width / 2 - lip / 2, below, -lip / 2)),
+        box((lip, apron, depth - lip), (-width / 2 + lip / 2, below, -lip / 2)),
+    ]
+
+
+def _battened_back(width, height, thickness) -> list:
+    """The back panel and the two battens across its rear face (centred on the panel).
+
+    A thin board alone came within δ_sym of the shelves (0.0022); the battens, at a
+    quarter and three quarters of its height, give it ridges no board has.
+    """
+    batten = (width - 0.02, min(0.05, 0.15 * height), 0.012)
+    z = -thickness / 2 - batten[2] / 2
+    return [box((width, height, thickness))] + [
+        box(batten, (0.0, y * height, z)) for y in (-0.25, 0.25)
+    ]
+
+
+def _fielded(width, height, thickness) -> list:
+    """A front board with a raised field on its face (centred on the board).
+
+    A flat drawer front, once normalised, looked like a flat pull handle (0.0019).
+    """
+    border = min(0.03, 0.2 * height, 0.2 * width)
+    field = 0.006
+    return [
+        box((width, height, thickness)),
+        box((width - 2 * border, height - 2 * border, field), (0.0, 0.0, thickness / 2 + field / 2)),
+    ]
 
 
 def _base(asm: Assembly, rng, cabinet: Node, width, depth) -> float:
@@ -253,14 +307,14 @@ def _drawer_columns(
     # Creating the leaves after the loop keeps each drawer's front before its handle.
     front_w, front_h = cell_w - _GAP, unit - _GAP
     front_leaves = _place(
-        asm, regular_fronts, "drawer_front", box((front_w, front_h, front_t)), regular_at
+        asm, regular_fronts, "drawer_front", _fielded(front_w, front_h, front_t), regular_at
     )
     if tall_fronts:
         tall = _place(
             asm,
             tall_fronts,
             "drawer_front",
-            box((front_w, unit * tall_ratio - _GAP, front_t)),
+            _fielded(front_w, unit * tall_ratio - _GAP, front_t),
             tall_at,
         )
         asm.near_miss(
@@ -324,7 +378,7 @@ def _doors(
     handle_pieces = handle_template(handle_style, handle[1])
     if vertical:
         handle_pieces = [p.transformed(rotation("z", np.pi / 2)) for p in handle_pieces]
-    surface = box((door_w, door_h, door_t))
+    surface = _fielded(door_w, door_h, door_t)
     # The right door's handle sits near its left (inner) edge; the left door mirrors it.
     inset = 0.06
     if n_doors == 2:
@@ -344,7 +398,9 @@ def _doors(
         )
     else:
         door = asm.node(cabinet, "cabinet_door")
-        asm.part(door, "cabinet_door_surface", surface.transformed(translation(0.0, y, z)))
+        asm.part(
+            door, "cabinet_door_surface", [p.transformed(translation(0.0, y, z)) for p in surface]
+        )
         hx = door_w / 2 - inset
         handles = [
             asm.part(

@@ -65,18 +65,21 @@ __all__ = [
 CATEGORIES: tuple[str, ...] = ("Chair", "Table", "StorageFurniture", "Bed", "Lamp")
 #: Categories beyond PartNet's, for training pools (curved, CAD-like geometry).
 EXTRA_CATEGORIES: tuple[str, ...] = ("Mechanical", "Freeform")
-#: 2: templates made separable by d_ICP (issue 19); bump with keys.STAGE_VERSIONS['data'].
-GENERATOR_VERSION = 2
+#: 2: templates made separable by d_ICP (issue 19); 3: storage furniture's boards too.
+#: Bump with keys.STAGE_VERSIONS['data'].
+GENERATOR_VERSION = 3
 # Relative RMS perturbation per shape (of each part's size, see assembly.perturb).
 PERTURBATION_RANGE = (0.001, 0.003)
 SPLITS = ("train", "val", "test")
 _MAX_ATTEMPTS = 64
 #: Categories generated with the d_ICP separation check by default (issue 19): their
 #: templates differ by design (arched stretchers, shaped aprons, pinned compact parts,
-#: finials on bed posts), so that a draw passes within a few re-draws. Not storage
-#: furniture: its carcass panels (sides, divider, top, bottom, back) are plain boards
-#: 0.0003-0.003 apart in d_ICP, and no draw passes (docs/dataset.md).
-SEPARATED_CATEGORIES: frozenset[str] = frozenset({"Chair", "Table", "Bed", "Lamp"})
+#: finials on bed posts; storage furniture's boards each with a section of its own:
+#: the top's apron, the sides' pilasters, the back's battens, fielded fronts and
+#: doors, an L-section pull), so that a draw passes within a few re-draws.
+SEPARATED_CATEGORIES: frozenset[str] = frozenset(
+    {"Chair", "Table", "StorageFurniture", "Bed", "Lamp"}
+)
 # The SymPartNet protocol skips shapes with more leaf parts; draws above it are redone.
 MAX_PARTS = 30
 _GOLDEN = 0.6180339887498949
