@@ -1,6 +1,6 @@
 """VN-DGCNN patch encoder on a CPU: the literal formulation versus the fast one.
 
-Run: .venv/bin/python benchmarks/bench_encoder.py [--configs fast,paper] [--threads 2]
+Run: .venv/bin/python benchmarks/bench_encoder.py [--configs fast,paper,descriptor] [--threads 2]
      [--repeats 3] [--patches 32] [--pairs 16] [--compile]
 
 For each encoder config it builds the fast :class:`PatchEncoder` and the literal
@@ -15,6 +15,12 @@ run, which is less sensitive to other processes on a shared machine; then the
 largest output difference between the formulations (eval and train mode, float32
 and float64) and the largest gradient difference. ``--compile`` adds a
 ``torch.compile`` row for the fast formulation (compile time excluded, reported).
+
+``descriptor`` (in ``--configs``) times the learned metric on the hand-crafted
+descriptor (:class:`partsym.nn.descriptor_head.DescriptorHead`, the faster
+equivalent the real-mesh set prefers, docs/training.md) against the fast VN-DGCNN
+in the same run, interleaved, on the same patches: inference and one NT-Xent
+training step, with their ratio.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ import torch
 import torch.nn.functional as F
 
 from partsym.constants import PATCH_POINTS
+from partsym.nn.descriptor_head import DescriptorHead
 from partsym.nn.encoder import EncoderConfig, PatchEncoder
 from partsym.nn.literal import LiteralPatchEncoder
 
@@ -114,6 +121,30 @@ def max_difference(
     return result
 
 
+def inference_call(model: torch.nn.Module, patches: torch.Tensor) -> Callable[[], None]:
+    """One eval-mode, no-grad forward pass over ``patches``, as a timed function."""
+
+    def run() -> None:
+        model.eval()
+        with torch.no_grad():
+            model(patches)
+
+    return run
+
+
+def training_step(model: torch.nn.Module, views: torch.Tensor) -> Callable[[], None]:
+    """One NT-Xent step (forward, backward, Adam) over ``views``, as a timed function."""
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-4)
+
+    def step() -> None:
+        model.train()
+        optimizer.zero_grad()
+        nt_xent(model(views)).backward()
+        optimizer.step()
+
+    return step
+
+
 def bench_config(name: str, args: argparse.Namespace, rng: np.random.Generator) -> None:
     config = CONFIGS[name]()
     torch.manual_seed(0)
@@ -144,12 +175,7 @@ def bench_config(name: str, args: argparse.Namespace, rng: np.random.Generator) 
     for label, model in models.items():
         if label == "compiled-train":
             continue
-        model.eval()
-
-        def run(model=model) -> None:
-            with torch.no_grad():
-                model(patches)
-
+        run = inference_call(model, patches)
         run()  # warm-up
         inference[label.replace("-eval", "")] = run
     timings = best_of(inference, args.repeats)
@@ -165,14 +191,7 @@ def bench_config(name: str, args: argparse.Namespace, rng: np.random.Generator) 
     for label, model in models.items():
         if label == "compiled-eval":
             continue
-        model.train()
-        optimizer = torch.optim.Adam(model.parameters(), lr=1e-4)
-
-        def step(model=model, optimizer=optimizer) -> None:
-            optimizer.zero_grad()
-            nt_xent(model(views)).backward()
-            optimizer.step()
-
+        step = training_step(model, views)
         step()  # warm-up
         training[label.replace("-train", "")] = step
     timings = best_of(training, args.repeats)
@@ -196,9 +215,41 @@ def bench_config(name: str, args: argparse.Namespace, rng: np.random.Generator) 
         )
 
 
+def bench_descriptor_head(args: argparse.Namespace, rng: np.random.Generator) -> None:
+    """The descriptor head against the fast VN-DGCNN, in one run (module notes)."""
+    torch.manual_seed(0)
+    models: dict[str, torch.nn.Module] = {
+        "vn-fast": PatchEncoder(EncoderConfig()),
+        "descriptor": DescriptorHead(),
+    }
+    patches = torch.as_tensor(surface_patches(args.patches, PATCH_POINTS, rng))
+    views = torch.as_tensor(surface_patches(2 * args.pairs, PATCH_POINTS, rng))
+    for label, model in models.items():
+        print(f"\n== {label}: {sum(p.numel() for p in model.parameters()):,} parameters")
+    inference = {label: inference_call(model, patches) for label, model in models.items()}
+    training = {label: training_step(model, views) for label, model in models.items()}
+    for function in (*inference.values(), *training.values()):
+        function()  # warm-up
+    for title, functions, count, unit in (
+        (f"inference, {args.patches} patches of {PATCH_POINTS} points per call", inference,
+         args.patches, "patches/s"),
+        (f"training, NT-Xent step over {args.pairs} view pairs", training, args.pairs, "pairs/s"),
+    ):  # fmt: skip
+        timings = best_of(functions, args.repeats)
+        print(f"{title} (best of {args.repeats})")
+        base_wall = timings["vn-fast"][0]
+        for label, (wall, cpu) in timings.items():
+            print(
+                f"  {label:10s} {count / wall:9.1f} {unit}   {base_wall / wall:7.1f} x vn-fast"
+                f"   cpu {cpu / count * 1e3:7.2f} ms each"
+            )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--configs", default="fast,paper", help="comma-separated: fast, paper")
+    parser.add_argument(
+        "--configs", default="fast,paper", help="comma-separated: fast, paper, descriptor"
+    )
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--patches", type=int, default=32, help="patches per inference call")
@@ -214,7 +265,10 @@ def main() -> None:
     )
     rng = np.random.default_rng(0)
     for name in args.configs.split(","):
-        bench_config(name.strip(), args, rng)
+        if name.strip() == "descriptor":
+            bench_descriptor_head(args, rng)
+        else:
+            bench_config(name.strip(), args, rng)
 
 
 if __name__ == "__main__":

@@ -1,10 +1,10 @@
 # The learned descriptor metric (partsym.nn.descriptor_head, issue 14): SymCL and
 # SymML train a residual MLP on the hand-crafted descriptor instead of the VN-DGCNN,
 # on furniture, Mechanical and Freeform shapes; the rest as config/release.yaml.
-# Use it on top of the release recipe:
+# On top of the release recipe it is what `make release` trains, the shipped
+# pretrained-symcl and pretrained-symml:
 #   .venv/bin/snakemake --cores 2 --rerun-incomplete \
-#       --configfile config/release.yaml config/descriptor_mlp.yaml \
-#       --set-threads train_symcl=1 train_symml=1 -- train_symcl train_symml
+#       --configfile config/release.yaml config/descriptor_mlp.yaml -- train_symcl train_symml
 # About 25 minutes of data stages and a few minutes of training on 2 cores
 # (docs/training.md, "A learned metric on the descriptor").
 run: descriptor_mlp
@@ -17,6 +17,13 @@ dataset:
 
 train:
   encoder: descriptor-mlp
+  symcl:
+    # A sharper temperature than the release recipe's 0.2 (chosen there for the
+    # VN-DGCNN): on the descriptor head SymCL's pooled real-set AUROC / mAP rose
+    # 0.942 / 0.917 (0.2) -> 0.944 / 0.920 (0.1) -> 0.947 / 0.922 (0.05) -> 0.952 /
+    # 0.921 (0.02), 0.949 / 0.919 at 0.01; chosen on half of the real meshes, reported
+    # on the other half too (docs/training.md, "A learned metric on the descriptor").
+    temperature: 0.02
   symml:
     # From the SymCL head, as the default config does (the release recipe trains the
     # VN-DGCNN SymML from scratch only so that the two can run side by side; these

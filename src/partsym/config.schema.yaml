@@ -257,8 +257,11 @@ properties:
           init:
             type: string
             enum: [symcl, scratch]
-            default: symcl
-            description: "symcl: start from the SymCL encoder of this config; scratch: from the seeded untrained one"
+            default: scratch
+            description: >-
+              scratch: from the seeded untrained encoder, as the paper trains SymML
+              (its own model), so that it can train beside SymCL; symcl: start from
+              the SymCL encoder of this config (after it)
           epochs: {type: integer, minimum: 1, default: 3}
           batch_patches: {type: integer, minimum: 3, default: 16}
           batches_per_shape: {type: integer, minimum: 1, default: 2}
@@ -430,11 +433,16 @@ properties:
     properties:
       models:
         type: array
-        items: {type: string, enum: [symcl, symml, untrained, descriptor, oracle]}
+        items:
+          type: string
+          enum: [symcl, symml, untrained, descriptor, oracle, pretrained-symcl, pretrained-symml]
         minItems: 1
         uniqueItems: true
-        default: [symcl, symml, untrained, descriptor, oracle]
-        description: models in the benchmark tables
+        default: [symcl, symml, untrained, descriptor, oracle, pretrained-symcl, pretrained-symml]
+        description: >-
+          models in the benchmark tables: the encoders this config trains (symcl,
+          symml, untrained), the hand-crafted descriptor, the ICP oracle, and the
+          package's shipped weights (pretrained-symcl, pretrained-symml)
       part_points: {type: integer, minimum: 16, default: 512}
       iou_points: {type: integer, minimum: 16, default: 4096}
       oracle_shapes:
@@ -467,7 +475,8 @@ properties:
       thresholds:
         type: object
         default: {}
-        propertyNames: {enum: [symcl, symml, untrained, descriptor, oracle]}
+        propertyNames:
+          enum: [symcl, symml, untrained, descriptor, oracle, pretrained-symcl, pretrained-symml]
         additionalProperties: {type: number, exclusiveMinimum: 0}
         description: >-
           fixed PSPSB delta_sym per model instead of the sweep, e.g. the paper's

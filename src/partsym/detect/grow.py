@@ -68,6 +68,7 @@ from partsym.detect.merge import (
 )
 from partsym.errors import InputError
 from partsym.geometry.geodesic import GeodesicSolver
+from partsym.geometry.nearest import NearestWithin, nearest_within_one
 from partsym.icp.align import icp_distance, prepare
 
 #: The ways to grow: ``"consistent"`` (ours, the config default) grows region 0
@@ -184,98 +185,54 @@ def growth_field(solver: GeodesicSolver, regions: list[np.ndarray]) -> GrowthFie
     return GrowthField(distance, owner, float(finite.max()) if len(finite) else 0.0)
 
 
-#: Cells per axis of :class:`NearestWithin`'s grid, at most (cells grow beyond the radius).
-GRID_CELLS = 128
+#: An image not looked up yet (:class:`_Images`).
+_UNKNOWN = -2
+
+
+class _Images:
+    """Nearest node to each node's image under ``transforms[1:]``, looked up when first needed.
+
+    Claiming asks for the images of the nodes next to region 0 only, about a
+    ``1/R`` share of them, so looking every node up (``R - 1`` queries each) did
+    several times the work needed. ``values`` is ``(R - 1, n)``: a node, ``-1``
+    off the surface (none within ``tolerance``), ``_UNKNOWN`` not looked up.
+    """
+
+    def __init__(
+        self, nodes: np.ndarray, grid: NearestWithin, transforms: np.ndarray, tolerance: float
+    ):
+        self.nodes = nodes
+        self.grid = grid.kernel_args(tolerance)
+        self.transforms = np.ascontiguousarray(transforms[:, :3, :], dtype=np.float64)
+        self.values = np.full((len(transforms) - 1, len(nodes)), _UNKNOWN, dtype=np.int64)
+
+    def of(self, which: np.ndarray) -> np.ndarray:
+        """``(R - 1, len(which))``: the images of nodes ``which``."""
+        which = np.asarray(which, dtype=np.int64)
+        _look_up(which, self.nodes, self.transforms, self.values, self.grid)
+        return self.values[:, which]
 
 
 @njit(cache=True, nogil=True)
-def _nearest_within(
-    queries, points, cell_start, origin, inverse_cell, dims, radius
-):  # pragma: no cover - compiled
-    """Row of the nearest point within ``radius`` of each query, ``-1`` for none.
-
-    ``points`` are sorted by grid cell (cells at least ``radius`` wide), so a
-    point within ``radius`` lies in the query's cell or one of its 26 neighbours.
-    Of equally near points the first scanned wins (deterministic).
-    """
-    n = queries.shape[0]
-    found = np.full(n, -1, np.int64)
-    radius2 = radius * radius
-    for k in range(n):
-        qx, qy, qz = queries[k, 0], queries[k, 1], queries[k, 2]
-        cx = int(np.floor((qx - origin[0]) * inverse_cell))
-        cy = int(np.floor((qy - origin[1]) * inverse_cell))
-        cz = int(np.floor((qz - origin[2]) * inverse_cell))
-        best = radius2
-        best_row = -1
-        for ix in range(max(cx - 1, 0), min(cx + 2, dims[0])):
-            for iy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
-                for iz in range(max(cz - 1, 0), min(cz + 2, dims[2])):
-                    cell = (ix * dims[1] + iy) * dims[2] + iz
-                    for row in range(cell_start[cell], cell_start[cell + 1]):
-                        d2 = (
-                            (points[row, 0] - qx) ** 2
-                            + (points[row, 1] - qy) ** 2
-                            + (points[row, 2] - qz) ** 2
-                        )
-                        if d2 < best:  # strictly within, as SciPy's distance_upper_bound
-                            best = d2
-                            best_row = row
-        found[k] = best_row
-    return found
+def _image(k, node, nodes, transforms, values, grid):  # pragma: no cover - compiled
+    """``values[k, node]``, looked up first if unknown (``transforms[k + 1]``'s image)."""
+    if values[k, node] == _UNKNOWN:
+        m = transforms[k + 1]
+        x, y, z = nodes[node, 0], nodes[node, 1], nodes[node, 2]
+        values[k, node] = nearest_within_one(
+            m[0, 0] * x + m[0, 1] * y + m[0, 2] * z + m[0, 3],
+            m[1, 0] * x + m[1, 1] * y + m[1, 2] * z + m[1, 3],
+            m[2, 0] * x + m[2, 1] * y + m[2, 2] * z + m[2, 3],
+            grid,
+        )
+    return values[k, node]
 
 
-class NearestWithin:
-    """Nearest node within a fixed radius, on a uniform grid (compiled).
-
-    Consistent growth asks for the nearest node to every node's image under every
-    transform, several times per symmetry: 16k queries per transform, which cost
-    a k-d tree (SciPy, ``distance_upper_bound``) about 12 ms each; scanning the 27
-    grid cells around a query costs a few times less. Exact: the nearest node
-    strictly within the radius, as the tree's, ``-1`` beyond.
-
-    Parameters
-    ----------
-    points : (n, 3) float
-    radius : float
-        The largest radius of the queries.
-    """
-
-    def __init__(self, points: np.ndarray, radius: float) -> None:
-        points = np.asarray(points, dtype=np.float64)
-        self.radius = float(radius)
-        low, high = points.min(axis=0), points.max(axis=0)
-        cell = max(self.radius, float((high - low).max()) / GRID_CELLS, 1e-12)
-        self.origin = low
-        self.inverse_cell = 1.0 / cell
-        self.dims = np.maximum(np.floor((high - low) * self.inverse_cell).astype(np.int64) + 1, 1)
-        index = np.floor((points - low) * self.inverse_cell).astype(np.int64)
-        index = np.minimum(index, self.dims - 1)
-        flat = (index[:, 0] * self.dims[1] + index[:, 1]) * self.dims[2] + index[:, 2]
-        self.order = np.argsort(flat, kind="stable")
-        self.sorted = np.ascontiguousarray(points[self.order])
-        counts = np.bincount(flat, minlength=int(np.prod(self.dims)))
-        self.cell_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-
-    def query(self, queries: np.ndarray, radius: float | None = None) -> np.ndarray:
-        """``(q,)`` int64: the nearest point's index within ``radius`` (default: the
-        grid's) of each query, ``-1`` for none."""
-        radius = self.radius if radius is None else float(radius)
-        if radius > self.radius:
-            raise ValueError(f"radius {radius} exceeds the grid's {self.radius}")
-        rows = _nearest_within(
-            np.ascontiguousarray(queries, dtype=np.float64), self.sorted, self.cell_start,
-            self.origin, self.inverse_cell, self.dims, radius,
-        )  # fmt: skip
-        return np.where(rows >= 0, self.order[np.maximum(rows, 0)], -1)
-
-
-def _images(nodes: np.ndarray, grid: NearestWithin, transforms: np.ndarray, tolerance: float):
-    """(R-1, n) int64: nearest node to each node's image under ``transforms[1:]``, -1 off the surface."""
-    images = np.full((len(transforms) - 1, len(nodes)), -1, dtype=np.int64)
-    for j in range(1, len(transforms)):
-        images[j - 1] = grid.query(apply_affine(transforms[j], nodes), tolerance)
-    return images
+@njit(cache=True, nogil=True)
+def _look_up(which, nodes, transforms, values, grid):  # pragma: no cover - compiled
+    for node in which:
+        for k in range(values.shape[0]):
+            _image(k, node, nodes, transforms, values, grid)
 
 
 @njit(cache=True, nogil=True)
@@ -283,15 +240,19 @@ def _claim(
     indptr: np.ndarray,
     indices: np.ndarray,
     order: np.ndarray,
-    images: np.ndarray,
     label: np.ndarray,
+    nodes: np.ndarray,
+    transforms: np.ndarray,
+    values: np.ndarray,
+    grid: tuple,
 ) -> np.ndarray:  # pragma: no cover - compiled
     """One pass of claiming (see :func:`consistent_points`); returns the node labels.
 
-    ``images`` is ``(R - 1, n)``, ``-1`` off the surface; compiled, since a pass
-    visits every node and several passes run per symmetry.
+    ``nodes``, ``transforms``, ``values`` and ``grid`` are an :class:`_Images`'
+    (``values`` filled in as images are needed); compiled, since a pass visits
+    every node and several passes run per symmetry.
     """
-    n_copies = images.shape[0]
+    n_copies = values.shape[0]
     claimed = label.copy()
     for node in order:
         if claimed[node] != -1:
@@ -305,14 +266,14 @@ def _claim(
             continue
         ok = True
         for k in range(n_copies):
-            target = images[k, node]
+            target = _image(k, node, nodes, transforms, values, grid)
             # an image off the surface, on the point itself, inside another region,
             # or two copies landing on one point
             if target < 0 or target == node or (claimed[target] != -1 and claimed[target] != k + 1):
                 ok = False
                 break
             for other in range(k):
-                if images[other, node] == target:
+                if values[other, node] == target:
                     ok = False
                     break
             if not ok:
@@ -321,8 +282,16 @@ def _claim(
             continue
         claimed[node] = 0
         for k in range(n_copies):
-            claimed[images[k, node]] = k + 1
+            claimed[values[k, node]] = k + 1
     return claimed
+
+
+def _claim_with(graph, order: np.ndarray, label: np.ndarray, images: _Images) -> np.ndarray:
+    """:func:`_claim` over the CSR ``graph`` with the lazily looked-up ``images``."""
+    return _claim(
+        graph.indptr, graph.indices, order, label,
+        images.nodes, images.transforms, images.values, images.grid,
+    )  # fmt: skip
 
 
 def consistent_points(
@@ -394,15 +363,17 @@ def consistent_points(
     fill_radius = FILL_SPACINGS * spacing
     grid = NearestWithin(nodes, max(tolerance, fill_radius))
     graph = solver.graph.maximum(solver.graph.T).tocsr()
-    order = _claim_order(solver, graph, seed_label, normals)
+    creases = _crease_edges(solver, graph, normals)
+    order = _claim_order(graph, seed_label, creases)
     for round_ in range(refine_rounds + 1):
-        images = _images(nodes, grid, transforms, tolerance)
-        label = _claim(graph.indptr, graph.indices, order, images, seed_label)
+        images = _Images(nodes, grid, transforms, tolerance)
+        label = _claim_with(graph, order, seed_label, images)
         if round_ == refine_rounds:
             break
         base = np.flatnonzero(label == 0)
+        base_images = images.of(base)
         for j in range(1, n_regions):
-            image = images[j - 1, base]
+            image = base_images[j - 1]
             matched = image >= 0
             matched[matched] = label[image[matched]] == j
             pairs = base[matched]
@@ -415,40 +386,51 @@ def consistent_points(
             # pairs would shrink a free scale estimate
             fixed = 1.0 if abs(scale - 1.0) < SCALE_TOL else scale
             transforms[j] = fit_similarity(
-                nodes[pairs], nodes[images[j - 1, pairs]], determinant < 0, fixed
+                nodes[pairs], nodes[image[matched]], determinant < 0, fixed
             )
-    claim = _CentreClaim(solver, graph, nodes, grid, tolerance, seed_label, normals, fill_radius)
+    claim = _CentreClaim(graph, nodes, grid, tolerance, seed_label, creases, fill_radius)
     from_centre = claim(transforms)
     label = from_centre if from_centre is not None else _fill(nodes, grid, label, transforms, fill_radius)
     label, transforms = _pin_by_partition(graph, nodes, claim, label, transforms)
     return label[solver.inverse], transforms
 
 
-def _claim_order(
-    solver: GeodesicSolver, graph, seed_label: np.ndarray, normals: np.ndarray | None
-) -> np.ndarray:
+def _crease_edges(solver: GeodesicSolver, graph, normals: np.ndarray | None) -> np.ndarray | None:
+    """``(nnz,)`` bool: the edges of ``graph`` (CSR order) across a crease, None without normals.
+
+    A crease: the normals at the two ends turn by more than :data:`CREASE_ANGLE`
+    (their sign not used).
+    """
+    if normals is None:
+        return None
+    node_normals = np.zeros((solver.n_distinct, 3))
+    node_normals[solver.inverse] = np.asarray(normals, dtype=np.float64)
+    rows = np.repeat(np.arange(graph.shape[0]), np.diff(graph.indptr))
+    cosine = np.abs(np.sum(node_normals[rows] * node_normals[graph.indices], axis=1))
+    return cosine < np.cos(CREASE_ANGLE)
+
+
+def _claim_order(graph, seed_label: np.ndarray, creases: np.ndarray | None) -> np.ndarray:
     """Free nodes in the order region 0 reaches them: graph distance, creases crossed last.
 
-    Without normals, plain graph distance from region 0. With them, every edge
-    across a crease (normals turning by more than :data:`CREASE_ANGLE`) costs
-    ten times the largest plain distance more, so nodes sort by the number of
-    creases on the way, then by distance. Plain distance lets an off-centre
-    seed cross the near edge of its face first, and its images carry that strip
-    onto the next faces before their own copies get there: the copies still
-    tile a cube, but not by faces.
+    ``graph`` is symmetric (CSR), ``creases`` its crease edges
+    (:func:`_crease_edges`). Without creases, plain graph distance from region
+    0. With them, every edge across a crease costs ten times the largest plain
+    distance more, so nodes sort by the number of creases on the way, then by
+    distance. Plain distance lets an off-centre seed cross the near edge of its
+    face first, and its images carry that strip onto the next faces before
+    their own copies get there: the copies still tile a cube, but not by faces.
     """
     sources = np.flatnonzero(seed_label == 0)
-    distance = dijkstra(graph, directed=False, indices=sources, min_only=True)
-    if normals is not None:
-        node_normals = np.zeros((solver.n_distinct, 3))
-        node_normals[solver.inverse] = np.asarray(normals, dtype=np.float64)
-        edges = graph.tocoo()
-        cosine = np.abs(np.sum(node_normals[edges.row] * node_normals[edges.col], axis=1))
+    # directed over a symmetric graph: the undirected distances, without the
+    # transpose that directed=False builds
+    distance = dijkstra(graph, directed=True, indices=sources, min_only=True)
+    if creases is not None:
         finite = distance[np.isfinite(distance)]
         penalty = 10.0 * float(finite.max()) if len(finite) else 0.0
-        weight = edges.data + np.where(cosine < np.cos(CREASE_ANGLE), penalty, 0.0)
-        penalised = type(graph)((weight, (edges.row, edges.col)), shape=graph.shape)
-        distance = dijkstra(penalised, directed=False, indices=sources, min_only=True)
+        weight = graph.data + np.where(creases, penalty, 0.0)
+        penalised = type(graph)((weight, graph.indices, graph.indptr), shape=graph.shape)
+        distance = dijkstra(penalised, directed=True, indices=sources, min_only=True)
     order = np.argsort(distance, kind="stable")
     return order[np.isfinite(distance[order]) & (seed_label[order] == -1)]
 
@@ -580,7 +562,7 @@ class _CentreClaim:
     are not distinct points on the shape.
     """
 
-    def __init__(self, solver, graph, nodes, grid, tolerance, seed_label, normals, fill_radius):
+    def __init__(self, graph, nodes, grid, tolerance, seed_label, creases, fill_radius):
         seed = np.flatnonzero(seed_label == 0)
         self.centre = int(
             seed[np.argmin(np.linalg.norm(nodes[seed] - nodes[seed].mean(axis=0), axis=1))]
@@ -590,18 +572,18 @@ class _CentreClaim:
         start = np.full(len(nodes), -1, dtype=np.int64)
         start[self.centre] = 0
         # the order from the centre does not depend on the transforms
-        self.order = _claim_order(solver, graph, start, normals)
+        self.order = _claim_order(graph, start, creases)
 
     def __call__(self, transforms: np.ndarray) -> np.ndarray | None:
-        images = _images(self.nodes, self.grid, transforms, self.tolerance)
-        targets = images[:, self.centre]
+        images = _Images(self.nodes, self.grid, transforms, self.tolerance)
+        targets = images.of(np.array([self.centre]))[:, 0]
         if (targets < 0).any() or len({*targets.tolist(), self.centre}) < len(transforms):
             return None
         start = np.full(len(self.nodes), -1, dtype=np.int64)
         start[self.centre] = 0
         start[targets] = np.arange(1, len(transforms))
         order = self.order[start[self.order] == -1]
-        label = _claim(self.graph.indptr, self.graph.indices, order, images, start)
+        label = _claim_with(self.graph, order, start, images)
         return _fill(self.nodes, self.grid, label, transforms, self.fill_radius)
 
 
