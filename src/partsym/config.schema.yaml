@@ -355,7 +355,9 @@ properties:
         type: integer
         minimum: 2
         default: 30
-        description: more regions reject the hypothesis
+        description: >-
+          more regions reject the hypothesis (one of a mesh's whole pieces, from
+          partsym detect: up to partsym.detect.components.MAX_PIECES, 128)
       split_rejected:
         type: boolean
         default: false
@@ -364,6 +366,14 @@ properties:
           its regions whose pairs are all within delta_sim (ours, docs/detect.md: more
           shapes and true groups found, lower IoU, ~2.2x the verify+grow time);
           false: the paper's rule, reject it whole
+      split_fallback:
+        type: boolean
+        default: true
+        description: >-
+          partsym detect: when no hypothesis passes the paper's rule (and
+          split_rejected is off), split those rejected for their distances as
+          split_rejected would, rather than report nothing (docs/detect.md); the
+          workflow's verify stage keeps the paper's rule and does not use it
       split_cover_iou:
         type: number
         exclusiveMinimum: 0

@@ -324,13 +324,43 @@ def test_find_symmetries_splits_or_rejects_a_mixed_cluster(scene):
                                     dict(params, split_rejected=True), solver=solver)  # fmt: skip
     whole, whole_counts = find_symmetries(cloud.points, patches, labels, params, solver=solver)
     assert whole == [] and whole_counts["rejected"]["d_icp above delta_sim"] == 1
-    assert counts["split"] == {"hypotheses": 1, "groups": len(split), "covered": 0} and split
+    assert counts["split"] == {
+        "hypotheses": 1, "groups": len(split), "covered": 0, "fallback": False,
+    } and split  # fmt: skip
     for symmetry in split:
         assert symmetry.split_from == 4 and np.nanmax(symmetry.pairwise) <= 0.005
     # the accepted group is the three copies: each region lies in one copy
     parts = [set(np.unique(cloud.part[r])) for r in split[0].regions]
     assert len(split[0].regions) == 3 and all(len(p) == 1 for p in parts)
     assert set().union(*parts) == {0, 1, 2}
+
+
+def test_the_fallback_splits_only_where_nothing_passes(scene):
+    cloud, solver, patches = scene
+    sizes, positions = patch_rows(patches)
+    centre_part = cloud.part[patches.centres[positions]]
+    mixed = np.where((sizes == 128) & (centre_part >= 0), 0, -1)
+    params = {"refine_epsilon": 3.0, "component_hypotheses": False}
+    split, _ = find_symmetries(cloud.points, patches, mixed,
+                               dict(params, split_rejected=True), solver=solver)  # fmt: skip
+    # nothing passes the paper's rule: the fallback gives split_rejected's groups
+    fallback, counts = find_symmetries(
+        cloud.points, patches, mixed, params, solver=solver, split_fallback=True
+    )
+    assert counts["split"]["fallback"] is True and counts["split"]["groups"] == len(split)
+    assert counts["rejected"]["d_icp above delta_sim"] == 0
+    assert [[r.tolist() for r in s.regions] for s in fallback] == [
+        [r.tolist() for r in s.regions] for s in split
+    ]
+    # a second cluster, of the three copies alone at the larger size, passes whole:
+    # then the mixed one stays rejected, as the paper's rule has it
+    copies = np.where((sizes == 256) & (centre_part >= 0) & (centre_part <= 2), 1, mixed)
+    kept, counts = find_symmetries(
+        cloud.points, patches, copies, params, solver=solver, split_fallback=True
+    )
+    assert counts["split"] == {"hypotheses": 0, "groups": 0, "covered": 0, "fallback": False}
+    assert counts["rejected"]["d_icp above delta_sim"] == 1
+    assert [s.clusters for s in kept] == [[1]] and len(kept[0].regions) == 3
 
 
 def test_find_symmetries_finds_separate_copies_without_clusters(scene):
@@ -394,7 +424,7 @@ def test_detected_symmetries_pass_their_own_icp_check(detection):
     for symmetry in detection.symmetries:
         regions = symmetry.regions
         assert 2 <= len(regions) <= detection.params["max_regions"]
-        clouds = [points[r] if pieces.samples(r) is None else pieces.samples(r) for r in regions]
+        clouds = [points[r] if (found := pieces.samples(r)) is None else found for r in regions]
         for i in range(len(regions)):
             for j in range(i + 1, len(regions)):
                 value = icp_distance(clouds[i], clouds[j], seed=detection.params["seed"])
@@ -536,7 +566,8 @@ def test_a_cluster_of_most_patches_is_clustered_again(tmp_path):
 
 
 def test_small_separate_copies_are_found_through_the_mesh(l_bracket):
-    # four brackets (two mirrored) beside a large slab: ~120 cloud points each, below the smallest patch size and too sparse for d_ICP on their cloud
+    # four brackets (two mirrored) beside a large slab: ~120 cloud points each,
+    # below the smallest patch size and too sparse for d_ICP on their cloud
     # points; given the mesh, detect compares their pieces' subdivision samples
     parts = []
     for i, matrix in enumerate([np.eye(3), ROTATE_Z, REFLECT_X, REFLECT_X @ ROTATE_Z]):
@@ -552,14 +583,40 @@ def test_small_separate_copies_are_found_through_the_mesh(l_bracket):
                "sizes": (256, 512), "grow": False}  # fmt: skip
     found = detect(shape, **options)
     assert found.counts["piece_sampled"] >= 1
-    copies = [s for s in found.symmetries if sorted(np.unique(found.cloud.part[np.concatenate(s.regions)])) == [0, 1, 2, 3]]
+    copies = [
+        s for s in found.symmetries
+        if sorted(np.unique(found.cloud.part[np.concatenate(s.regions)])) == [0, 1, 2, 3]
+    ]  # fmt: skip
     assert len(copies) == 1 and len(copies[0].regions) == 4
     for region in copies[0].regions:
         (part,) = np.unique(found.cloud.part[region])
         assert len(region) == np.count_nonzero(found.cloud.part == part) < 256  # whole, small
     assert np.nanmax(copies[0].pairwise) <= 0.005
+    assert copies[0].whole_pieces == [True] * 4
+    record = detection_record(found)["symmetries"][found.symmetries.index(copies[0])]
+    assert record["whole_pieces"] == [True] * 4
     # the same cloud without its mesh: the copies' cloud points are too sparse
     alone = detect(found.cloud, **options)
     assert alone.counts["piece_sampled"] == 0
+    assert all(s.whole_pieces is None for s in alone.symmetries)
     assert not any(set(np.unique(alone.cloud.part[np.concatenate(s.regions)])) <= {0, 1, 2, 3}
                    for s in alone.symmetries)  # fmt: skip
+
+
+def test_more_separate_copies_than_max_regions_are_one_symmetry(l_bracket):
+    # 36 equal brackets on a grid: more copies than max_regions (30), which bounds
+    # the hypotheses of patch clusters, not those of a mesh's pieces
+    parts = [l_bracket(0.6, 0.4, 0.3).apply_translation((1.2 * (i % 6), 1.2 * (i // 6), 0.0))
+             for i in range(36)]  # fmt: skip
+    mesh = trimesh.util.concatenate(parts)
+    face_part = np.repeat(np.arange(36), [len(p.faces) for p in parts])
+    shape = shape_from_arrays(mesh.vertices, mesh.faces, face_part=face_part,
+                              part_names=[f"b{i}" for i in range(36)], part_ids=list(range(36)),
+                              source="grid")  # fmt: skip
+    found = detect(shape, model=invariant_descriptor, n_points=8192, n_centres=48,
+                   sizes=(256, 512), grow=False)  # fmt: skip
+    assert found.params["max_regions"] == 30
+    largest = max(found.symmetries, key=lambda s: len(s.regions))
+    assert len(largest.regions) == 36
+    assert sorted(int(np.unique(found.cloud.part[r])[0]) for r in largest.regions) == list(range(36))
+    assert np.nanmax(largest.pairwise) <= 0.005

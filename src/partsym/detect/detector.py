@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from partsym.constants import DEFAULT_MODEL, config_defaults
-from partsym.detect.components import COMPONENT_CLUSTER, component_hypotheses
+from partsym.detect.components import COMPONENT_CLUSTER, MAX_PIECES, component_hypotheses
 from partsym.detect.grow import Growth, grow_regions
 from partsym.detect.merge import complete_orbits, merge_symmetries, region_transforms
 from partsym.detect.regions import (
@@ -110,6 +110,10 @@ class Symmetry:
     merged_from : list of list of int or None
         The clusters of each hypothesis merged into this one (``merge``,
         :func:`partsym.detect.merge.merge_symmetries`); None if it was not merged.
+    whole_pieces : list of bool or None
+        Per region, whether it is made of whole mesh pieces, so that its d_ICP
+        was computed on their subdivision samples (:mod:`partsym.geometry.pieces`);
+        None where no mesh was at hand.
     """
 
     regions: list[np.ndarray]
@@ -119,6 +123,7 @@ class Symmetry:
     growth: Growth | None = None
     split_from: int | None = None
     merged_from: list[list[int]] | None = None
+    whole_pieces: list[bool] | None = None
 
 
 @dataclass
@@ -176,6 +181,7 @@ def find_symmetries(
     *,
     solver: GeodesicSolver | None = None,
     pieces: PieceSampler | None = None,
+    split_fallback: bool = False,
     n_jobs: int = 2,
     progress: bool = False,
 ) -> tuple[list[Symmetry], dict[str, Any]]:
@@ -199,6 +205,11 @@ def find_symmetries(
         patch take part in the component hypotheses
         (:mod:`partsym.geometry.pieces`). None: the cloud points alone, as the
         workflow's ``verify`` stage runs.
+    split_fallback : bool
+        When no hypothesis passes (and ``split_rejected`` is off), split those
+        rejected for their distances as ``split_rejected`` would, rather than
+        return nothing (``detect.split_fallback``, :func:`detect`'s; the
+        workflow's ``verify`` stage keeps the paper's rule).
     n_jobs : int
         ICP threads.
     progress : bool
@@ -212,7 +223,9 @@ def find_symmetries(
         ``clusters``, ``hypotheses`` (from the clusters), ``component_hypotheses``
         (:mod:`partsym.detect.components`), ``duplicates_merged``, ``accepted``,
         ``rejected`` (reason -> count), ``split`` (rejected hypotheses that
-        ``split_rejected`` split into accepted groups, and those groups) and
+        ``split_rejected`` or the fallback split into accepted groups, those
+        groups, the groups ``split_cover_iou`` left out, and ``fallback``: whether
+        the groups come from ``split_fallback``) and
         ``piece_sampled`` (hypotheses with a region compared by piece samples).
     """
     params = detection_params(params)
@@ -225,7 +238,7 @@ def find_symmetries(
     joined = [join_overlapping_regions(h, float(params["merge_overlap"])) for h in raw]
     hypotheses: list[Hypothesis] = merge_duplicates(joined)
     rejected: Counter[str] = Counter()
-    split = {"hypotheses": 0, "groups": 0, "covered": 0}
+    split: dict[str, Any] = {"hypotheses": 0, "groups": 0, "covered": 0, "fallback": False}
     symmetries: list[Symmetry] = []
     with ThreadPoolExecutor(max_workers=max(1, n_jobs)) as pool:
         components: list[Hypothesis] = []
@@ -245,8 +258,45 @@ def find_symmetries(
         # by the GIL), and a false one stops at its first failing pair; results in
         # hypothesis order, so n_jobs changes nothing
         clouds = [pieces.clouds(h.regions) if pieces is not None else None for h in hypotheses]
-        state = {"points": points, "hypotheses": hypotheses, "params": params, "clouds": clouds}
+        # Hypotheses of a mesh's whole pieces (pieces joined through pairs of copies):
+        # copies among pieces often outnumber max_regions (a grid of 60 bolts), so
+        # they are verified up to the pieces compared; and a chain of near copies
+        # among them is split whatever ``split_rejected`` says (that rule is about
+        # HDBSCAN's clusters of similar patches).
+        of_pieces = [pieces is not None and COMPONENT_CLUSTER in h.clusters for h in hypotheses]
+        limits = [MAX_PIECES if whole else int(params["max_regions"]) for whole in of_pieces]
+        state = {"points": points, "hypotheses": hypotheses, "params": params, "clouds": clouds,
+                 "max_regions": limits}  # fmt: skip
         outcomes = []
+        unsplit: list[tuple[int, Any]] = []  # rejected for distances, not split
+
+        def split_into(index: int, outcome: Any) -> bool:
+            """Add the groups within ``delta_sim`` of a rejected hypothesis; any?"""
+            hypothesis = hypotheses[index]
+            groups = split_regions(
+                points,
+                hypothesis.regions,
+                delta_sim=float(params["delta_sim"]),
+                seed=int(params["seed"]),
+                pool=pool,
+                known=outcome,
+                clouds=clouds[index],
+            )
+            if groups:
+                split["hypotheses"] += 1
+                split["groups"] += len(groups)
+            for members, group in groups:
+                symmetries.append(
+                    Symmetry(
+                        regions=[hypothesis.regions[k] for k in members],
+                        pairwise=group.pairwise,
+                        alignments=group.alignments,
+                        clusters=hypothesis.clusters,
+                        split_from=len(hypothesis.regions),
+                    )
+                )
+            return bool(groups)
+
         for outcome, samples in run_tasks(_verify_task, range(len(hypotheses)), n_jobs, state):
             # the regions' samples, for merging and orbit completion (forked later)
             remember_samples(samples)
@@ -263,38 +313,20 @@ def find_symmetries(
                     )
                 )
                 continue
-            groups = []
-            # Pieces joined through pairs of copies (a chain of near copies among
-            # them) are split with the mesh at hand, whatever ``split_rejected``
-            # says: that rule is about HDBSCAN's clusters of similar patches.
-            pieces_split = pieces is not None and COMPONENT_CLUSTER in hypothesis.clusters
-            if outcome.reason == "d_icp above delta_sim" and (
-                params["split_rejected"] or pieces_split
-            ):
-                groups = split_regions(
-                    points,
-                    hypothesis.regions,
-                    delta_sim=float(params["delta_sim"]),
-                    seed=int(params["seed"]),
-                    pool=pool,
-                    known=outcome,
-                    clouds=clouds[index],
-                )
-            if not groups:
-                rejected[outcome.reason] += 1
-                continue
-            split["hypotheses"] += 1
-            split["groups"] += len(groups)
-            for members, group in groups:
-                symmetries.append(
-                    Symmetry(
-                        regions=[hypothesis.regions[k] for k in members],
-                        pairwise=group.pairwise,
-                        alignments=group.alignments,
-                        clusters=hypothesis.clusters,
-                        split_from=len(hypothesis.regions),
-                    )
-                )
+            if outcome.reason == "d_icp above delta_sim":
+                if params["split_rejected"] or of_pieces[index]:
+                    if split_into(index, outcome):
+                        continue
+                else:
+                    unsplit.append((index, outcome))
+            rejected[outcome.reason] += 1
+        # The fallback: nothing passed the paper's rule, so report the groups inside
+        # the rejected hypotheses that do pass rather than nothing.
+        if split_fallback and not symmetries and unsplit:
+            split["fallback"] = True
+            for index, outcome in unsplit:
+                if split_into(index, outcome):
+                    rejected[outcome.reason] -= 1
     bar.close()
     if split["groups"]:
         symmetries, split["covered"] = drop_covered_groups(
@@ -321,6 +353,9 @@ def find_symmetries(
             n_jobs=n_jobs,
             pieces=pieces,
         )
+    if pieces is not None:
+        for symmetry in symmetries:
+            symmetry.whole_pieces = [pieces.pieces_of(r) is not None for r in symmetry.regions]
     counts = {
         "clusters": int(len(np.unique(labels[labels >= 0]))),
         "hypotheses": len(raw),
@@ -346,7 +381,7 @@ def _verify_task(index: int):
         WORKER_STATE["points"],
         WORKER_STATE["hypotheses"][index].regions,
         delta_sim=float(params["delta_sim"]),
-        max_regions=int(params["max_regions"]),
+        max_regions=WORKER_STATE["max_regions"][index],
         seed=int(params["seed"]),
         n_jobs=1,
         compose_pairs=bool(params["compose_pairs"]),
@@ -558,8 +593,8 @@ def detect(
     lap("cluster", f"{int(labels.max()) + 1} clusters")
     pieces = PieceSampler.from_cloud(shape, cloud) if params["component_hypotheses"] else None
     symmetries, counts = find_symmetries(
-        cloud.points, patches, labels, params, solver=solver, pieces=pieces, n_jobs=n_jobs,
-        progress=progress,
+        cloud.points, patches, labels, params, solver=solver, pieces=pieces,
+        split_fallback=bool(params["split_fallback"]), n_jobs=n_jobs, progress=progress,
     )  # fmt: skip
     lap("verify", f"{len(symmetries)} accepted")
     if params["grow"]:
