@@ -7,7 +7,11 @@ Two tables, printed in one run:
   d_ICP), and how many draws passed;
 * plain boards (4096 area-uniform points, as the check samples): the resampling
   floor of a 1 x 0.5 board and its d_ICP against boards of other aspect and
-  thickness, to size the differences a generator must build in.
+  thickness, to size the differences a generator must build in;
+* an aspect grid: boards 1 x r against 1 x f·r for r from 0.08 to 0.6. d_ICP is
+  normalised by the largest extent, so narrow boards barely differ: at r <= 0.12
+  even twice the width stays below the between limit (0.0055), at r = 0.2 it
+  takes ~1.75x, at r >= 0.45 ~1.5x.
 
     .venv/bin/python scripts/storage_separation.py --shapes 4 --attempts 6
 """
@@ -77,6 +81,24 @@ def boards() -> None:
         print(f"  against 1 x 0.5 x {thickness}: {icp_distance(sample(base, 1), sample(other, 2), seed=0):.4f}")
 
 
+def aspect_grid() -> None:
+    """d_ICP of a 1 x r x 0.02 board against 1 x f·r x 0.02, and its own floor: how
+    far apart in aspect two board templates must be to clear the between limit."""
+
+    def sample(mesh, seed):
+        return trimesh.sample.sample_surface(mesh, 4096, seed=seed)[0]
+
+    factors = (1.3, 1.5, 1.7, 2.0)
+    print("\naspect grid: r   floor  " + "  ".join(f"x{f:<5}" for f in factors))
+    for r in (0.08, 0.12, 0.2, 0.3, 0.45, 0.6):
+        board = trimesh.creation.box((1.0, r, 0.02))
+        row = [icp_distance(sample(board, 1), sample(board, 2), seed=0)]
+        for f in factors:
+            other = trimesh.creation.box((1.0, min(r * f, 1.0), 0.02))
+            row.append(icp_distance(sample(board, 1), sample(other, 2), seed=0))
+        print(f"             {r:<4} " + "  ".join(f"{v:.4f}" for v in row), flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--shapes", type=int, default=4)
@@ -84,6 +106,7 @@ def main() -> None:
     args = parser.parse_args()
     failing_pairs(args.shapes, args.attempts)
     boards()
+    aspect_grid()
 
 
 if __name__ == "__main__":
