@@ -1,19 +1,18 @@
-"""Why storage furniture fails the d_ICP separation check (issue 19, WIP branch).
-
-Two tables, printed in one run:
+"""Storage furniture against the d_ICP separation check (issue 19): the measurements
+behind ``partsym.datasets.storage``'s carcass plan. Three tables, printed in one run:
 
 * every pair of part templates that breaks the storage limits, over the first
   ``--attempts`` draws of ``--shapes`` storage shapes (count, smallest and largest
   d_ICP), and how many draws passed;
 * plain boards (4096 area-uniform points, as the check samples): the resampling
-  floor of a 1 x 0.5 board and its d_ICP against boards of other aspect and
-  thickness, to size the differences a generator must build in;
-* an aspect grid: boards 1 x r against 1 x f·r for r from 0.08 to 0.6. d_ICP is
-  normalised by the largest extent, so narrow boards barely differ: at r <= 0.12
-  even twice the width stays below the between limit (0.0055), at r = 0.2 it
-  takes ~1.75x, at r >= 0.45 ~1.5x.
+  floor of a 1 x 0.5 board, its d_ICP against other aspects and thicknesses, and
+  pairs of aspects with the difference of ``storage.board_aspect`` between them
+  (the measure ``BOARD_ASPECT_GAP`` bounds: 0.16 apart gives about 0.0063, above the
+  between limit 0.0055);
+* drawers: the floor (two samples of one part) of a front with its two sides, as
+  built, against a front with a full box (sides, back, bottom) behind it.
 
-    .venv/bin/python scripts/storage_separation.py --shapes 4 --attempts 6
+    .venv/bin/python scripts/storage_separation.py --shapes 8 --attempts 6
 """
 
 from __future__ import annotations
@@ -21,10 +20,14 @@ from __future__ import annotations
 import argparse
 import collections
 
+import numpy as np
 import trimesh
 
 import partsym.datasets.assembly as assembly
 from partsym.datasets import synthetic
+from partsym.datasets.meshes import box, concatenate
+from partsym.datasets.separation import sample_surface
+from partsym.datasets.storage import _drawer_box, board_aspect
 from partsym.icp.align import icp_distance
 
 
@@ -64,7 +67,9 @@ def failing_pairs(shapes: int, attempts: int) -> None:
             print(f"{spec.anno_id}: no draw passed in {attempts}")
     print(f"passed {draws['passed']} of {draws['all']} draws; failing pairs:")
     for key, count in fails.most_common():
-        print(f"  {count:3d}  {' ~ '.join(key)}  d_ICP {min(values[key]):.4f}-{max(values[key]):.4f}")
+        print(
+            f"  {count:3d}  {' ~ '.join(key)}  d_ICP {min(values[key]):.4f}-{max(values[key]):.4f}"
+        )
 
 
 def boards() -> None:
@@ -72,31 +77,67 @@ def boards() -> None:
         return trimesh.sample.sample_surface(mesh, 4096, seed=seed)[0]
 
     base = trimesh.creation.box((1.0, 0.5, 0.02))
-    print(f"\nplain boards: floor of 1 x 0.5 x 0.02 {icp_distance(sample(base, 1), sample(base, 2), seed=0):.4f}")
+    print(
+        f"\nplain boards: floor of 1 x 0.5 x 0.02 {icp_distance(sample(base, 1), sample(base, 2), seed=0):.4f}"
+    )
     for side in (0.55, 0.6, 0.65, 0.7, 0.8, 1.0):
         other = trimesh.creation.box((1.0, side, 0.02))
-        print(f"  against 1 x {side} x 0.02: {icp_distance(sample(base, 1), sample(other, 2), seed=0):.4f}")
+        print(
+            f"  against 1 x {side} x 0.02: {icp_distance(sample(base, 1), sample(other, 2), seed=0):.4f}"
+        )
     for thickness in (0.03, 0.04, 0.06):
         other = trimesh.creation.box((1.0, 0.5, thickness))
-        print(f"  against 1 x 0.5 x {thickness}: {icp_distance(sample(base, 1), sample(other, 2), seed=0):.4f}")
+        print(
+            f"  against 1 x 0.5 x {thickness}: {icp_distance(sample(base, 1), sample(other, 2), seed=0):.4f}"
+        )
 
 
-def aspect_grid() -> None:
-    """d_ICP of a 1 x r x 0.02 board against 1 x f·r x 0.02, and its own floor: how
-    far apart in aspect two board templates must be to clear the between limit."""
+def aspect_pairs() -> None:
+    """d_ICP of 1 x a against 1 x b boards (0.02 thick) beside their aspect difference."""
 
     def sample(mesh, seed):
         return trimesh.sample.sample_surface(mesh, 4096, seed=seed)[0]
 
-    factors = (1.3, 1.5, 1.7, 2.0)
-    print("\naspect grid: r   floor  " + "  ".join(f"x{f:<5}" for f in factors))
-    for r in (0.08, 0.12, 0.2, 0.3, 0.45, 0.6):
-        board = trimesh.creation.box((1.0, r, 0.02))
-        row = [icp_distance(sample(board, 1), sample(board, 2), seed=0)]
-        for f in factors:
-            other = trimesh.creation.box((1.0, min(r * f, 1.0), 0.02))
-            row.append(icp_distance(sample(board, 1), sample(other, 2), seed=0))
-        print(f"             {r:<4} " + "  ".join(f"{v:.4f}" for v in row), flush=True)
+    print("\naspect pairs: a     b     aspect difference  d_ICP")
+    pairs = [(0.1, 0.25), (0.15, 0.3), (0.2, 0.38), (0.25, 0.45), (0.3, 0.45), (0.3, 0.55)]
+    pairs += [(0.38, 0.55), (0.45, 0.65), (0.45, 0.75), (0.55, 0.87), (0.65, 1.0), (0.75, 1.0)]
+    for a, b in pairs:
+        one, other = (trimesh.creation.box((1.0, r, 0.02)) for r in (a, b))
+        distance = icp_distance(sample(one, 1), sample(other, 2), seed=0)
+        gap = board_aspect(1.0, b) - board_aspect(1.0, a)
+        print(f"              {a:<5} {b:<5} {gap:.3f}              {distance:.4f}", flush=True)
+
+
+def drawers() -> None:
+    """Floors of drawers as built (front and two sides) and as full boxes."""
+    rng = np.random.default_rng(0)
+    print("\ndrawer floors: front w x h, depth   front+sides  full box")
+    for w, h, d in ((0.5, 0.2, 0.4), (0.9, 0.25, 0.45), (0.4, 0.35, 0.3), (0.3, 0.3, 0.3)):
+        built = _drawer_box(w, h, d, 0.02, w - 0.03)
+        wall, y = 0.012, -h / 2 + 0.1 * h
+        full = built + [  # a back and a bottom behind the front, 0.5 h high as the sides
+            box((w - 0.03 - 2 * wall, 0.5 * h, wall), (0.0, y + 0.25 * h, -0.01 - d + wall / 2)),
+            box(
+                (w - 0.03 - 2 * wall, wall, d - wall), (0.0, y + wall / 2, -0.01 - d / 2 + wall / 2)
+            ),
+        ]
+        floors = []
+        for pieces in (built, full):
+            mesh = concatenate(pieces)
+            floors.append(
+                np.mean(
+                    [
+                        icp_distance(
+                            sample_surface(mesh, 4096, rng), sample_surface(mesh, 4096, rng), seed=0
+                        )
+                        for _ in range(3)
+                    ]
+                )
+            )
+        print(
+            f"               {w} x {h}, {d}          {floors[0]:.4f}       {floors[1]:.4f}",
+            flush=True,
+        )
 
 
 def main() -> None:
@@ -106,7 +147,8 @@ def main() -> None:
     args = parser.parse_args()
     failing_pairs(args.shapes, args.attempts)
     boards()
-    aspect_grid()
+    aspect_pairs()
+    drawers()
 
 
 if __name__ == "__main__":

@@ -113,7 +113,7 @@ def test_part_store_round_trip_and_corruption(chair_parts, tmp_path):
         load_part_set(path)
 
 
-@pytest.mark.parametrize("category", ["Table", "Lamp"])
+@pytest.mark.parametrize("category", ["Table", "StorageFurniture", "Lamp"])
 def test_separated_categories_agree_with_the_protocol(category, tmp_path):
     """Issue 19's agreement, small: δ_sym calibrated on a train shape recovers the
     constructed groups of the test shape, and both shapes have a positive margin.

@@ -4,15 +4,29 @@ Frame: the carcass is centred on the y axis; +z is the front. Tree (a subset)::
 
     storage_furniture
     └── cabinet
-        ├── cabinet_frame ── vertical_side_panel x2, top_panel, bottom_panel, back_panel,
-        │                    vertical_divider_panel, shelf*
-        ├── drawer* ── drawer_front, handle (1-2)
-        ├── cabinet_door x1-2 ── cabinet_door_surface, handle
-        └── cabinet_base ── foot x4 | base_side_panel
+        ├── cabinet_frame ── vertical_side_panel x2, top_panel, bottom_panel,
+        │                    back_panel x1-4, vertical_divider_panel, shelf*
+        ├── drawer* ── drawer_box, handle (1-2)
+        ├── cabinet_door x1-2 ── cabinet_door_frame, handle
+        └── cabinet_base ── foot x4 | plinth
+
+Plain boards of different roles look alike once d_ICP normalises them (it is
+scale invariant, and a board's thickness hardly counts): only the ratio of their
+two largest extents tells them apart, and by little (``scripts/storage_separation.py``
+measures it). So a shape holds at most three roles of plain board, the faces of
+its carcass: the uprights (sides, and dividers as their copies), the horizontal
+boards (top, bottom and shelves, one template) and the back (in 1-4 equal panels,
+the count chosen to set its aspect apart), and its proportions are re-drawn
+until their aspects differ by :data:`BOARD_ASPECT_GAP` (:func:`carcass_plan`).
+Everything else is built so that it is no board: drawers are a front and its
+two sides (one part), doors are open frames (glazed; the glass is not modelled, a pane
+would be one more plain board), the plinth is a ring of four boards.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from itertools import combinations
 from typing import cast
 
 import numpy as np
@@ -28,109 +42,190 @@ from partsym.datasets.parts import (
     stem,
 )
 
-__all__ = ["STORAGE_STYLES", "build_storage"]
+__all__ = [
+    "BOARD_ASPECT_GAP",
+    "STORAGE_STYLES",
+    "CarcassPlan",
+    "board_aspect",
+    "build_storage",
+    "carcass_plan",
+]
 
 STORAGE_STYLES = ("dresser", "cabinet", "sideboard", "bookshelf")
 _GAP = 0.006  # between drawer fronts and doors
+_BACK_T = 0.006
+#: Smallest difference of :func:`board_aspect` between two roles of plain board.
+#: Measured on 0.02-thick boards at 4096 points (``scripts/storage_separation.py``):
+#: a difference of 0.16 gave d_ICP 0.0063-0.0065, 0.14 gave 0.0045-0.0060, against
+#: the storage between limit of 0.0055 (``separation.SEPARATION_LIMITS``).
+BOARD_ASPECT_GAP = 0.17
+#: Back panel counts to choose from: the one whose aspect lies farthest from the others.
+BACK_PANELS = (1, 2, 3, 4)
+#: Proportion draws before giving up (the shape is then re-drawn whole).
+_PLAN_TRIES = 400
+
+
+def board_aspect(a: float, b: float) -> float:
+    """A plain board's shape as d_ICP sees it: its short side once its diagonal is 1.
+
+    ``r / sqrt(1 + r^2)`` for ``r`` the ratio of the two largest extents ``a``, ``b``
+    (d_ICP scales a cloud by its largest distance from the centroid, the half
+    diagonal of a board).
+    """
+    short, long = sorted((float(a), float(b)))
+    ratio = short / long
+    return ratio / float(np.hypot(1.0, ratio))
+
+
+@dataclass(frozen=True)
+class CarcassPlan:
+    """Proportions of one carcass whose plain-board roles are told apart by aspect.
+
+    Attributes
+    ----------
+    width, depth, height, thickness : float
+        Outer extents of the carcass (without base) and its board thickness, metres.
+    columns : int
+        Drawer columns (dressers only; 1 otherwise).
+    back_panels : int
+        Equal panels the back is made of.
+    boards : dict of str to (float, float)
+        The two largest extents of each plain-board role (``upright``, ``horizontal``,
+        ``back``).
+    gap : float
+        The smallest :func:`board_aspect` difference between two roles.
+    """
+
+    width: float
+    depth: float
+    height: float
+    thickness: float
+    columns: int
+    back_panels: int
+    boards: dict
+    gap: float
+
+
+def carcass_plan(style: str, rng: np.random.Generator) -> CarcassPlan:
+    """Draw carcass proportions until its three plain-board roles differ in aspect.
+
+    One column: the sides run the full height and the top, bottom and shelves are one
+    board between them. Two columns (dressers wider than 0.8 m): the top and bottom
+    run the full width and the sides and the divider are one board between them.
+
+    Raises
+    ------
+    RuntimeError
+        When no draw in :data:`_PLAN_TRIES` separates the roles.
+    """
+    for _ in range(_PLAN_TRIES):
+        width = float(rng.uniform(0.5, 1.4))
+        depth = float(rng.uniform(0.3, 0.55))
+        height = float(
+            {
+                "dresser": rng.uniform(0.7, 1.3),
+                "cabinet": rng.uniform(0.7, 1.9),
+                "sideboard": rng.uniform(0.7, 0.95),
+                "bookshelf": rng.uniform(0.9, 1.9),
+            }[style]
+        )
+        t = float(rng.uniform(0.015, 0.025))
+        columns = 2 if style == "dresser" and width > 0.8 else 1
+        inner_w, inner_d = width - 2 * t, depth - _BACK_T
+        if columns == 1:
+            boards = {"upright": (height, depth), "horizontal": (inner_w, inner_d)}
+        else:
+            boards = {"upright": (height - 2 * t, inner_d), "horizontal": (width, depth)}
+        best: tuple[float, int, dict] | None = None
+        for k in BACK_PANELS:
+            roles = dict(boards, back=(inner_w / k, height - 2 * t))
+            aspects = [board_aspect(*extents) for extents in roles.values()]
+            gap = min(abs(p - q) for p, q in combinations(aspects, 2))
+            if best is None or gap > best[0] + 1e-12:
+                best = (gap, k, roles)
+        assert best is not None
+        if best[0] >= BOARD_ASPECT_GAP:
+            return CarcassPlan(width, depth, height, t, columns, best[1], best[2], best[0])
+    raise RuntimeError(f"no {style} proportions separate its boards in {_PLAN_TRIES} draws")
 
 
 def build_storage(asm: Assembly, rng: np.random.Generator) -> None:
     """Add one piece of storage furniture to ``asm``; parameters are drawn from ``rng``."""
     style = str(rng.choice(STORAGE_STYLES))
     asm.style["style"] = style
-    width = float(rng.uniform(0.5, 1.4))
-    depth = float(rng.uniform(0.3, 0.55))
-    height = float(
-        {
-            "dresser": rng.uniform(0.7, 1.3),
-            "cabinet": rng.uniform(0.7, 1.9),
-            "sideboard": rng.uniform(0.7, 0.95),
-            "bookshelf": rng.uniform(0.9, 1.9),
-        }[style]
+    plan = carcass_plan(style, rng)
+    width, depth, height, t = plan.width, plan.depth, plan.height, plan.thickness
+    asm.style.update(
+        columns=plan.columns, back_panels=plan.back_panels, board_gap=round(plan.gap, 3)
     )
-    t = float(rng.uniform(0.015, 0.025))
     cabinet = asm.node(None, "cabinet")
-    base_height = _base(asm, rng, cabinet, width, depth)
+    y0 = _base(asm, rng, cabinet, width, depth)
     frame = asm.node(cabinet, "cabinet_frame")
-
-    side_height = height - t
-    y0 = base_height
-    # each side with a pilaster down its front outer edge (an L section: the plain
-    # sides and the divider were the same board but for its depth)
-    stile = float(rng.uniform(0.015, 0.025))
-    side = [
-        box((t, side_height, depth), (0.0, side_height / 2, 0.0)),
-        box((stile, side_height, t), (t / 2 + stile / 2, side_height / 2, depth / 2 - t / 2)),
-    ]
+    inner_w, inner_d = width - 2 * t, depth - _BACK_T
+    z_board = _BACK_T / 2  # boards run from the back panel to the front
+    opening = (y0 + t, y0 + height - t)  # y range of the front opening
+    middle = y0 + height / 2
     x_side = width / 2 - t / 2
-    asm.group(
-        frame,
-        "vertical_side_panel",
-        side,
-        [translation(x_side, y0, 0.0), compose(translation(-x_side, y0, 0.0), reflection("x"))],
-    )
-    overhang = float(rng.uniform(0.02, 0.05))
-    top_t = t * float(rng.uniform(1.2, 1.8))  # a thicker, overhanging top
-    asm.part(
-        frame,
-        "top_panel",
-        [
-            piece.transformed(translation(0.0, y0 + side_height + top_t / 2, overhang / 2))
-            for piece in _top_with_apron(width + 2 * overhang, top_t, depth + overhang, rng)
-        ],
-    )
-    back_t = 0.006
-    asm.part(
-        frame,
+    # The horizontal boards: their positions (bottom first, top last) and names.
+    board_at = [translation(0.0, y0 + t / 2, 0.0), translation(0.0, y0 + height - t / 2, 0.0)]
+    board_names = ["bottom_panel", "top_panel"]
+    if plan.columns == 1:
+        asm.group(
+            frame,
+            "vertical_side_panel",
+            box((t, height, depth)),
+            [
+                translation(x_side, middle, 0.0),
+                compose(translation(-x_side, middle, 0.0), reflection("x")),
+            ],
+        )
+        board = box((inner_w, t, inner_d), (0.0, 0.0, z_board))
+    else:
+        # The top and bottom run the full width; the sides and the divider are one
+        # board between them (a translation group: a plain board is its own mirror).
+        asm.group(
+            frame,
+            ["vertical_side_panel", "vertical_side_panel", "vertical_divider_panel"],
+            box((t, height - 2 * t, inner_d)),
+            [translation(x, middle, z_board) for x in (x_side, -x_side, 0.0)],
+        )
+        board = box((width, t, depth))
+    back = box((inner_w / plan.back_panels, height - 2 * t, _BACK_T))
+    panel_w = inner_w / plan.back_panels
+    _place(
+        asm,
+        [frame] * plan.back_panels,
         "back_panel",
+        back,
         [
-            piece.transformed(
-                translation(0.0, y0 + t + (side_height - t) / 2, -depth / 2 + back_t / 2)
-            )
-            for piece in _battened_back(width - 2 * t, side_height - t, back_t)
+            translation(-inner_w / 2 + panel_w * (k + 0.5), middle, -depth / 2 + _BACK_T / 2)
+            for k in range(plan.back_panels)
         ],
     )
 
-    inner_w = width - 2 * t
-    inner_d = depth - back_t
-    opening = (y0 + t, y0 + side_height)  # y range of the front opening
-    # The bottom panel and the shelves are one board (a translation group).
-    board = box((inner_w, t, inner_d))
-    board_at = [translation(0.0, y0 + t / 2, back_t / 2)]
-    board_names = ["bottom_panel"]
     z_front = depth / 2
-    columns = 1
-    if style in ("dresser", "sideboard") and width > 0.8:
-        columns = 2 if style == "dresser" else int(rng.choice([2, 3]))
-    if style in ("cabinet", "bookshelf") and width > 1.0 and rng.random() < 0.5:
-        columns = 2
-    if columns > 1:
-        # Equal dividers, one board per inner column boundary.
-        cell = inner_w / columns
-        xs = [-inner_w / 2 + cell * k for k in range(1, columns)]
-        # Dividers stop short of the front, so they are clearly no copies of the sides.
-        divider_d = inner_d * 0.8
-        divider = box((t, side_height - t, divider_d))
-        at = [
-            translation(x, opening[0] + (side_height - t) / 2, -depth / 2 + back_t + divider_d / 2)
-            for x in xs
-        ]
-        if len(at) == 1:
-            asm.part(frame, "vertical_divider_panel", divider.transformed(at[0]))
-        else:
-            asm.group(frame, "vertical_divider_panel", divider, at)
-    asm.style["columns"] = columns
-
+    drawer_depth = inner_d - 0.02
     if style == "dresser":
-        _drawer_columns(asm, rng, cabinet, inner_w, columns, opening, z_front)
+        _drawer_columns(asm, rng, cabinet, inner_w, t, plan.columns, opening, z_front, drawer_depth)
     elif style == "sideboard":
         drawer_h = float(rng.uniform(0.12, 0.2))
         split = opening[1] - drawer_h - _GAP
         drawer_handles = _drawer_columns(
-            asm, rng, cabinet, inner_w, columns, (split, opening[1]), z_front, rows=1
+            asm,
+            rng,
+            cabinet,
+            inner_w,
+            t,
+            1,
+            (split, opening[1]),
+            z_front,
+            drawer_depth,
+            rows=1,
+            # Not knobs: a longer knob is a copy of the drawers' under scale.
+            styles=tuple(s for s in HANDLE_STYLES if s != "knob"),
         )
-        board_at.append(translation(0.0, split - t / 2, back_t / 2))
-        board_names.append("shelf")
+        board_at.insert(1, translation(0.0, split - t / 2, 0.0))
+        board_names.insert(1, "shelf")
         # The doors take the drawers' handle style, longer: look-alikes, not copies.
         ratio = float(rng.uniform(1.3, 1.7))
         door_handles = _doors(
@@ -154,69 +249,11 @@ def build_storage(asm: Assembly, rng: np.random.Generator) -> None:
         n_shelves = int(rng.integers(1, 4) if style == "cabinet" else rng.integers(2, 6))
         span = opening[1] - opening[0]
         for k in range(1, n_shelves + 1):
-            board_at.append(translation(0.0, opening[0] + span * k / (n_shelves + 1), back_t / 2))
-            board_names.append("shelf")
+            board_at.insert(k, translation(0.0, opening[0] + span * k / (n_shelves + 1), 0.0))
+            board_names.insert(k, "shelf")
         if style == "cabinet":
             _doors(asm, rng, cabinet, inner_w, opening, z_front)
-    if columns > 1:
-        # The bottom panel spans the carcass; shelves run between the dividers, so
-        # they are cut per column (and are no longer copies of the bottom panel).
-        asm.part(frame, "bottom_panel", board.transformed(board_at[0]))
-        cell = inner_w / columns
-        shelf = box((cell - t, t, inner_d))
-        shelf_at = [
-            compose(translation(-inner_w / 2 + cell * (c + 0.5), 0.0, 0.0), at)
-            for at in board_at[1:]
-            for c in range(columns)
-        ]
-        if shelf_at:
-            _place(asm, [frame] * len(shelf_at), "shelf", shelf, shelf_at)
-    else:
-        _place(asm, [frame] * len(board_at), board_names, board, board_at)
-
-
-def _top_with_apron(width, thickness, depth, rng) -> list:
-    """The top board and the apron under its front and side edges (centred on the board).
-
-    The carcass is made of boards, and plain boards of near aspect look alike once
-    normalised (d_ICP is scale invariant: a top and a bottom panel were 0.0018
-    apart, below δ_sym): the apron gives the top an inverted-U section of its own.
-    """
-    apron = thickness * float(rng.uniform(1.5, 2.5))
-    lip = 0.6 * thickness
-    below = -thickness / 2 - apron / 2
-    return [
-        box((width, thickness, depth)),
-        box((width, apron, lip), (0.0, below, depth / 2 - lip / 2)),
-        box((lip, apron, depth - lip), (width / 2 - lip / 2, below, -lip / 2)),
-        box((lip, apron, depth - lip), (-width / 2 + lip / 2, below, -lip / 2)),
-    ]
-
-
-def _battened_back(width, height, thickness) -> list:
-    """The back panel and the two battens across its rear face (centred on the panel).
-
-    A thin board alone came within δ_sym of the shelves (0.0022); the battens, at a
-    quarter and three quarters of its height, give it ridges no board has.
-    """
-    batten = (width - 0.02, min(0.05, 0.15 * height), 0.012)
-    z = -thickness / 2 - batten[2] / 2
-    return [box((width, height, thickness))] + [
-        box(batten, (0.0, y * height, z)) for y in (-0.25, 0.25)
-    ]
-
-
-def _fielded(width, height, thickness) -> list:
-    """A front board with a raised field on its face (centred on the board).
-
-    A flat drawer front, once normalised, looked like a flat pull handle (0.0019).
-    """
-    border = min(0.03, 0.2 * height, 0.2 * width)
-    field = 0.006
-    return [
-        box((width, height, thickness)),
-        box((width - 2 * border, height - 2 * border, field), (0.0, 0.0, thickness / 2 + field / 2)),
-    ]
+    asm.group(frame, board_names, board, board_at)
 
 
 def _base(asm: Assembly, rng, cabinet: Node, width, depth) -> float:
@@ -247,41 +284,80 @@ def _base(asm: Assembly, rng, cabinet: Node, width, depth) -> float:
             corner_leg_transforms(design, feet),
         )
     else:
+        # A ring of four boards, one part: a solid plinth would be one more plain
+        # board, of the bottom panel's aspect.
+        w, d, b = width - 0.04, depth - 0.04, 0.018
+        y, z = height / 2, -0.01
         asm.part(
             base,
-            "base_side_panel",
-            box((width - 0.04, height, depth - 0.04)).transformed(
-                translation(0.0, height / 2, -0.01)
-            ),
+            "plinth",
+            [
+                box((w, height, b), (0.0, y, z + d / 2 - b / 2)),
+                box((w, height, b), (0.0, y, z - d / 2 + b / 2)),
+                box((b, height, d - 2 * b), (w / 2 - b / 2, y, z)),
+                box((b, height, d - 2 * b), (-w / 2 + b / 2, y, z)),
+            ],
         )
     return height
 
 
-def _drawer_columns(
-    asm: Assembly, rng, cabinet: Node, inner_w, columns, opening, z_front, rows: int | None = None
-) -> list[Node]:
-    """Drawer fronts filling ``opening`` in equal columns, with handles.
+def _drawer_box(width, height, depth, front_t, inner) -> list:
+    """A drawer front with the two sides behind it (one part; centred on the front).
 
-    Dressers may have a taller bottom row (a near-miss of the other fronts) and a
-    top row with wider handles (a near-miss of the other handles). Returns the
-    (regular) handle leaves.
+    The sides (half the front's height, ``inner`` apart outside, ``depth`` long) make
+    the drawer no board: a front alone is one more plain board. A back and a bottom
+    are left out: the more compact a part, the larger the d_ICP of two samples of it
+    (a 0.3 m cube of a drawer: 0.0050 as a full box, above the copies' limit of 0.0035;
+    0.0028 as built; ``scripts/storage_separation.py``).
+    """
+    wall = 0.012
+    side_h = 0.5 * height
+    y = -height / 2 + 0.1 * height + side_h / 2
+    z = -front_t / 2 - depth / 2
+    return [
+        box((width, height, front_t)),
+        box((wall, side_h, depth), (inner / 2 - wall / 2, y, z)),
+        box((wall, side_h, depth), (-inner / 2 + wall / 2, y, z)),
+    ]
+
+
+def _drawer_columns(
+    asm: Assembly,
+    rng,
+    cabinet: Node,
+    inner_w,
+    t,
+    columns,
+    opening,
+    z_front,
+    depth,
+    rows: int | None = None,
+    styles: tuple[str, ...] = HANDLE_STYLES,
+) -> list[Node]:
+    """Drawers filling ``opening`` in equal columns, with handles.
+
+    Dressers may have a taller bottom row (a near-miss of the other drawers) and a
+    top row with wider handles (a near-miss of the other handles); the handle style
+    is one of ``styles``. Returns the (regular) handle leaves.
     """
     if rows is None:
         rows = int(rng.integers(2, 6))
     front_t = 0.02
     cell_w = inner_w / columns
     span = opening[1] - opening[0]
-    tall_ratio = float(rng.uniform(1.3, 1.8)) if rows >= 3 and rng.random() < 0.6 else 1.0
+    # Taller by 1.6-2: less and the drawers were within the between limit of each other.
+    tall_ratio = float(rng.uniform(1.6, 2.0)) if rows >= 3 and rng.random() < 0.6 else 1.0
     unit = span / (rows - 1 + tall_ratio)
     heights = [unit * tall_ratio] + [unit] * (rows - 1)  # bottom row first
     bottoms = opening[0] + np.concatenate([[0.0], np.cumsum(heights)[:-1]])
-    handle_style = str(rng.choice(HANDLE_STYLES))
+    handle_style = str(rng.choice(styles))
     handle_w = float(min(0.16, cell_w * 0.3))
     two_handles = cell_w > 0.6
-    wide_top = rows >= 3 and rng.random() < 0.35
+    # A knob is drawn to scale, so a wider knob is a copy (under scale), not a near miss.
+    wide_top = rows >= 3 and rng.random() < 0.35 and handle_style != "knob"
     asm.style.update(drawer_rows=rows, handle=handle_style, handle_width=round(handle_w, 4))
 
-    regular_fronts, regular_at, tall_fronts, tall_at = [], [], [], []
+    regular, regular_at, tall, tall_at = [], [], [], []
     handles, handles_at, wide, wide_at = [], [], [], []
     z = z_front + front_t / 2
     for row, (bottom, h) in enumerate(zip(bottoms, heights, strict=True)):
@@ -290,10 +366,10 @@ def _drawer_columns(
             x = -inner_w / 2 + cell_w * (c + 0.5)
             at = translation(x, float(bottom) + h / 2, z)
             if row == 0 and tall_ratio > 1.0:
-                tall_fronts.append(drawer)
+                tall.append(drawer)
                 tall_at.append(at)
             else:
-                regular_fronts.append(drawer)
+                regular.append(drawer)
                 regular_at.append(at)
             offsets = (-cell_w / 4, cell_w / 4) if two_handles else (0.0,)
             for dx in offsets:
@@ -304,21 +380,26 @@ def _drawer_columns(
                 else:
                     handles.append(drawer)
                     handles_at.append(place)
-    # Creating the leaves after the loop keeps each drawer's front before its handle.
-    front_w, front_h = cell_w - _GAP, unit - _GAP
-    front_leaves = _place(
-        asm, regular_fronts, "drawer_front", _fielded(front_w, front_h, front_t), regular_at
+    # Creating the leaves after the loop keeps each drawer's box before its handle.
+    front_w = cell_w - _GAP
+    inner = cell_w - t - 0.01  # between the carcass sides (and the divider)
+    box_leaves = _place(
+        asm,
+        regular,
+        "drawer_box",
+        _drawer_box(front_w, unit - _GAP, depth, front_t, inner),
+        regular_at,
     )
-    if tall_fronts:
-        tall = _place(
+    if tall:
+        tall_leaves = _place(
             asm,
-            tall_fronts,
-            "drawer_front",
-            _fielded(front_w, unit * tall_ratio - _GAP, front_t),
+            tall,
+            "drawer_box",
+            _drawer_box(front_w, unit * tall_ratio - _GAP, depth, front_t, inner),
             tall_at,
         )
         asm.near_miss(
-            front_leaves + tall,
+            box_leaves + tall_leaves,
             f"bottom drawer {round(100 * (tall_ratio - 1))}% taller than the others",
         )
         asm.style["tall_bottom_drawer"] = round(tall_ratio, 3)
@@ -355,6 +436,9 @@ def _doors(
 ) -> list[Node]:
     """One door, or a mirrored pair with handles near the meeting edge.
 
+    A door is an open frame of two stiles and two rails (glazed; the glass is not
+    modelled): a flat door is one more plain board.
+
     Parameters
     ----------
     handle : (style, width), optional
@@ -374,18 +458,24 @@ def _doors(
     if handle is None:
         handle = (str(rng.choice(HANDLE_STYLES)), float(min(0.18, door_h * 0.25)))
     handle_style = handle[0]
-    vertical = handle_style in ("bar", "bow") and rng.random() < 0.6
-    handle_pieces = handle_template(handle_style, handle[1])
-    if vertical:
-        handle_pieces = [p.transformed(rotation("z", np.pi / 2)) for p in handle_pieces]
-    surface = _fielded(door_w, door_h, door_t)
-    # The right door's handle sits near its left (inner) edge; the left door mirrors it.
-    inset = 0.06
+    # Upright, along the stile it sits on (across, it would reach over the glass).
+    handle_pieces = [
+        p.transformed(rotation("z", np.pi / 2)) for p in handle_template(handle_style, handle[1])
+    ]
+    bar = float(min(0.07, 0.2 * door_w, 0.2 * door_h))
+    surface = [
+        box((bar, door_h, door_t), (door_w / 2 - bar / 2, 0.0, 0.0)),
+        box((bar, door_h, door_t), (-door_w / 2 + bar / 2, 0.0, 0.0)),
+        box((door_w - 2 * bar, bar, door_t), (0.0, door_h / 2 - bar / 2, 0.0)),
+        box((door_w - 2 * bar, bar, door_t), (0.0, -door_h / 2 + bar / 2, 0.0)),
+    ]
+    # The right door's handle sits on its left (inner) stile; the left door mirrors it.
+    inset = bar / 2
     if n_doors == 2:
         doors = [asm.node(cabinet, "cabinet_door"), asm.node(cabinet, "cabinet_door")]
         x = inner_w / 4
         right, left = translation(x, y, z), compose(translation(-x, y, z), reflection("x"))
-        asm.group(doors, "cabinet_door_surface", surface, [right, left])
+        asm.group(doors, "cabinet_door_frame", surface, [right, left])
         hx = x - door_w / 2 + inset
         handles = asm.group(
             doors,
@@ -399,7 +489,7 @@ def _doors(
     else:
         door = asm.node(cabinet, "cabinet_door")
         asm.part(
-            door, "cabinet_door_surface", [p.transformed(translation(0.0, y, z)) for p in surface]
+            door, "cabinet_door_frame", [p.transformed(translation(0.0, y, z)) for p in surface]
         )
         hx = door_w / 2 - inset
         handles = [

@@ -74,9 +74,10 @@ SPLITS = ("train", "val", "test")
 _MAX_ATTEMPTS = 64
 #: Categories generated with the d_ICP separation check by default (issue 19): their
 #: templates differ by design (arched stretchers, shaped aprons, pinned compact parts,
-#: finials on bed posts; storage furniture's boards each with a section of its own:
-#: the top's apron, the sides' pilasters, the back's battens, fielded fronts and
-#: doors, an L-section pull), so that a draw passes within a few re-draws.
+#: finials on bed posts; storage furniture keeps three roles of plain board, set apart
+#: by their aspect, and builds everything else as no board: drawers with their sides,
+#: frame doors, a ring plinth, see ``storage``), so that a draw passes within a few
+#: re-draws.
 SEPARATED_CATEGORIES: frozenset[str] = frozenset(
     {"Chair", "Table", "StorageFurniture", "Bed", "Lamp"}
 )

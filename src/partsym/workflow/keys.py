@@ -29,7 +29,8 @@ import numpy as np
 
 #: Bump a stage's entry when its artefact format or algorithm changes meaning.
 #: ``data`` 2: the synthetic generator's templates made separable by d_ICP (issue 19,
-#: ``synthetic.GENERATOR_VERSION`` 2); the shapes differ, so every cache downstream moves.
+#: ``synthetic.GENERATOR_VERSION`` 2); 3: storage furniture's too (version 3). The
+#: shapes differ, so every cache downstream moves.
 STAGE_VERSIONS = {"data": 3, "sample": 1}
 
 #: A stage's parameters: a config path ``"section.key"`` (that value, whole), or a
