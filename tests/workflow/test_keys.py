@@ -27,26 +27,28 @@ from partsym.workflow.keys import (
 #: downstream) to a new folder: change these only on purpose.
 #: Every key from "data" down moved on purpose with the issue-19 generator (data stage
 #: version 2), "parts" and "gt" also with annotate.points_per_part 1024 -> 4096;
-#: "symml" (and its detections) with train.symml.init symcl -> scratch.
+#: "symml" (and its detections) with train.symml.init symcl -> scratch; every key but
+#: "untrained" (which no data reaches) again with data stage version 3 (issue 19's
+#: storage furniture).
 DEFAULT_KEYS = {
-    "data": "cf32639f4a", "sample": "41fdcfb256", "patches": "af71afeb6a",
-    "views": "306a904ffb", "icp": "ceac6d9c66", "parts": "a34b0eb896", "gt": "9a6aab1d07",
-    "symcl": "8ee423ac16", "symml": "57c955cece", "untrained": "7a3a17ea5e",
+    "data": "2c440c04f0", "sample": "524134bd57", "patches": "b07ebfb30b",
+    "views": "19ee0ff694", "icp": "4d45f6a266", "parts": "6a4c4aaae8", "gt": "1ceb81a036",
+    "symcl": "ddaa40f84c", "symml": "7459b207e9", "untrained": "7a3a17ea5e",
 }  # fmt: skip
 DEFAULT_DETECT_KEYS = {
-    "embed": {"symcl": "61136ac4ca", "symml": "87b7e5c3f6", "untrained": "5ddabcfdb9",
-              "descriptor": "dd4c6e991f"},
+    "embed": {"symcl": "a3896ed939", "symml": "f4b6f1eb98", "untrained": "f3eb74b669",
+              "descriptor": "b1225d423e"},
     # Moved on purpose with detect.hdbscan.scale_with_patches, with
-    # detect.hdbscan.max_cluster_share, and with data version 2.
-    "clusters": {"symcl": "0058d72205", "symml": "ae96613311", "untrained": "398fdb4987",
-                 "descriptor": "76805b66f8", "oracle": "08f9fe139f"},
+    # detect.hdbscan.max_cluster_share, and with data versions 2 and 3.
+    "clusters": {"symcl": "da3574a074", "symml": "ca0cb598e7", "untrained": "4451e093c2",
+                 "descriptor": "2b51e08738", "oracle": "7d6e682918"},
     # Moved on purpose when verification gained the merge of whole symmetries, again
-    # with detect.compose_pairs, with detect.component_hypotheses, with data version 2
-    # and with detect.hdbscan.max_cluster_share (upstream).
-    "symmetries": {"symcl": "e7a85d2cf8", "symml": "a6ffc06920", "untrained": "fcad2c54ea",
-                   "descriptor": "a63c0b82bc", "oracle": "4db145aff3"},
-    "grown": {"symcl": "7223c03ffa", "symml": "cfc49e8cb6", "untrained": "6ee58752f2",
-              "descriptor": "ad984ea41b", "oracle": "1292d19f24"},
+    # with detect.compose_pairs, with detect.component_hypotheses, with data versions 2
+    # and 3 and with detect.hdbscan.max_cluster_share (upstream).
+    "symmetries": {"symcl": "edcfaf04e9", "symml": "0f00771cc1", "untrained": "6850e0dcba",
+                   "descriptor": "59f310a147", "oracle": "c4dd1ece2b"},
+    "grown": {"symcl": "383fd82594", "symml": "e756f604ef", "untrained": "a27a024b26",
+              "descriptor": "1cf96f6dee", "oracle": "6e7bf583ee"},
 }  # fmt: skip
 
 
