@@ -19,8 +19,9 @@ keeps all its models, and the table takes its rows of those models.
     .venv/bin/python scripts/ablations.py --dry-run            # what each run would do
     .venv/bin/python scripts/ablations.py --base config/bench.yaml --models symcl --table-only
 
-Besides the CSV it writes (and prints) the paper's Tables 2 (PSPSB) and 3 (PSB) as
-Markdown, ``ablations_{category}.md`` beside it: one row per run in the paper's
+When the table holds one model (``--models symcl``, as the paper ablates), it also
+writes (and prints) the paper's Tables 2 (PSPSB) and 3 (PSB) as Markdown,
+``ablations_{category}.md`` beside the CSV: one row per run in the paper's
 order, then the runs that are no ablation (other seeds, ``split``), each with the
 IoU's bootstrap 95 % interval over shapes and the paper's figures beside.
 """
