@@ -10,7 +10,9 @@ behind ``partsym.datasets.storage``'s carcass plan. Three tables, printed in one
   (the measure ``BOARD_ASPECT_GAP`` bounds: 0.16 apart gives about 0.0063, above the
   between limit 0.0055);
 * drawers: the floor (two samples of one part) of a front with its two sides, as
-  built, against a front with a full box (sides, back, bottom) behind it.
+  built, against a front with a full box (sides, back, bottom) behind it;
+* plans: how often ``storage.carcass_plan`` picks each back panel count and two
+  columns, over 300 plans per style (what the plan costs in variety).
 
     .venv/bin/python scripts/storage_separation.py --shapes 8 --attempts 6
 """
@@ -27,7 +29,13 @@ import partsym.datasets.assembly as assembly
 from partsym.datasets import synthetic
 from partsym.datasets.meshes import box, concatenate
 from partsym.datasets.separation import sample_surface
-from partsym.datasets.storage import _drawer_box, board_aspect
+from partsym.datasets.storage import (
+    BACK_PANELS,
+    STORAGE_STYLES,
+    _drawer_box,
+    board_aspect,
+    carcass_plan,
+)
 from partsym.icp.align import icp_distance
 
 
@@ -140,6 +148,16 @@ def drawers() -> None:
         )
 
 
+def plans(per_style: int = 300) -> None:
+    rng = np.random.default_rng(0)
+    print(f"\nplans ({per_style} per style): back panels 1 2 3 4, two columns")
+    for style in STORAGE_STYLES:
+        drawn = [carcass_plan(style, rng) for _ in range(per_style)]
+        counts = [sum(p.back_panels == k for p in drawn) for k in BACK_PANELS]
+        columns = sum(p.columns == 2 for p in drawn)
+        print(f"  {style:10s} {' '.join(f'{c:3d}' for c in counts)}   {columns}", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--shapes", type=int, default=4)
@@ -149,6 +167,7 @@ def main() -> None:
     boards()
     aspect_pairs()
     drawers()
+    plans()
 
 
 if __name__ == "__main__":
