@@ -240,10 +240,10 @@ def main() -> None:
         return
     if args.known:
         from partsym.constants import DEFAULT_MODEL
-        from partsym.detect.detector import VERIFICATION_RULES
+        from partsym.detect.detector import verification_params
 
         model = args.model or DEFAULT_MODEL
-        params = VERIFICATION_RULES["split" if args.split else "paper" if args.paper_rule else "default"]
+        params = verification_params(args.split, args.paper_rule)
         rows = []
         for scale in scales:
             flag = ", --split" if args.split else ", --paper-rule" if args.paper_rule else ""

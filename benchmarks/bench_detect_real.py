@@ -27,7 +27,7 @@ import torch
 
 from partsym.constants import DEFAULT_MODEL, DELTA_SIM
 from partsym.datasets.real import read_manifest
-from partsym.detect.detector import VERIFICATION_RULES, detect
+from partsym.detect.detector import detect, verification_params
 from partsym.detect.output import write_detection
 from partsym.errors import InputError
 
@@ -74,7 +74,7 @@ def main() -> None:
         help="detect.split_fallback off (partsym detect --paper-rule)",
     )
     args = parser.parse_args()
-    params = VERIFICATION_RULES["split" if args.split else "paper" if args.paper_rule else "default"]
+    params = verification_params(args.split, args.paper_rule)
     torch.set_num_threads(args.threads)
     cache = Path(args.cache)
     entries = read_manifest(cache).meshes

@@ -28,7 +28,7 @@ import trimesh
 import partsym.datasets.assembly as assembly
 from partsym.datasets import synthetic
 from partsym.datasets.meshes import box, concatenate
-from partsym.datasets.separation import sample_surface
+from partsym.datasets.separation import sample_surface, violations
 from partsym.datasets.storage import (
     BACK_PANELS,
     STORAGE_STYLES,
@@ -39,6 +39,19 @@ from partsym.datasets.storage import (
 from partsym.icp.align import icp_distance
 
 
+def sample(mesh, seed: int) -> np.ndarray:
+    """4096 area-uniform points, as the generation check samples a part."""
+    return trimesh.sample.sample_surface(mesh, 4096, seed=seed)[0]
+
+
+def board(short: float, thickness: float = 0.02):
+    return trimesh.creation.box((1.0, short, thickness))
+
+
+def board_distance(one, other) -> float:
+    return icp_distance(sample(one, 1), sample(other, 2), seed=0)
+
+
 def failing_pairs(shapes: int, attempts: int) -> None:
     fails: collections.Counter = collections.Counter()
     values: dict = collections.defaultdict(list)
@@ -46,22 +59,16 @@ def failing_pairs(shapes: int, attempts: int) -> None:
     check = assembly.check_separation
 
     def recording(report, limits, names=None):
-        draws["all"] += 1
-        broken = False
+        broken = []
         for g, value in enumerate(report.within):
             if value > limits.within:
-                fails[("copies", names[g])] += 1
-                values[("copies", names[g])].append(value)
-                broken = True
-        n = len(report.between)
-        for i in range(n):
-            for j in range(i + 1, n):
-                bound = limits.near_miss if report.near_miss[i, j] else limits.between
-                if report.between[i, j] < bound:
-                    key = tuple(sorted((names[i], names[j])))
-                    fails[key] += 1
-                    values[key].append(report.between[i, j])
-                    broken = True
+                broken.append(("copies", names[g]))
+                values[broken[-1]].append(value)
+        for i, j in violations(report.between, report.near_miss, limits):
+            broken.append(tuple(sorted((names[i], names[j]))))
+            values[broken[-1]].append(report.between[i, j])
+        fails.update(broken)
+        draws["all"] += 1
         draws["passed"] += not broken
         return check(report, limits, names)
 
@@ -75,43 +82,27 @@ def failing_pairs(shapes: int, attempts: int) -> None:
             print(f"{spec.anno_id}: no draw passed in {attempts}")
     print(f"passed {draws['passed']} of {draws['all']} draws; failing pairs:")
     for key, count in fails.most_common():
-        print(
-            f"  {count:3d}  {' ~ '.join(key)}  d_ICP {min(values[key]):.4f}-{max(values[key]):.4f}"
-        )
+        low, high = min(values[key]), max(values[key])
+        print(f"  {count:3d}  {' ~ '.join(key)}  d_ICP {low:.4f}-{high:.4f}")
 
 
 def boards() -> None:
-    def sample(mesh, seed):
-        return trimesh.sample.sample_surface(mesh, 4096, seed=seed)[0]
-
-    base = trimesh.creation.box((1.0, 0.5, 0.02))
-    print(
-        f"\nplain boards: floor of 1 x 0.5 x 0.02 {icp_distance(sample(base, 1), sample(base, 2), seed=0):.4f}"
-    )
+    base = board(0.5)
+    print(f"\nplain boards: floor of 1 x 0.5 x 0.02 {board_distance(base, base):.4f}")
     for side in (0.55, 0.6, 0.65, 0.7, 0.8, 1.0):
-        other = trimesh.creation.box((1.0, side, 0.02))
-        print(
-            f"  against 1 x {side} x 0.02: {icp_distance(sample(base, 1), sample(other, 2), seed=0):.4f}"
-        )
+        print(f"  against 1 x {side} x 0.02: {board_distance(base, board(side)):.4f}")
     for thickness in (0.03, 0.04, 0.06):
-        other = trimesh.creation.box((1.0, 0.5, thickness))
-        print(
-            f"  against 1 x 0.5 x {thickness}: {icp_distance(sample(base, 1), sample(other, 2), seed=0):.4f}"
-        )
+        other = board(0.5, thickness)
+        print(f"  against 1 x 0.5 x {thickness}: {board_distance(base, other):.4f}")
 
 
 def aspect_pairs() -> None:
     """d_ICP of 1 x a against 1 x b boards (0.02 thick) beside their aspect difference."""
-
-    def sample(mesh, seed):
-        return trimesh.sample.sample_surface(mesh, 4096, seed=seed)[0]
-
     print("\naspect pairs: a     b     aspect difference  d_ICP")
     pairs = [(0.1, 0.25), (0.15, 0.3), (0.2, 0.38), (0.25, 0.45), (0.3, 0.45), (0.3, 0.55)]
     pairs += [(0.38, 0.55), (0.45, 0.65), (0.45, 0.75), (0.55, 0.87), (0.65, 1.0), (0.75, 1.0)]
     for a, b in pairs:
-        one, other = (trimesh.creation.box((1.0, r, 0.02)) for r in (a, b))
-        distance = icp_distance(sample(one, 1), sample(other, 2), seed=0)
+        distance = board_distance(board(a), board(b))
         gap = board_aspect(1.0, b) - board_aspect(1.0, a)
         print(f"              {a:<5} {b:<5} {gap:.3f}              {distance:.4f}", flush=True)
 

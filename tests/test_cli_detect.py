@@ -147,6 +147,10 @@ def test_split_flag_reaches_the_detection(inputs, capsys):
     assert code == 0
     parameters = json.loads((out / "symmetries.json").read_text())["parameters"]
     assert parameters["split_rejected"] is False and parameters["split_fallback"] is False
+    from partsym.detect.detector import verification_params
+
+    with pytest.raises(ValueError, match="exclude each other"):
+        verification_params(split=True, paper_rule=True)
 
 
 @pytest.mark.parametrize(

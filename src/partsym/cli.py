@@ -124,7 +124,7 @@ def _cmd_index(args: argparse.Namespace) -> int:
 
 
 def _cmd_detect(args: argparse.Namespace) -> int:
-    from partsym.detect.detector import VERIFICATION_RULES, detect
+    from partsym.detect.detector import detect, verification_params
     from partsym.detect.output import summary, write_detection
 
     # The run's log goes beside its outputs as well as to stderr.
@@ -140,9 +140,7 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         n_centres=args.centres,
         sizes=tuple(args.sizes),
         grow=False if args.no_grow else None,
-        params=VERIFICATION_RULES[
-            "split" if args.split else "paper" if args.paper_rule else "default"
-        ],
+        params=verification_params(args.split, args.paper_rule),
         n_jobs=args.jobs,
         progress=not args.quiet,
     )

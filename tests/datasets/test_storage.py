@@ -35,11 +35,11 @@ def test_board_aspect_is_the_short_side_once_normalised_as_d_icp_does(extents):
     assert board_aspect(*extents) == board_aspect(*reversed(extents))
 
 
-def test_boards_the_gap_apart_clear_the_storage_between_limit():
-    # The gap was measured on 0.02-thick boards: one pair at it, sampled like the
-    # generation check samples parts (4096 points), must lie above the between limit.
+@pytest.mark.parametrize("ratio", [0.15, 0.3, 0.6])
+def test_boards_the_gap_apart_clear_the_storage_between_limit(ratio):
+    # The gap was measured on 0.02-thick boards: pairs at it, narrow to wide, sampled
+    # like the generation check samples parts (4096 points), lie above the between limit.
     rng = np.random.default_rng(0)
-    ratio = 0.3
     target = board_aspect(1.0, ratio) + BOARD_ASPECT_GAP  # r / sqrt(1 + r^2) = target
     other = target / np.sqrt(1.0 - target**2)
     a, b = box((1.0, ratio, 0.02)), box((1.0, other, 0.02))

@@ -66,14 +66,20 @@ log = logging.getLogger(__name__)
 DEFAULT_PARAMS: dict[str, Any] = config_defaults("detect")
 
 
-#: ``partsym detect``'s verification flags as detection parameters: none (the
-#: defaults: the paper's rule, split where nothing passes), ``--split`` (split every
-#: rejected hypothesis), ``--paper-rule`` (the paper's rule alone).
-VERIFICATION_RULES: dict[str, dict[str, bool] | None] = {
-    "default": None,
-    "split": {"split_rejected": True},
-    "paper": {"split_rejected": False, "split_fallback": False},
-}
+def verification_params(split: bool = False, paper_rule: bool = False) -> dict[str, bool] | None:
+    """``partsym detect``'s verification flags as detection parameters.
+
+    Neither: ``None``, the defaults (the paper's rule, split where nothing passes);
+    ``split`` (``--split``): split every rejected hypothesis; ``paper_rule``
+    (``--paper-rule``): the paper's rule alone.
+    """
+    if split and paper_rule:
+        raise ValueError("--split and --paper-rule exclude each other")
+    if split:
+        return {"split_rejected": True}
+    if paper_rule:
+        return {"split_rejected": False, "split_fallback": False}
+    return None
 
 
 def detection_params(params: dict | None = None) -> dict[str, Any]:
