@@ -4,7 +4,9 @@
 # `--real` adds the sources of the real-mesh evaluation set (partsym.datasets.real):
 # OpenSCAD (its bundled examples) and assimp's test models. `--viewer` adds
 # Chromium, in which tests/report/test_mesh_views.py opens the index.html viewer
-# of `partsym detect` headless (the test is skipped without it). Flags combine.
+# of `partsym detect` headless (the test is skipped without it). `--furniture` adds
+# Debian's sweethome3d-furniture, the artist-made models of the furniture dataset
+# (partsym.datasets.furniture; about 120 MB). Flags combine.
 set -euo pipefail
 
 needed=(libusb-1.0-0 libgomp1)
@@ -12,7 +14,8 @@ for flag in "$@"; do
     case "$flag" in
         --real) needed+=(openscad assimp-testmodels) ;;
         --viewer) needed+=(chromium) ;;
-        *) echo "system-deps: unknown option $flag (known: --real --viewer)" >&2; exit 2 ;;
+        --furniture) needed+=(sweethome3d-furniture) ;;
+        *) echo "system-deps: unknown option $flag (known: --real --viewer --furniture)" >&2; exit 2 ;;
     esac
 done
 missing=()

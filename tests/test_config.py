@@ -137,8 +137,6 @@ def test_sections_are_typed_and_frozen():
         ({"views": {"counts": [4]}}, "views.counts needs one entry per patches.sizes entry"),
         ({"icp": {"patches": 300}}, "icp.patches may not exceed sample.centres"),
         ({"sample": {"points": 1000}}, "patches.sizes may not exceed sample.points"),
-        ({"dataset": {"kind": "partnet", "root": "/x", "categories": ["Chair"]}},
-         "annotate.delta_sym must be given for ['Chair']"),
     ],
 )  # fmt: skip
 def test_invalid_configs_are_refused_in_words(data, message):

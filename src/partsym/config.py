@@ -309,14 +309,6 @@ class Config(_Section):
             raise InputError(None, "icp.patches may not exceed sample.centres")
         if max(self.patches.sizes) > self.sample.points:
             raise InputError(None, "patches.sizes may not exceed sample.points")
-        if self.dataset.kind != "synthetic":
-            missing = [c for c in self.dataset.categories if self.annotate.delta_sym.get(c) is None]
-            if missing:
-                raise InputError(
-                    None,
-                    f"annotate.delta_sym must be given for {missing}: without the generator's "
-                    "constructed groups the ground-truth threshold cannot be calibrated",
-                )
 
 
 # ------------------------------------------------------------------ functions

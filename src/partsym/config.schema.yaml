@@ -25,13 +25,18 @@ properties:
     properties:
       kind:
         type: string
-        enum: [synthetic, partnet]
+        enum: [synthetic, partnet, furniture]
         default: synthetic
-        description: "synthetic: the embedded generator; partnet: a PartNet root (set `root`)"
+        description: >-
+          synthetic: the embedded generator; partnet: a PartNet root (set `root`);
+          furniture: artist-made models of Debian's sweethome3d-furniture, built into
+          the cache (partsym.datasets.furniture, docs/furniture.md)
       root:
         type: [string, "null"]
         default: null
-        description: PartNet root (folder holding data_v0 and stats) when kind is partnet
+        description: >-
+          partnet: the PartNet root (folder holding data_v0 and stats); furniture: the
+          folder of the *.sh3f libraries (null: /usr/share/sweethome3d/furniture)
       categories:
         type: array
         items: {type: string}
@@ -56,7 +61,7 @@ properties:
         type: integer
         minimum: 0
         default: 0
-        description: seed of the synthetic generator
+        description: seed of the synthetic generator, or of the furniture split
   batching:
     type: object
     additionalProperties: false
@@ -187,9 +192,10 @@ properties:
         additionalProperties: {type: [number, "null"], exclusiveMinimum: 0}
         description: >-
           per category (as in dataset.categories); a category left out (or null) is
-          calibrated on the train+val shapes against the generator's gt_groups.json
-          (synthetic only). Real PartNet has no constructed groups: give a number per
-          category.
+          chosen on the train+val shapes: against the generator's gt_groups.json
+          (synthetic), or, for real data without constructed groups (furniture,
+          PartNet), at the gap of the part-pair d_ICP distribution
+          (partsym.annotate.groups.gap_threshold)
       calibration_grid:
         type: object
         additionalProperties: false
@@ -445,14 +451,24 @@ properties:
         type: array
         items:
           type: string
-          enum: [symcl, symml, untrained, descriptor, oracle, pretrained-symcl, pretrained-symml]
+          enum:
+            - symcl
+            - symml
+            - untrained
+            - descriptor
+            - oracle
+            - pretrained-symcl
+            - pretrained-symml
+            - pretrained-symcl-vn
+            - pretrained-symml-vn
         minItems: 1
         uniqueItems: true
         default: [symcl, symml, untrained, descriptor, oracle, pretrained-symcl, pretrained-symml]
         description: >-
           models in the benchmark tables: the encoders this config trains (symcl,
           symml, untrained), the hand-crafted descriptor, the ICP oracle, and the
-          package's shipped weights (pretrained-symcl, pretrained-symml)
+          package's shipped weights (pretrained-symcl, pretrained-symml: the
+          descriptor heads; pretrained-symcl-vn, pretrained-symml-vn: the VN-DGCNN)
       part_points: {type: integer, minimum: 16, default: 512}
       iou_points: {type: integer, minimum: 16, default: 4096}
       oracle_shapes:
@@ -486,7 +502,16 @@ properties:
         type: object
         default: {}
         propertyNames:
-          enum: [symcl, symml, untrained, descriptor, oracle, pretrained-symcl, pretrained-symml]
+          enum:
+            - symcl
+            - symml
+            - untrained
+            - descriptor
+            - oracle
+            - pretrained-symcl
+            - pretrained-symml
+            - pretrained-symcl-vn
+            - pretrained-symml-vn
         additionalProperties: {type: number, exclusiveMinimum: 0}
         description: >-
           fixed PSPSB delta_sym per model instead of the sweep, e.g. the paper's

@@ -51,6 +51,14 @@ DEFAULT_MODEL = "descriptor"
 #: retrieval metrics' "symmetric pair" threshold on d_ICP during training.
 DELTA_SIM = 0.005
 
+#: Real data has no constructed groups: δ_sym is placed at the gap of the part-pair
+#: d_ICP density (:func:`partsym.annotate.groups.gap_threshold`), searched in this
+#: window, from below the floor of two samplings of one part (about 0.0005-0.001
+#: at 4096 points a part) to just past DELTA_SIM, on a density of log10 d_ICP of
+#: this bandwidth in decades.
+GAP_WINDOW = (10**-3.5, 10**-2.25)
+GAP_BANDWIDTH = 0.08
+
 #: Region growing keeps the largest step whose maximal pairwise d_ICP is at most
 #: this bound (paper §3.5; config ``detect.grow_delta``).
 GROW_DELTA = 0.01

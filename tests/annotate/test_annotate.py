@@ -182,9 +182,40 @@ def test_delta_sym_choice_and_ground_truth(chair_parts):
     # Copies are found (measured recall 1.0); near-misses merge (d_ICP is scale
     # invariant: legs and stretchers chain, measured precision 0.17), so only recall is firm.
     assert record["recall"] >= 0.9
+    # Real data (no constructed groups): the gap of the part-pair distances.
     real = type(parts)(**{**parts.__dict__, "constructed": None})
+    gap = choose_delta_sym("Chair", [real])
+    assert gap["source"] == "gap" and gap["shapes"] == 1 and len(gap["sweep"]) == 201
+    # Some shapes with constructed groups and some without: no rule fits both.
     with pytest.raises(InputError, match="set annotate.delta_sym"):
-        choose_delta_sym("Chair", [real])
+        choose_delta_sym("Chair", [real, parts])
+
+
+def test_gap_threshold_lies_in_the_gap(rng):
+    from partsym.annotate.groups import gap_threshold, pair_distances
+    from partsym.constants import GAP_WINDOW
+
+    # Copies at the resampling floor (around 5e-4), different parts from 3e-3 up.
+    copies = 10 ** rng.normal(np.log10(5e-4), 0.1, size=400)
+    others = 10 ** rng.uniform(np.log10(3e-3), -0.5, size=600)
+    threshold, curve = gap_threshold(np.concatenate([copies, others, [0.0, np.nan]]))
+    assert copies.max() < threshold < others.min()
+    assert GAP_WINDOW[0] <= threshold <= GAP_WINDOW[1]
+    assert len(curve) == 201 and curve[0]["threshold"] == pytest.approx(GAP_WINDOW[0])
+    # The density integrates (over all of log10 d) to one; in the window to less.
+    step = np.log10(curve[1]["threshold"]) - np.log10(curve[0]["threshold"])
+    assert 0 < sum(row["density"] for row in curve) * step < 1
+    # The minimum, analytically: the curve's least density is at the threshold.
+    lowest = min(curve, key=lambda row: row["density"])
+    assert lowest["threshold"] == pytest.approx(threshold)
+    # A flat stretch: the middle of the first run of least density.
+    flat, _ = gap_threshold(np.array([1e-5, 1.0]), window=(1e-3, 1e-2), bandwidth=0.01, points=11)
+    assert flat == pytest.approx(10**-2.5)
+    with pytest.raises(ValueError, match="no positive"):
+        gap_threshold(np.zeros(3))
+    matrix = np.array([[0.0, 1.0, 2.0], [1.0, 0.0, 3.0], [2.0, 3.0, 0.0]])
+    parts = type("P", (), {"matrix": matrix})()
+    np.testing.assert_array_equal(pair_distances([parts, type("P", (), {"matrix": None})()]), [1, 2, 3])
 
 
 def test_separation_margin_is_the_gap_between_groups():

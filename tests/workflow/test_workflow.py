@@ -234,10 +234,17 @@ def test_tiny_annotate_stage(tmp_path, snakemake, planned_jobs, tiny_e2e_run):
                                            "total": batches + 2}  # fmt: skip
 
 
-def test_partnet_needs_given_delta_sym(tmp_path, snakemake):
-    config = {"run": "pn", "dataset": {"kind": "partnet", "root": str(tmp_path), "categories": ["Chair"]}}
-    result = snakemake(tmp_path, "-n", "results/pn/clouds_chair.csv", config=config, check=False)
-    assert result.returncode != 0 and "annotate.delta_sym must be given" in result.stdout + result.stderr
+def test_partnet_without_delta_sym_calibrates_on_the_gap(
+    tmp_path, snakemake, planned_jobs, write_minimal_partnet
+):
+    # No constructed groups and no given threshold: the delta_sym job reads the
+    # train+val shapes' part matrices and places delta_sym at their gap.
+    root = tmp_path / "partnet"
+    write_minimal_partnet(root)
+    config = {"run": "pn", "dataset": {"kind": "partnet", "root": str(root), "categories": ["Chair"]}}
+    result = snakemake(tmp_path, "-n", "results/pn/annotate_chair.csv", config=config)
+    jobs = planned_jobs(result.stdout)
+    assert jobs["delta_sym"] == 1 and jobs["parts"] >= 1
 
 
 @pytest.mark.slow

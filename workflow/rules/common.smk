@@ -69,7 +69,7 @@ def model_path(name):
 
 
 DATA_DIR = f"{CACHE}/data/{DATA_KEY}"
-if config["dataset"]["kind"] == "synthetic":
+if config["dataset"]["kind"] in ("synthetic", "furniture"):
     DATA_ROOT = f"{DATA_DIR}/root"
 else:
     DATA_ROOT = config["dataset"]["root"]

@@ -1,4 +1,4 @@
-# Dataset stage: generate (synthetic) or index (PartNet) the configured dataset.
+# Dataset stage: generate (synthetic), build (furniture) or index (PartNet) the dataset.
 
 
 rule dataset:

@@ -24,6 +24,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from partsym.annotate.parts import PartSet
+from partsym.constants import GAP_BANDWIDTH, GAP_WINDOW
 from partsym.errors import InputError
 
 
@@ -154,6 +155,69 @@ def calibrate_threshold(
     return sweep[(first + last) // 2]["threshold"], sweep
 
 
+def gap_threshold(
+    distances: np.ndarray,
+    window: tuple[float, float] = GAP_WINDOW,
+    bandwidth: float = GAP_BANDWIDTH,
+    points: int = 201,
+) -> tuple[float, list[dict]]:
+    """δ_sym at the emptiest point between copies and non-copies.
+
+    Without constructed groups (real data) the protocol's threshold is read off the
+    distribution of part-pair distances: copies pile up just above the resampling
+    floor, different parts spread over larger distances. On the density of
+    ``log10 d_ICP`` (a Gaussian kernel of ``bandwidth`` decades) over ``window``,
+    δ_sym is the bottom of the deepest valley: the point whose density lies
+    furthest below the lower of the highest densities on its two sides (a small
+    bump of a few pairs makes a shallow valley, not the gap).
+
+    Parameters
+    ----------
+    distances : (k,) float
+        Part-pair d_ICP of the calibration shapes (each pair once; zeros and
+        non-finite values are left out).
+    window : (low, high)
+    bandwidth : float
+    points : int
+        Grid points in the window.
+
+    Returns
+    -------
+    threshold : float
+        That grid point; ties: the middle of the first run of them (the middle of
+        the window when the density has no valley).
+    curve : list of dict
+        ``threshold, density`` per grid point (density per decade, integrating to
+        the share of pairs).
+    """
+    values = np.asarray(distances, dtype=np.float64).ravel()
+    values = np.log10(values[np.isfinite(values) & (values > 0)])
+    if len(values) == 0:
+        raise ValueError("no positive part-pair distance to place a gap in")
+    grid = np.linspace(np.log10(window[0]), np.log10(window[1]), points)
+    z = (grid[:, None] - values[None, :]) / bandwidth
+    density = np.exp(-0.5 * z**2).sum(axis=1) / (len(values) * bandwidth * np.sqrt(2 * np.pi))
+    # A valley's depth: how far the density falls below the lower of the highest
+    # points on either side of it (the copies' peak on the left, the other
+    # parts' on the right); the deepest valley is the gap.
+    depth = np.minimum(np.maximum.accumulate(density), np.maximum.accumulate(density[::-1])[::-1])
+    depth = depth - density
+    tied = depth >= depth.max() * (1 - 1e-9)
+    first = int(np.flatnonzero(tied)[0])
+    last = first
+    while last + 1 < points and tied[last + 1]:
+        last += 1
+    threshold = float(10 ** grid[(first + last) // 2])
+    curve = [{"threshold": float(10**g), "density": float(d)} for g, d in zip(grid, density, strict=True)]
+    return threshold, curve
+
+
+def pair_distances(part_sets: list[PartSet]) -> np.ndarray:
+    """Every part pair's d_ICP (upper triangles) of the shapes that have a matrix."""
+    rows = [p.matrix[np.triu_indices(len(p.matrix), 1)] for p in part_sets if p.matrix is not None]
+    return np.concatenate(rows) if rows else np.zeros(0)
+
+
 def choose_delta_sym(
     category: str,
     part_sets: list[PartSet],
@@ -161,16 +225,19 @@ def choose_delta_sym(
     given: float | None = None,
     grid: dict | None = None,
 ) -> dict:
-    """δ_sym of one category: the configured value, or calibrated on ``part_sets``.
+    """δ_sym of one category: the configured value, or chosen on ``part_sets``.
 
-    Calibration (:func:`calibrate_threshold`) needs the generator's constructed
-    groups, so it works on the synthetic dataset only; callers pass the
-    calibration split (train + val) and never the test split.
+    Where the shapes carry the generator's constructed groups (synthetic data),
+    δ_sym is calibrated against them (:func:`calibrate_threshold`); where none
+    does (real data), it is the gap of the part-pair distances
+    (:func:`gap_threshold`). Callers pass the calibration split (train + val) and
+    never the test split.
 
     Returns
     -------
     dict
-        ``category, delta_sym, source ("config" | "calibrated"), shapes, sweep``.
+        ``category, delta_sym, source ("config" | "calibrated" | "gap"), shapes,
+        sweep`` (the gap's density curve for ``"gap"``).
     """
     if given is not None:
         return {
@@ -183,11 +250,21 @@ def choose_delta_sym(
     usable = [p for p in part_sets if p.matrix is not None and p.skipped is None]
     if not usable:
         raise InputError(None, f"{category}: no calibration shapes with a part d_ICP matrix")
-    if any(p.constructed is None for p in usable):
+    constructed = [p.constructed is not None for p in usable]
+    if not any(constructed):
+        threshold, curve = gap_threshold(pair_distances(usable))
+        return {
+            "category": category,
+            "delta_sym": threshold,
+            "source": "gap",
+            "shapes": len(usable),
+            "sweep": curve,
+        }
+    if not all(constructed):
         raise InputError(
             None,
-            f"{category}: delta_sym cannot be calibrated without constructed groups "
-            "(real data): set annotate.delta_sym for this category in the config",
+            f"{category}: some calibration shapes have constructed groups and some do not: "
+            "set annotate.delta_sym for this category in the config",
         )
     grid = {"start": 5e-4, "stop": 5e-2, "num": 25} | dict(grid or {})
     candidates = np.geomspace(grid["start"], grid["stop"], int(grid["num"]))

@@ -1,8 +1,9 @@
 """Dataset index: which shapes a dataset holds, cheaply at DAG-parse time and in full.
 
-Two dataset kinds are supported: ``synthetic`` (the embedded generator, whose
-shape list follows from its parameters alone) and ``partnet`` (a real PartNet
-root, listed from its split files).
+Three dataset kinds are supported: ``synthetic`` (the embedded generator, whose
+shape list follows from its parameters alone), ``partnet`` (a real PartNet
+root, listed from its split files) and ``furniture`` (Sweet Home 3D models, listed
+from the libraries' catalogs: :mod:`partsym.datasets.furniture`).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from partsym.io.store import atomic_path
 __all__ = [
     "INDEX_COLUMNS",
     "PlannedShape",
+    "archive_directory",
     "build_index",
     "category_slug",
     "plan_dataset",
@@ -75,6 +77,13 @@ def plan_dataset(dataset: dict, root: str | os.PathLike | None = None) -> list[P
             seed=int(dataset["seed"]),
         )
         return [PlannedShape(s.anno_id, s.category, s.split) for s in specs if s.split in splits]
+    if dataset["kind"] == "furniture":
+        from partsym.datasets import furniture
+
+        models = furniture.plan(
+            archive_directory(dataset), categories=dataset["categories"], seed=int(dataset["seed"])
+        )
+        return [PlannedShape(m.anno_id, m.category, m.split) for m in models if m.split in splits]
     if dataset["kind"] == "partnet":
         root = root if root is not None else dataset.get("root")
         if not root:
@@ -82,6 +91,13 @@ def plan_dataset(dataset: dict, root: str | os.PathLike | None = None) -> list[P
         entries = index_partnet(root, categories=list(dataset["categories"]), splits=splits)
         return [PlannedShape(e.sid, e.category, e.split) for e in entries]
     raise InputError(None, f"unknown dataset kind {dataset['kind']!r}")
+
+
+def archive_directory(dataset: dict) -> Path:
+    """The folder of the furniture libraries: ``dataset["root"]``, or Debian's."""
+    from partsym.datasets.sh3d import ARCHIVE_DIR
+
+    return Path(dataset["root"]) if dataset.get("root") else ARCHIVE_DIR
 
 
 def build_index(

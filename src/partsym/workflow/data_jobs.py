@@ -1,7 +1,7 @@
 """Workflow jobs of the ``dataset`` and ``sample`` stages.
 
-:func:`build_dataset` generates the embedded synthetic dataset in PartNet's layout
-(or reads a PartNet root in place) and writes its index, ``index.parquet`` with
+:func:`build_dataset` generates the embedded synthetic dataset or builds the
+furniture dataset in PartNet's layout (or reads a PartNet root in place) and writes its index, ``index.parquet`` with
 ``sid, category, split, model_id, n_parts, source, error``. :func:`sample_job`
 samples one shape into its cloud store, ``<sid>.npz`` (points ``(n, 3)`` in the
 unit ball, normals, part labels, FPS centres ``(C,)``), or, when it cannot, a
@@ -30,7 +30,7 @@ def build_dataset(
     dataset : dict
         The config's ``dataset`` section.
     root : path
-        For ``kind: synthetic`` the folder to generate into; for ``kind:
+        For ``kind: synthetic`` and ``furniture`` the folder to write into; for ``kind:
         partnet`` ignored (``dataset["root"]`` is read in place).
     index_path : path
         Parquet index to write (``sid, category, split, model_id, n_parts, source, error``).
@@ -51,6 +51,21 @@ def build_dataset(
             categories=tuple(dataset["categories"]),
             per_category=dataset["per_category"],
             seed=int(dataset["seed"]),
+            progress=True,
+        )
+        source_root = root
+    elif dataset["kind"] == "furniture":
+        from partsym.datasets import furniture
+        from partsym.datasets.index import archive_directory
+
+        archives = archive_directory(dataset)
+        log.info("building the furniture of %s for %s", archives, dataset["categories"])
+        furniture.write_dataset(
+            root,
+            archive_dir=archives,
+            categories=tuple(dataset["categories"]),
+            seed=int(dataset["seed"]),
+            splits=splits,
             progress=True,
         )
         source_root = root

@@ -202,13 +202,26 @@ def cache_keys(config: Mapping[str, Any]) -> dict[str, str]:
     def key(stage: str, upstream: str = "") -> str:
         return stage_key(stage, stage_params(config, stage), upstream)
 
-    keys = {"data": key("data")}
+    data_params = stage_params(config, "data")
+    if config["dataset"]["kind"] == "furniture":
+        # The builder's constants decide the shapes as much as the config does.
+        from partsym.datasets.furniture import BUILD_PARAMS
+
+        data_params = {**data_params, "furniture": BUILD_PARAMS}
+    keys = {"data": stage_key("data", data_params)}
     keys["sample"] = key("sample", keys["data"])
     keys["patches"] = key("patches", keys["sample"])
     keys["views"] = key("views", keys["patches"])
     keys["icp"] = key("icp", keys["patches"])
     keys["parts"] = key("parts", keys["data"])
-    keys["gt"] = key("gt", keys["parts"])
+    gt_params = stage_params(config, "gt")
+    if config["dataset"]["kind"] != "synthetic":
+        # Without constructed groups a category left out is placed at the gap.
+        from partsym.constants import GAP_BANDWIDTH, GAP_WINDOW
+
+        gap = {"rule": "deepest_valley", "window": list(GAP_WINDOW), "bandwidth": GAP_BANDWIDTH}
+        gt_params = {**gt_params, "gap": gap}
+    keys["gt"] = stage_key("gt", gt_params, keys["parts"])
     keys["symcl"] = key("symcl", keys["views"] + keys["icp"])
     from_symcl = config["train"]["symml"]["init"] == "symcl"
     keys["symml"] = key("symml", keys["icp"] + (keys["symcl"] if from_symcl else ""))
@@ -219,7 +232,12 @@ def cache_keys(config: Mapping[str, Any]) -> dict[str, str]:
 #: The shipped encoders (``partsym/weights``) the workflow can benchmark beside the
 #: ones it trains (``bench.models``). No stage makes them, so their cache key is
 #: their content's: shipping new weights reruns their detections, nothing else.
-SHIPPED_MODELS = ("pretrained-symcl", "pretrained-symml")
+SHIPPED_MODELS = (
+    "pretrained-symcl",
+    "pretrained-symml",
+    "pretrained-symcl-vn",
+    "pretrained-symml-vn",
+)
 
 
 def shipped_model_key(name: str, path: str | None = None) -> str:
