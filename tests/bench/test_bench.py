@@ -354,3 +354,25 @@ def test_the_report_says_when_it_is_smoke_size():
     bench = _size_note(tables(Chair=24, Table=8, Lamp=9))
     assert "smoke-size" not in bench and "Chair 24, Table 8, Lamp 9" in bench
     assert _size_note({}) is None
+
+
+def test_bootstrap_ratio_and_group_recall_columns():
+    from partsym.bench.tables import GROUP_RECALL_COLUMNS, bootstrap_ratio
+
+    assert bootstrap_ratio(np.full(5, 2.0), np.full(5, 4.0)) == (0.5, 0.5)
+    assert all(math.isnan(v) for v in bootstrap_ratio(np.zeros(3), np.zeros(3)))
+    # A binomial share: 300 of 400 single-group shapes; normal theory within 10 %.
+    found = (np.arange(400) % 4 != 0).astype(float)
+    lo, hi = bootstrap_ratio(found, np.ones(400))
+    half = 1.96 * np.sqrt(0.75 * 0.25 / 400)
+    assert lo < 0.75 < hi and (hi - lo) / 2 == pytest.approx(half, rel=0.1)
+    per_shape = _per_shape()
+    per_shape["groups_found"] = np.minimum(per_shape["n_gt"], 1)
+    summary = summarize(per_shape)
+    assert list(summary.columns[-4:]) == list(GROUP_RECALL_COLUMNS)
+    for _, row in summary.iterrows():
+        shapes = per_shape[per_shape["model"] == row["model"]]
+        assert row["n_groups"] == shapes["n_gt"].sum()
+        assert row["group_recall"] == pytest.approx(shapes["groups_found"].sum() / shapes["n_gt"].sum())
+        assert row["group_recall_lo"] <= row["group_recall"] <= row["group_recall_hi"]
+    assert "group_recall" not in summarize(_per_shape()).columns

@@ -626,3 +626,30 @@ def test_more_separate_copies_than_max_regions_are_one_symmetry(l_bracket):
     assert len(largest.regions) == 36
     assert sorted(int(np.unique(found.cloud.part[r])[0]) for r in largest.regions) == list(range(36))
     assert np.nanmax(largest.pairwise) <= 0.005
+
+
+def test_claimed_groups_by_hand():
+    from partsym.detect.recall import claimed_groups
+
+    # Five parts of 10 points each (points 10 p .. 10 p + 9), and 10 points of none.
+    part = np.concatenate([np.repeat(np.arange(5), 10), np.full(10, -1)])
+    points = [np.arange(10 * p, 10 * p + 10) for p in range(5)]
+    groups = [[0, 1, 2, 3], [3, 4]]
+    # Three of four legs, each whole: 3 >= 0.75 * 4. The pair is not claimed.
+    assert claimed_groups([[points[0], points[1], points[2]]], part, groups) == [True, False]
+    # Two legs only: 2 < 3.
+    assert claimed_groups([[points[0], points[1]]], part, groups) == [False, False]
+    # A region holding half a part (5 of 10 points) does not hold most of it.
+    half = points[2][:5]
+    assert claimed_groups([[points[0], points[1], half]], part, groups) == [False, False]
+    assert claimed_groups([[points[0], points[1], points[2][:6]]], part, groups) == [True, False]
+    # One region over three legs claims one of them: each part by a distinct region.
+    over = np.concatenate(points[:3])
+    assert claimed_groups([[over, points[3]]], part, groups) == [False, False]
+    # Claims of two symmetries do not add up: one symmetry must claim them.
+    assert claimed_groups([[points[0], points[1]], [points[2], points[3]]], part, groups) == [False, False]
+    # Regions spilling over the unlabelled points still claim; the pair needs both.
+    spill = np.concatenate([points[4], np.arange(50, 60)])
+    assert claimed_groups([[points[3], spill]], part, groups) == [False, True]
+    assert claimed_groups([], part, groups) == [False, False]
+    assert claimed_groups([[points[0]]], part, []) == []

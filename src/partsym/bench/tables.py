@@ -56,6 +56,10 @@ INTERVAL_METRICS = ("ICP", "IoU", "COV")
 BOOTSTRAP_RESAMPLES = 2000
 BOOTSTRAP_LEVEL = 0.95
 INTERVAL_COLUMNS = tuple(f"{m}_{end}" for m in INTERVAL_METRICS for end in ("lo", "hi"))
+#: Columns a PSB summary adds when its per-shape table counts the groups found
+#: (``groups_found``, :func:`partsym.detect.recall.claimed_groups`): the pooled
+#: share of true groups found, its bootstrap interval, and the number of groups.
+GROUP_RECALL_COLUMNS = ("group_recall", "group_recall_lo", "group_recall_hi", "n_groups")
 
 
 def bootstrap_interval(
@@ -92,6 +96,35 @@ def bootstrap_interval(
     return float(lo), float(hi)
 
 
+def bootstrap_ratio(
+    numerators: np.ndarray, denominators: np.ndarray, *, resamples: int = BOOTSTRAP_RESAMPLES,
+    level: float = BOOTSTRAP_LEVEL, seed: int = 0,
+) -> tuple[float, float]:  # fmt: skip
+    """Percentile bootstrap interval of a pooled ratio ``sum(num) / sum(den)`` over shapes.
+
+    Parameters
+    ----------
+    numerators, denominators : (n,) float
+        Per shape (groups found, true groups); the shapes are resampled together.
+
+    Returns
+    -------
+    (lo, hi) : tuple of float
+        NaN when no denominator is positive.
+    """
+    num = np.asarray(numerators, dtype=np.float64).reshape(-1)
+    den = np.asarray(denominators, dtype=np.float64).reshape(-1)
+    if not (den > 0).any():
+        return math.nan, math.nan
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, len(den), size=(resamples, len(den)))
+    totals = den[picks].sum(axis=1)
+    ratios = num[picks].sum(axis=1)[totals > 0] / totals[totals > 0]
+    tail = 100.0 * (1.0 - level) / 2.0
+    lo, hi = np.percentile(ratios, [tail, 100.0 - tail])
+    return float(lo), float(hi)
+
+
 def shape_record(sid: str, model: str, metrics: ShapeMetrics, **extra) -> dict:
     """One row of a per-shape table (``SHAPE_COLUMNS`` plus ``extra``)."""
     row = {"sid": str(sid), "model": str(model)}
@@ -120,7 +153,9 @@ def summarize(per_shape: pd.DataFrame) -> pd.DataFrame:
         their number (the paper's Table 1 caption line); then
         :data:`INTERVAL_COLUMNS`, bootstrap 95 % intervals of ICP, IoU and COV
         over the shapes (:func:`bootstrap_interval`). A ``threshold`` column
-        of the per-shape table is carried over when it is constant per model.
+        of the per-shape table is carried over when it is constant per model; a
+        ``groups_found`` column gives :data:`GROUP_RECALL_COLUMNS` (pooled over
+        every shape, found or not, with :func:`bootstrap_ratio`).
     """
     missing = [c for c in SHAPE_COLUMNS if c not in per_shape.columns]
     if missing:
@@ -148,9 +183,15 @@ def summarize(per_shape: pd.DataFrame) -> pd.DataFrame:
             row[f"{metric}_lo"], row[f"{metric}_hi"] = bootstrap_interval(values)
         if "threshold" in shapes and shapes["threshold"].nunique(dropna=False) == 1:
             row["threshold"] = shapes["threshold"].iloc[0]
+        if "groups_found" in shapes:
+            found, total = shapes["groups_found"].to_numpy(float), shapes["n_gt"].to_numpy(float)
+            row["group_recall"] = found.sum() / total.sum() if total.sum() else math.nan
+            row["group_recall_lo"], row["group_recall_hi"] = bootstrap_ratio(found, total)
+            row["n_groups"] = int(total.sum())
         rows.append(row)
     columns = list(SUMMARY_COLUMNS) + list(INTERVAL_COLUMNS)
     columns += ["threshold"] if any("threshold" in r for r in rows) else []
+    columns += list(GROUP_RECALL_COLUMNS) if any("group_recall" in r for r in rows) else []
     return pd.DataFrame(rows, columns=columns)
 
 

@@ -43,6 +43,7 @@ from partsym.detect.output import (
     write_detection,
 )
 from partsym.detect.recall import (
+    claimed_groups,
     group_recall,
     gt_part_groups,
 )
@@ -103,6 +104,7 @@ __all__ = [
     "face_labels",
     "find_symmetries",
     "gather_patches",
+    "claimed_groups",
     "group_recall",
     "grow_regions",
     "grow_symmetries",

@@ -184,6 +184,7 @@ def psb_job(
     """
     from partsym.bench.psb import evaluate_psb_shape
     from partsym.bench.tables import shape_record, summarize, write_per_shape, write_summary
+    from partsym.detect.recall import claimed_groups
     from partsym.io.artefacts import load_cloud, read_symmetries
 
     rows = []
@@ -210,8 +211,16 @@ def psb_job(
                 for s in symmetries
             ]
             metrics = evaluate_psb_shape(regions, icp, record["groups"], cloud.part, parts.matrix)
+            claimed = claimed_groups(regions, cloud.part, record["groups"])
             rows.append(
-                shape_record(sid, model, metrics, category=category, n_symmetries=len(regions))
+                shape_record(
+                    sid,
+                    model,
+                    metrics,
+                    category=category,
+                    n_symmetries=len(regions),
+                    groups_found=int(sum(claimed)),
+                )
             )
     frame = pd.DataFrame(rows)
     summary = summarize(frame)
