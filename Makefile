@@ -9,7 +9,7 @@ CORES ?= 2
 # The main job: both chair benchmark tables (results/psb_chair.csv, results/pspsb_chair.csv) and the report.
 TARGET ?= results/report.md
 
-.PHONY: setup run test release release-vn lint clean-results
+.PHONY: setup run test bench release release-vn lint clean-results
 
 setup: $(STAMP)
 
@@ -31,6 +31,23 @@ run: $(STAMP)
 # start-up); the slow tests go first (tests/conftest.py), handed out one at a time.
 test: $(STAMP)
 	$(BIN)/python -m pytest -n $(CORES) --dist load --maxschedchunk 1 --durations=15
+
+# The benchmarks of record, one after the other, each resumable (rerun to continue):
+# the furniture run (config/furniture.yaml: Debian's sweethome3d-furniture, installed
+# first; results/furniture/report.md), the synthetic bench run (config/bench.yaml:
+# results/bench/report.md), and for both the paper's rule of one symmetry per
+# verified hypothesis (config/ablations/no_merge.yaml: results/<run>_no_merge/).
+BENCH_CATEGORIES := chair table storage_furniture bed lamp
+bench: $(STAMP)
+	bash scripts/system-deps.sh --furniture
+	for base in furniture bench; do \
+		$(BIN)/snakemake --cores $(CORES) --rerun-incomplete --set-threads train_symcl=1 \
+			train_symml=1 --configfile config/$$base.yaml -- results/$$base/report.md || exit 1; \
+		for category in $(BENCH_CATEGORIES); do \
+			$(BIN)/python scripts/ablations.py --cores $(CORES) --base config/$$base.yaml \
+				--only no_merge --category $$category || exit 1; \
+		done; \
+	done
 
 # The release training of the shipped pretrained-symcl / pretrained-symml (the
 # descriptor-mlp heads: config/release.yaml + config/descriptor_mlp.yaml; ~25 min of

@@ -17,7 +17,11 @@ from partsym.errors import InputError
 
 REPO = Path(__file__).resolve().parents[1]
 SCHEMA = REPO / "src" / "partsym" / "config.schema.yaml"
-CONFIGS = [REPO / "config" / "paper.yaml", *sorted((REPO / "config" / "ablations").glob("*.yaml"))]
+CONFIGS = [
+    REPO / "config" / "paper.yaml",
+    REPO / "config" / "furniture.yaml",
+    *sorted((REPO / "config" / "ablations").glob("*.yaml")),
+]
 
 
 def sections(cls=Config, prefix=""):

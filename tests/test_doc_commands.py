@@ -56,6 +56,13 @@ UNCHECKED = {
     r"^scripts/system-deps\.sh": "installs Debian packages as root (flags checked statically)",
     r"^bash scripts/gpu_train\.sh": "needs a GPU bundle (flags checked statically)",
 }
+if not (Path("/usr/share/sweethome3d/furniture") / "Scopia.sh3f").is_file():
+    # The furniture run lists its shapes from the libraries' catalogs when the DAG
+    # is built; without them even a dry run stops (with a one-line error naming the
+    # package).
+    UNCHECKED[r"--configfile config/furniture\.yaml|--base config/furniture\.yaml"] = (
+        "needs Debian's sweethome3d-furniture (bash scripts/system-deps.sh --furniture)"
+    )
 #: Shell scripts whose flags are checked statically (the UNCHECKED entries above).
 STATIC_SCRIPTS = ("scripts/system-deps.sh", "scripts/gpu_train.sh")
 #: Appended to partsym commands that sample a mesh, so each runs in seconds.

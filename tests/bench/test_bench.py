@@ -320,6 +320,14 @@ def test_table1_and_all_categories_layouts():
     assert symcl.loc["All (pooled)", "IoU"] == pytest.approx((1.0 + 0.5 + 0.0 + 0.5 + 0.25 + 0.0) / 6)
     assert symcl.loc["All (pooled)", "n_shapes"] == 8
     assert symcl.loc["All (pooled)", "IoU_lo"] <= symcl.loc["All (pooled)", "IoU"]
+    assert "group_recall" not in frame.columns
+    # with the groups found counted (PSB), the pooled row pools them too
+    counted = {c: f.assign(groups_found=np.minimum(f["n_gt"], 1)) for c, f in (("chair", chairs), ("table", other))}
+    pooled = all_categories({"PSB": counted}).set_index(["model", "category"]).loc[("symcl", "All (pooled)")]
+    both = pd.concat(counted.values())
+    symcl_shapes = both[both["model"] == "symcl"]
+    assert pooled["group_recall"] == pytest.approx(symcl_shapes["groups_found"].sum() / symcl_shapes["n_gt"].sum())
+    assert pooled["n_groups"] == symcl_shapes["n_gt"].sum()
 
 
 def test_writers_round_trip(tmp_path):

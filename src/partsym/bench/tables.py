@@ -282,7 +282,8 @@ def all_categories(per_shape: Mapping[str, Mapping[str, pd.DataFrame]]) -> pd.Da
         one row per model and category, then per model ``All (mean)`` (the mean of
         ICP, IoU and COV over the categories, #Models and shape counts summed;
         supplementary Tables 5-8) and ``All (pooled)`` (one summary over the shapes
-        of every category, with its bootstrap intervals).
+        of every category, with its bootstrap intervals); the group recall
+        columns where the per-shape tables count the groups found (PSB).
     """
     rows = []
     for benchmark, by_category in per_shape.items():
@@ -306,5 +307,5 @@ def all_categories(per_shape: Mapping[str, Mapping[str, pd.DataFrame]]) -> pd.Da
     if not rows:
         return pd.DataFrame(columns=["benchmark", "category", *SUMMARY_COLUMNS, *INTERVAL_COLUMNS])
     frame = pd.concat(rows, ignore_index=True)
-    order = ["benchmark", "category", *SUMMARY_COLUMNS, *INTERVAL_COLUMNS]
+    order = ["benchmark", "category", *SUMMARY_COLUMNS, *INTERVAL_COLUMNS, *GROUP_RECALL_COLUMNS]
     return frame[[c for c in order if c in frame.columns]]
