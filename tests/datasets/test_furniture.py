@@ -378,3 +378,53 @@ def test_workflow_plan_and_data_key(archives):
         assert cache_keys(real)["data"] != before
     finally:
         furniture.BUILD_PARAMS["version"] -= 1
+
+
+@pytest.mark.slow
+def test_workflow_builds_and_annotates_the_furniture(archives, tmp_path, snakemake_command):
+    """The dataset stage builds the set into the cache; delta_sym comes from the gap."""
+    import subprocess
+
+    import pandas as pd
+    import yaml
+
+    overlay = tmp_path / "overlay.yaml"
+    overlay.write_text(
+        yaml.safe_dump(
+            {
+                "run": "fx",
+                "dataset": {"kind": "furniture", "root": str(archives), "categories": ["Chair"]},
+                # the default 4096 points a part: at 512 the copies' resampling floor
+                # lies above the gap the rule finds
+                "icp": {"restarts": 8},
+            }
+        )
+    )
+    command = snakemake_command(tmp_path, "results/fx/annotate_chair.csv", configfile=overlay)
+    result = subprocess.run(command, capture_output=True, text=True, cwd=tmp_path)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    (index,) = tmp_path.glob("results/cache/data/*/index.parquet")
+    table = pd.read_parquet(index)
+    assert sorted(table["sid"]) == ["bsby_stool", "scopia_chair", "scopia_chair2"]
+    assert dict(zip(table["sid"], table["n_parts"], strict=True)) == {
+        "bsby_stool": 4, "scopia_chair": 5, "scopia_chair2": 5,
+    }  # fmt: skip
+    root = index.parent / "root"
+    assert (root / "ATTRIBUTION.md").exists() and (
+        root / "data_v0/scopia_chair/licence.txt"
+    ).exists()
+    (choice,) = tmp_path.glob("results/cache/gt/*/delta/chair.json")
+    record = json.loads(choice.read_text())
+    assert record["source"] == "gap" and record["shapes"] == 2
+    annotate = pd.read_csv(tmp_path / "results/fx/annotate_chair.csv").set_index("sid")
+    assert (annotate["status"] == "ok").all()
+    # The legs are the groups: three of the stool, four of each table-like chair.
+    groups = {
+        sid: json.loads(next(tmp_path.glob(f"results/cache/gt/*/{sid}.json")).read_text())["groups"]
+        for sid in table["sid"]
+    }
+    assert groups == {
+        "bsby_stool": [[1, 2, 3]],
+        "scopia_chair": [[1, 2, 3, 4]],
+        "scopia_chair2": [[1, 2, 3, 4]],
+    }
