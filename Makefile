@@ -34,15 +34,20 @@ test: $(STAMP)
 
 # The benchmarks of record, one after the other, each resumable (rerun to continue):
 # the furniture run (config/furniture.yaml: Debian's sweethome3d-furniture, installed
-# first; results/furniture/report.md), the synthetic bench run (config/bench.yaml:
-# results/bench/report.md), and for both the paper's rule of one symmetry per
-# verified hypothesis (config/ablations/no_merge.yaml: results/<run>_no_merge/).
+# first; results/furniture/report.md), the descriptor heads trained on it
+# (config/furniture_heads.yaml), the synthetic bench run (config/bench.yaml:
+# results/bench/report.md), and for both benchmarks the paper's rule of one symmetry
+# per verified hypothesis (config/ablations/no_merge.yaml: results/<run>_no_merge/).
 BENCH_CATEGORIES := chair table storage_furniture bed lamp
+SNAKEMAKE_BENCH := $(BIN)/snakemake --cores $(CORES) --rerun-incomplete \
+	--set-threads train_symcl=1 train_symml=1
 bench: $(STAMP)
 	bash scripts/system-deps.sh --furniture
+	$(SNAKEMAKE_BENCH) --configfile config/furniture.yaml -- results/furniture/report.md
+	$(SNAKEMAKE_BENCH) --configfile config/furniture.yaml config/furniture_heads.yaml \
+		-- results/furniture_heads/report.md
+	$(SNAKEMAKE_BENCH) --configfile config/bench.yaml -- results/bench/report.md
 	for base in furniture bench; do \
-		$(BIN)/snakemake --cores $(CORES) --rerun-incomplete --set-threads train_symcl=1 \
-			train_symml=1 --configfile config/$$base.yaml -- results/$$base/report.md || exit 1; \
 		for category in $(BENCH_CATEGORIES); do \
 			$(BIN)/python scripts/ablations.py --cores $(CORES) --base config/$$base.yaml \
 				--only no_merge --category $$category || exit 1; \

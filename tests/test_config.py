@@ -20,6 +20,7 @@ SCHEMA = REPO / "src" / "partsym" / "config.schema.yaml"
 CONFIGS = [
     REPO / "config" / "paper.yaml",
     REPO / "config" / "furniture.yaml",
+    REPO / "config" / "furniture_heads.yaml",
     *sorted((REPO / "config" / "ablations").glob("*.yaml")),
 ]
 
