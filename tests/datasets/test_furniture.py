@@ -279,6 +279,8 @@ def test_split_parts_drops_degenerate_triangles():
     assert len(parts.faces) == 1
     with pytest.raises(InputError, match="positive area"):
         furniture.split_parts(vertices, np.array([[0, 1, 3]]))
+    with pytest.raises(InputError, match="no extent"):
+        furniture.split_parts(np.zeros((3, 3)), np.array([[0, 1, 2]]))
 
 
 def test_plan_selects_maps_and_splits(archives):

@@ -307,6 +307,8 @@ def split_parts(
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     diagonal = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
+    if not diagonal > 0:
+        raise InputError(None, "has no extent")
     quantised = np.round(vertices / (tolerance * diagonal)).astype(np.int64)
     unique, first, inverse = np.unique(quantised, axis=0, return_index=True, return_inverse=True)
     merged = vertices[first]

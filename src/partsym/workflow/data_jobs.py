@@ -1,11 +1,11 @@
 """Workflow jobs of the ``dataset`` and ``sample`` stages.
 
 :func:`build_dataset` generates the embedded synthetic dataset or builds the
-furniture dataset in PartNet's layout (or reads a PartNet root in place) and writes its index, ``index.parquet`` with
-``sid, category, split, model_id, n_parts, source, error``. :func:`sample_job`
-samples one shape into its cloud store, ``<sid>.npz`` (points ``(n, 3)`` in the
-unit ball, normals, part labels, FPS centres ``(C,)``), or, when it cannot, a
-failure record holding the one-line problem.
+furniture dataset in PartNet's layout (or reads a PartNet root in place) and writes
+its index, ``index.parquet`` with ``sid, category, split, model_id, n_parts, source,
+error``. :func:`sample_job` samples one shape into its cloud store, ``<sid>.npz``
+(points ``(n, 3)`` in the unit ball, normals, part labels, FPS centres ``(C,)``), or,
+when it cannot, a failure record holding the one-line problem.
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ def build_dataset(
     dataset : dict
         The config's ``dataset`` section.
     root : path
-        For ``kind: synthetic`` and ``furniture`` the folder to write into; for ``kind:
-        partnet`` ignored (``dataset["root"]`` is read in place).
+        For ``kind: synthetic`` and ``furniture`` the folder to write into; for
+        ``kind: partnet`` ignored (``dataset["root"]`` is read in place).
     index_path : path
         Parquet index to write (``sid, category, split, model_id, n_parts, source, error``).
     """
