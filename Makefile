@@ -36,7 +36,9 @@ test: $(STAMP)
 # the furniture run (config/furniture.yaml: Debian's sweethome3d-furniture, installed
 # first; results/furniture/report.md), the descriptor heads trained on it
 # (config/furniture_heads.yaml), the synthetic bench run (config/bench.yaml:
-# results/bench/report.md), and for both benchmarks the paper's rule of one symmetry
+# results/bench/report.md), both encoders trained on furniture mixed with the bench
+# run's synthetic train split (config/furniture_mixed.yaml, furniture_heads_mixed.yaml),
+# and for both benchmarks the paper's rule of one symmetry
 # per verified hypothesis (config/ablations/no_merge.yaml: results/<run>_no_merge/).
 BENCH_CATEGORIES := chair table storage_furniture bed lamp
 SNAKEMAKE_BENCH := $(BIN)/snakemake --cores $(CORES) --rerun-incomplete \
@@ -47,6 +49,10 @@ bench: $(STAMP)
 	$(SNAKEMAKE_BENCH) --configfile config/furniture.yaml config/furniture_heads.yaml \
 		-- results/furniture_heads/report.md
 	$(SNAKEMAKE_BENCH) --configfile config/bench.yaml -- results/bench/report.md
+	$(SNAKEMAKE_BENCH) --configfile config/furniture.yaml config/furniture_mixed.yaml \
+		-- results/furniture_mixed/report.md
+	$(SNAKEMAKE_BENCH) --configfile config/furniture.yaml config/furniture_heads.yaml \
+		config/furniture_heads_mixed.yaml -- results/furniture_heads_mixed/report.md
 	for base in furniture bench; do \
 		for category in $(BENCH_CATEGORIES); do \
 			$(BIN)/python scripts/ablations.py --cores $(CORES) --base config/$$base.yaml \

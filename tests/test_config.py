@@ -21,6 +21,8 @@ CONFIGS = [
     REPO / "config" / "paper.yaml",
     REPO / "config" / "furniture.yaml",
     REPO / "config" / "furniture_heads.yaml",
+    REPO / "config" / "furniture_mixed.yaml",
+    REPO / "config" / "furniture_heads_mixed.yaml",
     *sorted((REPO / "config" / "ablations").glob("*.yaml")),
 ]
 

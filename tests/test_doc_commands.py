@@ -55,6 +55,7 @@ UNCHECKED = {
     r"--configfile config/partnet\.yaml": "needs a PartNet copy (README shows the overlay)",
     r"^scripts/system-deps\.sh": "installs Debian packages as root (flags checked statically)",
     r"^bash scripts/gpu_train\.sh": "needs a GPU bundle (flags checked statically)",
+    r"config/furniture(_heads)?_mixed\.yaml": "reads the bench run's training data (make bench makes it first)",
 }
 if not (Path("/usr/share/sweethome3d/furniture") / "Scopia.sh3f").is_file():
     # The furniture run lists its shapes from the libraries' catalogs when the DAG

@@ -202,6 +202,7 @@ class TrainConfig(_Section):
     seed: int
     encoder: str
     checkpoint_every: int
+    mix: str | None
     symcl: SymclConfig
     symml: SymmlConfig
 

@@ -233,6 +233,16 @@ properties:
         minimum: 1
         default: 1
         description: epochs between two resume checkpoints
+      mix:
+        type: [string, "null"]
+        default: null
+        description: >-
+          a config overlay (a path; relative paths from the repository root, e.g.
+          config/bench.yaml) whose dataset's train split joins the training data of
+          both encoders: its view pairs (SymCL) and patch ICP matrices (SymML), read
+          from the cache where that config's own run made them (its sample, patches,
+          views and icp sections must equal this config's). null: this dataset's
+          train split alone
       symcl:
         type: object
         additionalProperties: false

@@ -337,3 +337,51 @@ def test_tiny_end_to_end_benchmark(snakemake, tiny_e2e_run, read_png):
     # Every stage's artefacts are cached: a second request has nothing to do.
     again = snakemake(workdir, "-n", "results/e2e/report.md", config=e2e_config)
     assert "Nothing to be done" in again.stdout + again.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.reads_e2e_run
+def test_training_mixes_in_another_configs_train_split(tmp_path, snakemake, planned_jobs, tiny_e2e_run):
+    """train.mix: the shared run's train split joins the training of a lamp-only run."""
+    from partsym.config import with_defaults
+    from partsym.workflow.keys import cache_keys
+
+    e2e = tiny_e2e_run[1]
+    work = copy_run(tiny_e2e_run, tmp_path)
+    # (the snakemake fixture writes each run's overlay to work/overlay.yaml)
+    mixed_in = work / "e2e.yaml"
+    mixed_in.write_text(yaml.safe_dump(e2e))
+    lamps = dict(
+        e2e,
+        run="lamps",
+        dataset=dict(e2e["dataset"], categories=["Lamp"]),
+        bench=dict(e2e["bench"], report_categories=["Lamp"]),
+    )
+    mixed = dict(lamps, run="mixed", train=dict(e2e.get("train", {}), mix=str(mixed_in)))
+    result = snakemake(work, "-n", "train_symcl", "train_symml", config=mixed)
+    jobs = planned_jobs(result.stdout)
+    assert jobs["train_symcl"] == 1 and jobs["train_symml"] == 1
+    # The chairs' and tables' view pairs are inputs, read from the shared run's cache.
+    from partsym.datasets.index import plan_dataset
+
+    views_key = cache_keys(with_defaults(e2e))["views"]
+    train_sids = [s.sid for s in plan_dataset(with_defaults(e2e)["dataset"]) if s.split == "train"]
+    train_job = result.stdout.split("rule train_symcl:")[1].split("\n\n")[0]
+    assert train_sids and all(
+        f"results/cache/views/{views_key}/{sid}.zarr" in train_job for sid in train_sids
+    )
+    # The mix is in the encoders' keys; the data stages are the lamp run's own.
+    alone = cache_keys(with_defaults(lamps))
+    with_mix = cache_keys(with_defaults(mixed), mix=cache_keys(with_defaults(e2e)))
+    assert with_mix["symcl"] != alone["symcl"] and with_mix["symml"] != alone["symml"]
+    assert {k: v for k, v in with_mix.items() if k not in ("symcl", "symml")} == {
+        k: v for k, v in alone.items() if k not in ("symcl", "symml")
+    }
+    # Training data that is not built is named, with the command that builds it.
+    shutil.rmtree(work / "results/cache/views" / views_key / f"{train_sids[0]}.zarr")
+    result = snakemake(work, "-n", "train_symcl", config=mixed, check=False)
+    assert result.returncode != 0 and "are not built" in result.stdout + result.stderr
+    # A config whose patches differ cannot be mixed in.
+    other = dict(mixed, patches=dict(e2e["patches"], sizes=[256]), views={"counts": [4]})
+    result = snakemake(work, "-n", "train_symcl", config=other, check=False)
+    assert result.returncode != 0 and "patches section differs" in result.stdout + result.stderr

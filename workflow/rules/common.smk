@@ -18,7 +18,7 @@ from partsym.workflow.batches import ShapePaths  # noqa: E402
 from partsym.datasets.index import category_slug, plan_dataset  # noqa: E402
 from partsym.errors import InputError  # noqa: E402
 from partsym.workflow.keys import SHIPPED_MODELS, shipped_model_key  # noqa: E402
-from partsym.workflow.keys import cache_keys, stage_params  # noqa: E402
+from partsym.workflow.keys import cache_keys, mix_config, stage_params  # noqa: E402
 
 ENV = "../../envs/partsym.yaml"
 RUN_DIR = "results" if config["run"] == "default" else f"results/{config['run']}"
@@ -35,7 +35,14 @@ except InputError as error:
 # the same dict names its cache folder and is its rule's params, so a rule reruns
 # exactly when its key changes. Operational settings (icp.row_block,
 # detect.batch_size) are in neither: the shims read them from snakemake.config.
-KEYS = cache_keys(config)
+# train.mix: another config whose train split joins training (its keys are upstream
+# of both encoders; its artefacts are read where its own run made them).
+try:
+    MIX_CONFIG = mix_config(config, workflow.basedir)
+except InputError as error:
+    raise WorkflowError(str(error))
+MIX_KEYS = cache_keys(MIX_CONFIG) if MIX_CONFIG else None
+KEYS = cache_keys(config, mix=MIX_KEYS)
 DATA_KEY = KEYS["data"]
 SAMPLE_KEY = KEYS["sample"]
 PATCH_KEY = KEYS["patches"]
@@ -79,6 +86,24 @@ try:
 except InputError as error:
     raise WorkflowError(f"dataset: {error}")
 SHAPE_BY_SID = {s.sid: s for s in SHAPES}
+
+
+def mix_artefact(stage, sid):
+    """A mixed-in training shape's artefact, in the cache of its config's keys."""
+    return f"{CACHE}/{stage}/{MIX_KEYS[stage]}/{sid}{STAGE_DIRS[stage][1]}"
+
+
+MIX_TRAIN_SIDS = []
+if MIX_CONFIG:
+    try:
+        MIX_TRAIN_SIDS = [
+            s.sid for s in plan_dataset(MIX_CONFIG["dataset"]) if s.split == "train"
+        ]
+    except InputError as error:
+        raise WorkflowError(f"train.mix: {error}")
+    clashes = sorted(set(MIX_TRAIN_SIDS) & set(SHAPE_BY_SID))
+    if clashes:
+        raise WorkflowError(f"train.mix: shape ids in both datasets: {clashes[:5]}")
 CATEGORY_BY_SLUG = {category_slug(c): c for c in config["dataset"]["categories"]}
 
 # The per-shape stages run one job per batch of shapes of one category and split
@@ -104,6 +129,20 @@ STAGE_DIRS = {
     "parts": (f"{CACHE}/parts/{PARTS_KEY}", ".npz"),
     "gt": (f"{CACHE}/gt/{GT_KEY}", ".json"),
 }
+MIX_PATHS = {
+    stage: [mix_artefact(stage, sid) for sid in MIX_TRAIN_SIDS]
+    for stage in ("sample", "patches", "views", "icp")
+}
+MIX_MISSING = [
+    p for paths in MIX_PATHS.values() for p in paths if not os.path.exists(p)
+]
+if MIX_MISSING:
+    raise WorkflowError(
+        f"train.mix: {len(MIX_MISSING)} artefacts of the training data of "
+        f"{config['train']['mix']} are not built (the first: {MIX_MISSING[0]}); "
+        f"make them with: snakemake --cores 2 --configfile {config['train']['mix']} "
+        "-- train_symcl train_symml"
+    )
 
 
 # "grown_" starts no category: results/psb_grown_chair.csv is psb_grown's, not psb's

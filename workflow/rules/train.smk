@@ -18,9 +18,23 @@ VAL_SHAPES = shape_paths(
 )
 
 
+# train.mix: the other dataset's train split (files in its own cache; empty lists
+# without it).
+MIX_SHAPES = [
+    ShapePaths(
+        sid,
+        cloud=mix_artefact("sample", sid),
+        patches=mix_artefact("patches", sid),
+        icp=mix_artefact("icp", sid),
+    )
+    for sid in MIX_TRAIN_SIDS
+]
+
+
 rule train_symcl:
     input:
         views=manifests("views", TRAIN_SIDS),
+        mix=MIX_PATHS["views"],
         validation=VAL_INPUTS,
     output:
         encoder=model_path("symcl"),
@@ -37,7 +51,7 @@ rule train_symcl:
     resources:
         mem_mb=4000,
     params:
-        views=[artefact("views", s) for s in TRAIN_SIDS],
+        views=[artefact("views", s) for s in TRAIN_SIDS] + MIX_PATHS["views"],
         validation=VAL_SHAPES,
         train=stage_params(config, "symcl"),
     script:
@@ -51,6 +65,7 @@ rule train_symml:
             + manifests("patches", TRAIN_SIDS)
             + manifests("icp", TRAIN_SIDS)
         ),
+        mix=MIX_PATHS["sample"] + MIX_PATHS["patches"] + MIX_PATHS["icp"],
         validation=VAL_INPUTS,
         init=(
             [model_path("symcl")]
@@ -74,7 +89,8 @@ rule train_symml:
     params:
         shapes=shape_paths(
             TRAIN_SIDS, cloud=of("sample"), patches=of("patches"), icp=of("icp")
-        ),
+        )
+        + MIX_SHAPES,
         validation=VAL_SHAPES,
         train=stage_params(config, "symml"),
     script:

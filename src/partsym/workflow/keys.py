@@ -23,6 +23,7 @@ import json
 import zlib
 from collections.abc import Iterable, Mapping
 from importlib import resources
+from pathlib import Path
 from typing import Any, TypeAlias
 
 import numpy as np
@@ -95,6 +96,9 @@ STAGE_PARAMS: dict[str, Spec] = {
         "seed",
     ),
     "grow": _fields("detect", "grow_steps", "grow_delta", "grow_method", "seed"),
+    # The other dataset whose train split joins training (train.mix): its keys, not
+    # its path, are hashed into both encoders' keys (cache_keys(..., mix=...)).
+    "mix": "train.mix",
     # ---- table stages: no cache key (their outputs are per run)
     "pspsb": _fields(
         "bench",
@@ -190,14 +194,18 @@ def stage_key(stage: str, params: object, upstream: str = "", length: int = 10) 
     return hashlib.sha256(blob.encode()).hexdigest()[:length]
 
 
-def cache_keys(config: Mapping[str, Any]) -> dict[str, str]:
+def cache_keys(config: Mapping[str, Any], mix: Mapping[str, str] | None = None) -> dict[str, str]:
     """The cache key of every per-shape stage and encoder of a (defaults-filled) config.
 
     ``data, sample, patches, views, icp, parts, gt, symcl, symml, untrained``; each
     hashes :func:`stage_params` and the keys of the stages it reads. Validation
     reads the val split's ICP matrices, so the icp key is upstream of both trained
-    encoders; SymML started from SymCL has SymCL's key upstream too.
+    encoders; SymML started from SymCL has SymCL's key upstream too. With
+    ``train.mix`` set, ``mix`` gives the other config's keys (:func:`cache_keys` of
+    it), whose ``data``, ``views`` and ``icp`` keys are upstream of both encoders.
     """
+    if config["train"]["mix"] is not None and mix is None:
+        raise ValueError("train.mix is set: pass the keys of its config as mix=")
 
     def key(stage: str, upstream: str = "") -> str:
         return stage_key(stage, stage_params(config, stage), upstream)
@@ -222,11 +230,60 @@ def cache_keys(config: Mapping[str, Any]) -> dict[str, str]:
         gap = {"rule": "deepest_valley", "window": list(GAP_WINDOW), "bandwidth": GAP_BANDWIDTH}
         gt_params = {**gt_params, "gap": gap}
     keys["gt"] = stage_key("gt", gt_params, keys["parts"])
-    keys["symcl"] = key("symcl", keys["views"] + keys["icp"])
+    # the mixed-in dataset's training data, when there is one (else nothing: the
+    # keys of configs without it are as they always were)
+    mixed = (
+        ""
+        if mix is None or config["train"]["mix"] is None
+        else mix["data"] + mix["views"] + mix["icp"]
+    )
+    keys["symcl"] = key("symcl", keys["views"] + keys["icp"] + mixed)
     from_symcl = config["train"]["symml"]["init"] == "symcl"
-    keys["symml"] = key("symml", keys["icp"] + (keys["symcl"] if from_symcl else ""))
+    keys["symml"] = key("symml", keys["icp"] + (keys["symcl"] if from_symcl else "") + mixed)
     keys["untrained"] = key("untrained")
     return keys
+
+
+#: The sections a config mixed in by ``train.mix`` must share with the config: its
+#: view pairs and ICP matrices are made by them.
+MIX_SHARED_SECTIONS = ("sample", "patches", "views", "icp")
+
+
+def mix_config(config: Mapping[str, Any], base_dir: str | Path) -> dict[str, Any] | None:
+    """The (defaults-filled) config that ``train.mix`` names, or None when unset.
+
+    Parameters
+    ----------
+    config : mapping
+        A defaults-filled config.
+    base_dir : path
+        The repository (workflow) root: ``config/config.yaml`` is merged under the
+        overlay, and a relative ``train.mix`` is read from here.
+
+    Raises
+    ------
+    InputError
+        When the overlay cannot be read, mixes in another config itself, or
+        differs from ``config`` in one of :data:`MIX_SHARED_SECTIONS`.
+    """
+    from partsym.config import load_config
+    from partsym.errors import InputError
+
+    name = config["train"]["mix"]
+    if name is None:
+        return None
+    path = Path(name) if Path(name).is_absolute() else Path(base_dir) / name
+    other = load_config(Path(base_dir) / "config" / "config.yaml", path).to_dict()
+    if other["train"]["mix"] is not None:
+        raise InputError(path, "train.mix: a config mixed in may not mix in another itself")
+    for section in MIX_SHARED_SECTIONS:
+        if other[section] != config[section]:
+            raise InputError(
+                path,
+                f"train.mix: its {section} section differs from this config's, so its "
+                "training data does not fit",
+            )
+    return other
 
 
 #: The shipped encoders (``partsym/weights``) the workflow can benchmark beside the
