@@ -23,6 +23,7 @@ CONFIGS = [
     REPO / "config" / "furniture_heads.yaml",
     REPO / "config" / "furniture_mixed.yaml",
     REPO / "config" / "furniture_heads_mixed.yaml",
+    REPO / "config" / "furniture_quick.yaml",
     *sorted((REPO / "config" / "ablations").glob("*.yaml")),
 ]
 
