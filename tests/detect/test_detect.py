@@ -653,3 +653,6 @@ def test_claimed_groups_by_hand():
     assert claimed_groups([[points[3], spill]], part, groups) == [False, True]
     assert claimed_groups([], part, groups) == [False, False]
     assert claimed_groups([[points[0]]], part, []) == []
+    # A part of a group without any point in the cloud is never claimed.
+    assert claimed_groups([[points[0], points[1]]], part, [[0, 1, 7]]) == [False]
+    assert claimed_groups([[points[0], points[1]]], part, [[0, 1], [6, 7]]) == [True, False]

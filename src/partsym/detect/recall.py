@@ -123,7 +123,11 @@ def claimed_groups(
         Per group, in order.
     """
     part = np.asarray(part, dtype=np.int64).reshape(-1)
-    n_parts = int(part.max()) + 1 if len(part) else 0
+    # a part of a group may have no point in the cloud (too small to be sampled)
+    n_parts = max(
+        int(part.max()) + 1 if len(part) else 0,
+        max((max(g) for g in groups if len(g)), default=-1) + 1,
+    )
     part_size = np.bincount(part[part >= 0], minlength=n_parts)
     holds = []  # per symmetry: (regions, n_parts) bool, region holds most of the part
     for regions in regions_per_symmetry:
