@@ -7,11 +7,12 @@ matrix). On the synthetic dataset the constructed groups (``gt_groups.json``) ar
 known too, so δ_sym can be calibrated against them on a calibration split
 (:func:`calibrate_threshold`: the best pooled pairwise F1, from
 :func:`pair_scores` / :class:`PairScores`) and the two ground truths compared on
-the test split.
+the test split. Real data has no constructed groups: there δ_sym is placed at the
+gap of the calibration shapes' part-pair distances (:func:`gap_threshold`).
 
 After :func:`partsym.annotate.parts.annotate_parts` (per shape), the ``annotate``
 stage runs :func:`choose_delta_sym` (per category, on the calibration shapes only:
-the configured value, or a calibrated one) and :func:`ground_truth` (per shape: the
+the configured value, a calibrated one, or the gap) and :func:`ground_truth` (per shape: the
 ``gt/{sid}.json`` record of the groups at that threshold).
 """
 
