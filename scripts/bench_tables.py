@@ -43,6 +43,33 @@ def run_table(run: str) -> pd.DataFrame:
     return pd.read_csv(path).assign(run=run)
 
 
+def truth_lines(runs: list[str], models: list[str] | None) -> None:
+    """What bounds PSB IoU, from the per-shape tables: per run, PSB table and model,
+    the test models without a true group (each prediction there counts IoU 0), the
+    mean IoU over the models with a true group and a prediction, and the mean
+    number of predictions."""
+    for run in runs:
+        folder = REPO / "results" if run == "default" else REPO / "results" / run
+        for bench in ("psb", "psb_grown"):
+            paths = sorted(folder.glob(f"{bench}_*.parquet"))
+            if bench == "psb":
+                paths = [p for p in paths if not p.name.startswith("psb_grown_")]
+            if not paths:
+                continue
+            shapes = pd.concat([pd.read_parquet(p) for p in paths], ignore_index=True)
+            for model, rows in shapes.groupby("model", sort=False):
+                if models and model not in models:
+                    continue
+                predicted = rows[rows["n_pred"] >= 1]
+                both = predicted[predicted["n_gt"] >= 1]
+                print(
+                    f"{run} {BENCHMARKS[bench]} {model}: {int((rows['n_gt'] == 0).sum())} of "
+                    f"{len(rows)} models without a true group; IoU {both['iou'].mean():.3f} over "
+                    f"the {len(both)} with a true group and a prediction; "
+                    f"{predicted['n_pred'].mean():.1f} predictions a model"
+                )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
@@ -52,7 +79,15 @@ def main() -> None:
     parser.add_argument("--categories", nargs="+", help="category slugs or names (default: all)")
     parser.add_argument("--models", nargs="+", help="models (default: all)")
     parser.add_argument("--pooled-only", action="store_true", help="only the pooled rows")
+    parser.add_argument(
+        "--truth",
+        action="store_true",
+        help="per PSB table and model: models without a true group, IoU over those with one",
+    )
     args = parser.parse_args()
+    if args.truth:
+        truth_lines(args.runs, args.models)
+        return
     frame = pd.concat([run_table(run) for run in args.runs], ignore_index=True)
     frame = frame[frame["category"] != "All (mean)"]
     if args.categories:
@@ -65,12 +100,9 @@ def main() -> None:
         frame = frame[frame["model"].isin(args.models)]
     if args.pooled_only:
         frame = frame[frame["category"] == "All (pooled)"]
-    names = {name.lower().replace(" ", "_"): name for name in frame["benchmark"].unique()}
     for bench in args.bench:
         label = BENCHMARKS[bench]
-        rows = frame[frame["benchmark"] == names.get(bench, label)]
-        if rows.empty:
-            rows = frame[frame["benchmark"].str.lower().str.replace(" ", "_") == bench]
+        rows = frame[frame["benchmark"] == label]
         if rows.empty:
             continue
         recall = "group_recall" in rows and rows["group_recall"].notna().any()

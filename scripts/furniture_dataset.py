@@ -6,7 +6,7 @@
 
 ``--mapping`` prints, per PartNet category, each model the catalogs map to it (shape
 id, library, English name, catalog category, split, parts, components, debris share
-of the surface) and the counts per split. ``--debris`` cuts every chosen model into
+of the surface, anisotropy of the catalog size) and the counts per split. ``--debris`` cuts every chosen model into
 connected components and prints, for a range of part-share thresholds, what
 :data:`partsym.datasets.furniture.MIN_PART_SHARE` decides: the parts per model
 (median, 90th percentile, largest), the models with more than 30 and more than 64
@@ -56,8 +56,11 @@ def main() -> None:
                 print(
                     f"  {spec.anno_id:34s} {spec.entry.library:16s} {spec.entry.name:24s} "
                     f"{spec.entry.category:14s} {spec.split:5s} parts {len(parts.part_shares):3d} "
-                    f"of {parts.components:4d} components, debris {100 * parts.debris_share:5.1f} %"
+                    f"of {parts.components:4d} components, debris {100 * parts.debris_share:5.1f} %, "
+                    f"anisotropy {placed.anisotropy:.3f}"
                 )
+        largest = max(models.values(), key=lambda m: m.anisotropy).anisotropy
+        print(f"\nlargest anisotropy of the catalog sizes: {largest:.2f}")
     if args.debris:
         print(f"\n{len(models)} models; part-share threshold (current {furniture.MIN_PART_SHARE}):")
         print("threshold  parts median  p90  max  >30  >64  debris share median  p90    max")

@@ -38,6 +38,7 @@ from PIL import Image, ImageDraw
 from partsym.annotate.groups import gap_threshold, pair_distances, pair_scores
 from partsym.config import load_config
 from partsym.datasets import furniture
+from partsym.datasets.index import category_slug
 from partsym.io.artefacts import load_part_set, read_ground_truth
 from partsym.io.partnet import load_partnet_shape
 from partsym.report.figures import _pyplot
@@ -211,7 +212,7 @@ def gap_figure(paths: dict, output: Path) -> list[str]:
         calibration = pair_distances(sets["train+val"])
         delta, curve = gap_threshold(calibration)
         chosen = json.loads(
-            (paths["gt"] / "delta" / f"{furniture_slug(category)}.json").read_text()
+            (paths["gt"] / "delta" / f"{category_slug(category)}.json").read_text()
         )["delta_sym"]
         bins = np.linspace(-4.0, 0.0, 65)
         for name, colour in (("train+val", "tab:blue"), ("test", "tab:orange")):
@@ -234,12 +235,6 @@ def gap_figure(paths: dict, output: Path) -> list[str]:
     fig.savefig(output, dpi=110)
     plt.close(fig)
     return lines
-
-
-def furniture_slug(category: str) -> str:
-    from partsym.datasets.index import category_slug
-
-    return category_slug(category)
 
 
 def main() -> None:
