@@ -234,11 +234,12 @@ def test_tiny_annotate_stage(tmp_path, snakemake, planned_jobs, tiny_e2e_run):
                                            "total": batches + 2}  # fmt: skip
 
 
-def test_partnet_without_delta_sym_calibrates_on_the_gap(
+def test_partnet_without_delta_sym_plans_its_choice(
     tmp_path, snakemake, planned_jobs, write_minimal_partnet
 ):
-    # No constructed groups and no given threshold: the delta_sym job reads the
-    # train+val shapes' part matrices and places delta_sym at their gap.
+    # No constructed groups and no given threshold: the run is planned (no longer
+    # refused at parse time) with a delta_sym job over the part matrices; the gap
+    # rule itself runs in tests/datasets/test_furniture.py's workflow test.
     root = tmp_path / "partnet"
     write_minimal_partnet(root)
     config = {"run": "pn", "dataset": {"kind": "partnet", "root": str(root), "categories": ["Chair"]}}
