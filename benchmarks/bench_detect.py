@@ -11,12 +11,13 @@ The embedder is an untrained ``PatchEncoder`` (the trained ones cost the same pe
 patch), or ``--model descriptor`` / a ``.pt`` file.
 
 ``--known`` runs the known-answer cases instead (:mod:`partsym.datasets.known`: a
-cube, a table, a gear, a U bracket, a scaled pair, a fence; exact symmetries built
-in code) at the chosen scale with ``--model`` (default
+cube, a table, a gear, a U bracket, a scaled pair, a fence, a row of brackets,
+OpenSCAD's example018 grid, a blob without symmetry; exact symmetries built in
+code) at the chosen scale with ``--model`` (default
 :data:`partsym.constants.DEFAULT_MODEL`), scores each detection against its
 expected pieces (:func:`partsym.bench.known.score_detection`) and prints one row
-per case: expected pieces, regions found, per-piece IoU and coverage, pass, and
-seconds per stage. It exits 0 whatever passes: it measures, the CI test
+per expected symmetry (scene018 has four): expected pieces, regions found,
+per-piece IoU and coverage, pass, and seconds per stage. It exits 0 whatever passes: it measures, the CI test
 (``tests/detect/test_known.py``) asserts.
 
 ``--timing`` measures what a user waits for: ``partsym detect`` end to end
@@ -161,7 +162,7 @@ def timing(model, n_jobs: int) -> list[dict]:
 
 KNOWN_HEAD = (
     f"{'case':<12} {'expected':>8} {'found':>6} {'sym':>4} {'IoU mean/min':>13} "
-    f"{'cov mean/min':>13} {'pass':>4}  {'kind':<11}"
+    f"{'cov mean/min':>13} {'pass':>4}  {'group':<13}"
     + "".join(f" {stage:>7}" for stage in (*STAGES, "total"))
 )
 
@@ -172,7 +173,7 @@ def known_lines(row: dict) -> list[str]:
     if not row["symmetries"]:  # a case without symmetry
         lines.append(
             f"{row['case']:<12} {0:>8} {'-':>6} {row['detected']:>4} {'-':>13} {'-':>13} "
-            f"{'yes' if row['passed'] else 'no':>4}  {'none':<11}"
+            f"{'yes' if row['passed'] else 'no':>4}  {'none':<13}"
             + "".join(f" {row['seconds'][s]:7.1f}" for s in STAGES)
             + f" {row['total_s']:7.1f}"
         )
@@ -182,10 +183,11 @@ def known_lines(row: dict) -> list[str]:
             f"{row['case']:<12} {expected['expected']:>8} {expected['found']:>6} "
             f"{row['detected']:>4} {sum(iou) / len(iou):>6.2f}/{min(iou):<6.2f} "
             f"{sum(cov) / len(cov):>6.2f}/{min(cov):<6.2f} "
-            f"{'yes' if expected['passed'] else 'no':>4}  {expected['detected_kind'] or '-':<11}"
+            f"{'yes' if expected['passed'] else 'no':>4}  {expected['detected_kind'] or '-':<13}"
             + "".join(f" {row['seconds'][s]:7.1f}" for s in STAGES)
             + f" {row['total_s']:7.1f}"
         )
+    lines.extend(f"{'':<12} not passed: {problem}" for problem in row.get("problems", []))
     return lines
 
 

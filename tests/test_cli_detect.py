@@ -233,11 +233,13 @@ def test_summary_says_why_nothing_was_found_and_what_may_help():
     assert "--split" not in summary(fallback)
     # groups the fallback split out say so
     found = SimpleNamespace(
-        symmetries=[SimpleNamespace(growth=None, regions=[0, 1])],
+        symmetries=[SimpleNamespace(copies=[0, 1], group=SimpleNamespace(name="reflection"))],
         counts=dict(counts, split={"fallback": True}),
         params={},
     )
-    assert summary(found).startswith("1 symmetry: 2 regions (split from hypotheses the paper's")
+    assert summary(found).startswith(
+        "1 symmetry: 2 regions, reflection (split from hypotheses the paper's"
+    )
     assert "--paper-rule" in summary(found)
     single = dict(counts, rejected=dict(rejected, **{"d_icp above delta_sim": 0}))
     alone = SimpleNamespace(symmetries=[], counts=single, params={"split_rejected": False})

@@ -20,13 +20,14 @@ from partsym.detect.grow import Growth
 from partsym.detect.output import (
     NO_VOTE,
     face_labels,
+    regions_without_faces,
     vote_face_labels,
     write_detection,
 )
 from partsym.geometry.cloud import sample_shape
 from partsym.icp.align import Alignment
 from partsym.io.mesh import shape_from_arrays
-from partsym.report.preview import class_palette, region_colours
+from partsym.report.preview import class_palette, colour_classes, legend_entries, region_colours
 
 
 def two_boxes(subdivisions: int = 4):
@@ -213,6 +214,66 @@ def test_write_detection_mesh_outputs(shape, tmp_path, read_png):
     assert "<script src" not in page and "http://" not in page and "https://" not in page
 
 
+def test_a_region_without_faces_is_left_out_of_the_mesh_outputs(shape, tmp_path, read_png):
+    # three regions: the left box, five of its points (which region 0 keeps: a point
+    # in several regions keeps the first) and the right box; no face takes region 1
+    base = hand_detection(shape)
+    left, right = base.symmetries[0].regions
+    base.symmetries[0] = Symmetry(
+        regions=[left, left[:5], right],
+        pairwise=np.full((3, 3), 0.001) * (1 - np.eye(3)),
+        alignments=[translation((0.0, 0.0, 0.0)), translation((1.4, 0.0, 0.0))],
+        clusters=[0],
+    )
+    found = face_labels(base)
+    assert np.array_equal(found.labels[0], 2 * face_side(shape))  # regions keep their index
+    assert regions_without_faces(found.labels, [3]) == [[1]]
+    assert regions_without_faces(face_labels(hand_detection(shape)).labels, [2]) == [[]]
+    write_detection(base, tmp_path)
+
+    record = json.loads((tmp_path / "symmetries.json").read_text())
+    assert record["symmetries"][0]["regions_without_faces"] == [1]
+    assert record["counts"]["regions_without_faces"] == 1
+    assert len(record["symmetries"][0]["regions"]) == 3  # the JSON keeps every region
+    with np.load(tmp_path / "face_labels.npz", allow_pickle=False) as archive:
+        assert sorted(np.unique(archive["labels"]).tolist()) == [0, 2]
+
+    # the viewer's legend lists regions 0 and 2, each with its faces; the title says why
+    page = (tmp_path / "index.html").read_text()
+    data = json.loads(page.split('type="application/json">')[1].split("</script>")[0])
+    (viewed,) = data["symmetries"]
+    texts = [entry["text"] for entry in viewed["legend"]]
+    assert [t.split(" (")[0] for t in texts] == ["region 0", "region 2", "no region"]
+    assert "0 faces" not in " ".join(texts[:2])
+    assert viewed["title"].startswith("symmetry 0: 3 regions (1 without faces)")
+
+    # the preview's legend: region 2's swatch (its own colour), none for region 1
+    palette = class_palette(3)
+    legend = read_png(tmp_path / "preview.png").rgb[:, 3 * 300 :]
+    swatches = [
+        int((np.abs(legend.astype(int) - palette[1 + 2 * r].astype(int)).max(axis=-1) <= 2).sum())
+        for r in range(3)
+    ]
+    assert swatches[0] > 20 and swatches[2] > 20 and swatches[1] == 0, swatches
+
+
+def test_regions_without_faces_of_no_symmetry_or_every_face_taken():
+    from partsym.detect.output import regions_without_faces
+
+    assert regions_without_faces(np.zeros((0, 12), dtype=np.int16), []) == []
+    labels = np.array([[0, 0, 2, -1], [1, 0, 1, 1]], dtype=np.int16)
+    assert regions_without_faces(labels, [3, 2]) == [[1], []]
+
+
+def test_legend_can_leave_out_empty_regions():
+    classes = colour_classes(np.array([0, 0, 2, 2, -1]))
+    texts = [text for text, _ in legend_entries(3, classes)]
+    assert texts == ["region 0 (2 faces)", "region 1 (0 faces)", "region 2 (2 faces)",
+                     "no region (1 faces)"]  # fmt: skip
+    texts = [text for text, _ in legend_entries(3, classes, drop_empty=True, max_regions=1)]
+    assert texts == ["region 0 (2 faces)", "... and 1 more regions", "no region (1 faces)"]
+
+
 def test_point_input_keeps_the_cloud_outputs(shape, tmp_path, read_png):
     detection = hand_detection(shape)
     points = shape_from_arrays(detection.cloud.to_input_units(), source="points.xyz")
@@ -223,7 +284,11 @@ def test_point_input_keeps_the_cloud_outputs(shape, tmp_path, read_png):
     names = [p.name for p in written]
     assert names == ["symmetries.json", "cloud.ply", "symmetry_0.ply", "preview.png", "index.html"]
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(names)
-    assert json.loads((tmp_path / "symmetries.json").read_text())["input"]["mesh"] is None
+    record = json.loads((tmp_path / "symmetries.json").read_text())
+    assert record["input"]["mesh"] is None
+    # no mesh outputs: no region is left out of them
+    assert record["symmetries"][0]["regions_without_faces"] is None
+    assert record["counts"]["regions_without_faces"] is None
     cloud = trimesh.load(tmp_path / "symmetry_0.ply", process=False)
     assert len(cloud.vertices) == len(detection.cloud)
     colours, _ = region_colours(len(detection.cloud), detection.symmetries[0].regions)
@@ -235,10 +300,11 @@ def test_point_input_keeps_the_cloud_outputs(shape, tmp_path, read_png):
     assert data["kind"] == "points" and data["count"] == len(detection.cloud)
 
 
-def test_preview_titles_name_the_grown_regions_group():
+def test_preview_titles_name_the_group():
     from partsym.detect.output import _title
 
-    record = {"id": 0, "regions": [[0], [1]], "max_d_icp": 0.003, "group": {"kind": "scale"}}
-    assert _title(record) == "symmetry 0: 2 regions, scale, max d_ICP 0.0030"
-    record["grown"] = {"group": {"kind": "reflection"}}
-    assert _title(record) == "symmetry 0: 2 regions, reflection, max d_ICP 0.0030"
+    record = {"id": 0, "regions": [[0], [1]], "max_d_icp": 0.003,
+              "group": {"kind": "dihedral", "name": "dihedral D2"}}  # fmt: skip
+    assert _title(record) == "symmetry 0: 2 regions, dihedral D2, max d_ICP 0.0030"
+    record["group"] = None  # a record written without its cloud names no group
+    assert _title(record) == "symmetry 0: 2 regions, max d_ICP 0.0030"

@@ -28,6 +28,7 @@ from partsym.datasets.known import (
     gear,
     known_case,
     known_cases,
+    row,
 )
 from partsym.errors import InputError
 
@@ -58,9 +59,18 @@ SYMMETRIC = [name for name in CASES if name != "blob"]
 @pytest.mark.parametrize("name", SYMMETRIC)
 def test_pieces_are_disjoint_and_map_onto_each_other(cases, name):
     case = cases[name]
-    expected = case.symmetries[0]
-    assert expected.labels.shape == (len(case.faces),)
     assert case.shape.face_part.shape == (len(case.faces),)
+    for expected in case.symmetries:
+        check_pieces(case, expected)
+    if len(case.symmetries) > 1:
+        # the symmetries' pieces share no face either (scene018: one kind of object each)
+        claimed = np.sum([e.labels >= 0 for e in case.symmetries], axis=0)
+        assert claimed.max() == 1
+
+
+def check_pieces(case, expected):
+    """One expected symmetry's pieces: disjoint, congruent, mapped by the transforms."""
+    assert expected.labels.shape == (len(case.faces),)
     pieces = expected.pieces
     assert len(pieces) == expected.n_pieces >= 2
     # Disjoint as faces (one label per face) and as geometry: no triangle of one
@@ -72,7 +82,9 @@ def test_pieces_are_disjoint_and_map_onto_each_other(cases, name):
     areas = case.face_areas
     reference = _triangles(case, pieces[0])
     for j, (piece, matrix) in enumerate(zip(pieces, expected.transforms, strict=True)):
-        assert len(piece) > 50, f"piece {j} has only {len(piece)} faces: labels too coarse"
+        assert len(piece) > 50, (
+            f"{expected.name}: piece {j} has only {len(piece)} faces: labels too coarse"
+        )
         # Congruent: the area scales with the transform's scale squared (1 but for
         # the scaled pair)...
         scale2 = abs(np.linalg.det(matrix[:3, :3])) ** (2 / 3)
@@ -164,6 +176,50 @@ def test_gear_sectors_follow_the_tooth_count():
         gear(teeth=2)
 
 
+def test_the_row_is_translations_by_the_step(cases):
+    case = cases["row"]
+    (expected,) = case.symmetries
+    assert expected.n_pieces == 5 and expected.kind == "translation"
+    assert (expected.labels >= 0).all()  # the brackets are the whole row
+    for j, matrix in enumerate(expected.transforms):
+        np.testing.assert_allclose(matrix[:3, :3], np.eye(3))
+        np.testing.assert_allclose(matrix[:3, 3], [0.5 * j, 0.0, 0.0])
+    # a bracket has no mirror plane x = const: reflecting copy 0 in its own centre
+    # plane does not give it back (nor, then, any other copy)
+    bracket = case.shape.vertices[np.unique(case.faces[expected.pieces[0]])]
+    centre = (bracket.min(axis=0) + bracket.max(axis=0)) / 2
+    for axis in range(3):
+        mirrored = bracket.copy()
+        mirrored[:, axis] = 2 * centre[axis] - mirrored[:, axis]
+        assert cKDTree(bracket).query(mirrored)[0].max() > 0.05
+    with pytest.raises(ValueError, match="2 copies"):
+        row(copies=1)
+
+
+def test_scene018_holds_four_copies_of_each_object_in_shifted_rows(cases):
+    from partsym.datasets.known import SCENE018_GROUPS, SCENE018_OBJECTS
+
+    case = cases["scene018"]
+    assert [e.name for e in case.symmetries] == ["spheres", "cubes", "cylinders", "stars"]
+    assert len(SCENE018_OBJECTS) == 4 and len(case.faces) < 5000
+    # every face belongs to one object's copy
+    claimed = np.sum([e.labels >= 0 for e in case.symmetries], axis=0)
+    assert (claimed == 1).all()
+    step = 2.5 * 0.25
+    centres = {}
+    for k, expected in enumerate(case.symmetries):
+        assert expected.n_pieces == 4
+        assert expected.kind == SCENE018_GROUPS[SCENE018_OBJECTS[k]]
+        for i, (piece, matrix) in enumerate(zip(expected.pieces, expected.transforms, strict=True)):
+            np.testing.assert_allclose(matrix[:3, :3], np.eye(3))
+            corners = case.shape.vertices[np.unique(case.faces[piece])]
+            centre = (corners.min(axis=0) + corners.max(axis=0)) / 2
+            row_, column = np.round(centre[:2] / step + 1.5).astype(int)[::-1]
+            assert row_ == i and (column + row_) % 4 == k  # row i, object (j + i) % 4
+            centres[(row_, column)] = k
+    assert len(centres) == 16  # one object per grid point
+
+
 def test_invalid_requests_raise():
     with pytest.raises(KeyError, match="known: cube"):
         known_case("teapot")
@@ -174,18 +230,22 @@ def test_invalid_requests_raise():
 
 
 # ----------------------------------------------------------------------- scoring
-def fake_detection(case, regions_per_symmetry, *, n_points=6000, seed=0, grown=None):
+def fake_detection(case, regions_per_symmetry, *, n_points=6000, seed=0, grown=None,
+                   names=None):  # fmt: skip
     """A Detection-like object: a cloud sampled from the case's mesh and given regions.
 
     ``regions_per_symmetry``: a function of the (n,) piece label of every point
-    returning a list of symmetries, each a list of point-index arrays.
+    returning a list of symmetries, each a list of point-index arrays. ``names``:
+    each symmetry's group name (default: the first expected symmetry's).
     """
     _, face = trimesh.sample.sample_surface(case.mesh, n_points, seed=seed)
     piece = case.symmetries[0].labels[face]
     symmetries = []
     for k, regions in enumerate(regions_per_symmetry(piece)):
         growth = None if grown is None else SimpleNamespace(regions=grown(piece)[k])
-        symmetries.append(SimpleNamespace(regions=regions, growth=growth, alignments=[]))
+        name = case.symmetries[0].kind if names is None else names[k]
+        symmetries.append(SimpleNamespace(regions=regions, growth=growth, alignments=[],
+                                          group=SimpleNamespace(name=name)))  # fmt: skip
     return SimpleNamespace(cloud=SimpleNamespace(face=np.asarray(face)), symmetries=symmetries)
 
 
@@ -203,6 +263,32 @@ def test_perfect_regions_score_one_and_pass(cases, name):
     np.testing.assert_allclose(result.coverage, 1.0)
     assert result.found == result.expected == case.symmetries[0].n_pieces
     assert score.passed and result.passed
+
+
+def test_a_wrong_group_name_a_late_rank_or_extra_symmetries_fail_and_say_why(cases):
+    table, cube = cases["table"], cases["cube"]
+    misnamed = score_detection(fake_detection(table, lambda p: [exact(p)], names=["mixed"]), table)
+    assert not misnamed.passed and not misnamed.symmetries[0].name_ok
+    assert misnamed.problems == ["legs: named mixed, not dihedral D2"]
+    # the legs second, after a symmetry of two legs
+    late = fake_detection(table, lambda p: [exact(p, [0, 1]), exact(p)],
+                          names=["translation", "dihedral D2"])  # fmt: skip
+    score = score_detection(late, table)
+    assert score.symmetries[0].symmetry == 1 and score.symmetries[0].passed
+    assert not score.passed and score.problems == ["legs: ranked 2nd"]
+    # a cube reports its faces and nothing else
+    extra = fake_detection(cube, lambda p: [exact(p), exact(p, [0, 1])],
+                           names=["octahedral", "reflection"])  # fmt: skip
+    score = score_detection(extra, cube)
+    assert score.problems == ["2 symmetries reported, at most 1"]
+
+
+def test_scale_names_match_within_five_percent():
+    from partsym.bench.known import names_match
+
+    assert names_match("scale 1.6", "scale 1.58") and not names_match("scale 1.6", "scale 1.4")
+    assert not names_match("scale 1.6", "scale 1.6, 2.1") and not names_match("scale 1.6", None)
+    assert names_match("dihedral D8", "dihedral D8") and not names_match("dihedral D8", "cyclic C8")
 
 
 def test_half_the_pieces_fail(cases):

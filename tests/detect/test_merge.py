@@ -1,4 +1,4 @@
-"""partsym.detect.merge: merging hypotheses into whole symmetries, and naming their group.
+"""partsym.detect.merge: merging hypotheses into whole symmetries, and describing a map.
 
 References are analytic: copies of one asymmetric blob placed by known rotations,
 reflections and translations; the merged transforms must be those maps and the
@@ -12,12 +12,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from partsym.detect.detector import Symmetry
+from partsym.detect.detector import Symmetry, cloud_spacing
+from partsym.detect.groups import identify_group
 from partsym.detect.merge import (
     composed_alignment,
     describe_transform,
     merge_symmetries,
-    symmetry_group,
+    region_transforms,
 )
 from partsym.detect.verify import verify_regions
 
@@ -88,43 +89,9 @@ def test_describe_reflection_translation_and_scale():
     assert pieces[2]["scale"] == pytest.approx(1.5)
 
 
-# ------------------------------------------------------------------ the groups
-def _group_of(maps):
-    points, regions = _copies(maps)
-    alignments = [composed_alignment(points, regions[0], regions[k], maps[k])
-                  for k in range(1, len(maps))]  # fmt: skip
-    assert max(a.distance for a in alignments) < 1e-12  # exact copies
-    return symmetry_group(alignments)
-
-
-def test_cyclic_dihedral_translation_scale_groups():
-    axis_point = np.array([0.05, 0.02, 0.0])
-
-    def about_axis(rotation):
-        return _affine(rotation, axis_point - rotation @ axis_point)
-
-    cyclic = [about_axis(_rotation([0, 0, 1], 360 * k / 5)) for k in range(5)]
-    group = _group_of(cyclic)
-    assert group["kind"] == "rotation" and group["order"] == 5 and group["copies"] == 5
-    np.testing.assert_allclose(group["axis"], [0, 0, 1], atol=1e-9)
-    np.testing.assert_allclose(group["point"], axis_point, atol=1e-9)
-
-    mirror = np.diag([1.0, -1.0, 1.0])  # the plane y = 0.02 through the axis
-    dihedral = cyclic[:3] + [about_axis(mirror), about_axis(_rotation([0, 0, 1], 72) @ mirror)]
-    group = _group_of(dihedral)
-    assert group["kind"] == "dihedral" and group["order"] == 5 and len(group["planes"]) == 2
-
-    row = [_affine(np.eye(3), [0.0, 0.3 * k, 0.0]) for k in (0, 1, 2, 4)]
-    group = _group_of(row)
-    assert group["kind"] == "translation" and group["count"] == 4
-    np.testing.assert_allclose(group["step"], [0, 0.3, 0], atol=1e-9)
-
-    scaled = [np.eye(4), _affine(0.5 * np.eye(3), [0.0, 0.5, 0.0])]
-    group = _group_of(scaled)
-    assert group["kind"] == "scale" and group["scales"] == [pytest.approx(0.5)]
-
-    mixed = [np.eye(4), about_axis(_rotation([0, 0, 1], 90)), about_axis(_rotation([1, 0, 0], 90))]
-    assert _group_of(mixed)["kind"] == "mixed"
+def _group(points, regions, alignments):
+    """The group named from the merged copies."""
+    return identify_group(points, regions, region_transforms(alignments), cloud_spacing(points))
 
 
 # --------------------------------------------------------------------- merging
@@ -161,8 +128,8 @@ def test_hypotheses_sharing_copies_merge_into_the_whole_group(n_jobs):
         assert alignment.distance < 1e-3
     assert np.isfinite(whole.pairwise).all() and whole.pairwise.max() < 5e-3
     np.testing.assert_array_equal(whole.pairwise, whole.pairwise.T)
-    group = symmetry_group(whole.alignments)
-    assert group["kind"] == "rotation" and group["order"] == 6
+    group = _group(points, whole.regions, whole.alignments)
+    assert group.name == "cyclic C6" and group.order == 6
 
 
 def _tips_and_bases():
@@ -188,7 +155,8 @@ def test_disjoint_parts_moved_by_the_same_transforms_merge_copy_by_copy():
     # hypothesis found, carried there by the composed transforms.
     assert [r.tolist() for r in whole.regions] == [r.tolist() for r in regions]
     assert whole.pairwise.max() < 1e-6
-    assert symmetry_group(whole.alignments)["order"] == 5
+    group = _group(points, whole.regions, whole.alignments)
+    assert group.name == "cyclic C5" and group.order == 5
 
 
 def test_a_part_that_is_not_there_in_another_copy_refuses_the_merge():

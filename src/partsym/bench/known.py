@@ -8,7 +8,11 @@ method (:func:`scipy.optimize.linear_sum_assignment`) on IoU, and a piece left
 without a region gets IoU and coverage 0. The candidate reported is the first
 that passes the case's :class:`~partsym.datasets.known.Criterion`, else the one
 with the highest mean IoU (ties: the region count closest to the piece count,
-then the lower index). The detection passes when every expected symmetry does.
+then the lower index). An expected symmetry passes when its match meets the
+criterion and, with ``name_group``, its group is named as expected; the detection
+passes when every one does, the expected symmetries are the first reported
+(``ranked_first``) and no more than ``at_most`` are (``CaseScore.problems`` says
+which check failed).
 
 **Measured by points**: IoU and coverage count cloud points. The cloud is an
 area-uniform sample of the mesh, so a point count is an unbiased estimate of
@@ -19,13 +23,13 @@ points) at ``p = 0.9``.
 
 :func:`score_detection` takes a :class:`~partsym.detect.detector.Detection`, or
 any object with ``cloud.face`` and ``symmetries`` whose items have ``regions``
-and ``growth`` (``None`` or with ``regions``); ``alignments``, when present and
-not empty, name the detected group (:func:`partsym.detect.merge.symmetry_group`).
+and ``growth`` (``None`` or with ``regions``); a ``group``, when present, names
+the detected group (:class:`partsym.detect.groups.SymmetryGroup`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -34,7 +38,14 @@ from scipy.optimize import linear_sum_assignment
 from partsym.datasets.known import Criterion, ExpectedSymmetry, KnownCase
 from partsym.errors import InputError
 
-__all__ = ["CaseScore", "SymmetryScore", "match_pieces", "piece_overlap", "score_detection"]
+__all__ = [
+    "CaseScore",
+    "SymmetryScore",
+    "match_pieces",
+    "names_match",
+    "piece_overlap",
+    "score_detection",
+]
 
 
 @dataclass
@@ -54,7 +65,9 @@ class SymmetryScore:
     symmetry : int or None
         Index of that symmetry in ``detection.symmetries``.
     detected_kind : str or None
-        Its group as :func:`partsym.detect.merge.symmetry_group` names it.
+        Its group's name (:func:`partsym.detect.groups.identify_group`).
+    name_ok : bool
+        Whether that name is the expected one (``kind``; scales within 5 %).
     iou : (P,) float64
         Per piece, with its matched region; 0 when unmatched.
     coverage : (P,) float64
@@ -74,10 +87,12 @@ class SymmetryScore:
     coverage: np.ndarray
     region: np.ndarray
     passed: bool
+    name_ok: bool = False
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready."""
         return {
+            "name_ok": self.name_ok,
             "name": self.name,
             "kind": self.kind,
             "expected": self.expected,
@@ -109,7 +124,9 @@ class CaseScore:
     grown : bool
         Whether grown regions were scored.
     passed : bool
-        Every expected symmetry passed.
+        Every expected symmetry passed, and the case's ranking and count held.
+    problems : list of str
+        Why it did not pass, in words (empty when it passed).
     """
 
     case: str
@@ -119,6 +136,7 @@ class CaseScore:
     symmetries: list[SymmetryScore]
     grown: bool
     passed: bool
+    problems: list[str] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -129,6 +147,7 @@ class CaseScore:
             "regions": self.regions,
             "grown": self.grown,
             "passed": self.passed,
+            "problems": self.problems,
             "symmetries": [s.as_dict() for s in self.symmetries],
         }
 
@@ -217,16 +236,22 @@ def _regions(symmetry: Any, grown: bool) -> list[np.ndarray]:
 
 
 def _kind(symmetry: Any) -> str | None:
-    """The group kind of a detected symmetry: of its grown maps where growth re-estimated them."""
-    from partsym.detect.merge import symmetry_group
+    """The group of a detected symmetry as :mod:`partsym.detect.groups` names it."""
+    group = getattr(symmetry, "group", None)
+    return None if group is None else str(group.name)
 
-    growth = getattr(symmetry, "growth", None)
-    if growth is not None and getattr(growth, "transforms", None) is not None:
-        return str(symmetry_group(growth.transforms)["kind"])
-    alignments = getattr(symmetry, "alignments", None)
-    if not alignments:
-        return None
-    return str(symmetry_group(alignments)["kind"])
+
+def names_match(expected: str, detected: str | None) -> bool:
+    """Whether a detected group name is the expected one (a scale's factor within 5 %)."""
+    if detected is None:
+        return False
+    if expected.startswith("scale ") and detected.startswith("scale "):
+        try:
+            want, got = float(expected.split()[1]), float(detected.split()[1].rstrip(","))
+        except ValueError:
+            return False
+        return len(detected.split()) == 2 and abs(got / want - 1) <= 0.05
+    return expected == detected
 
 
 def _score_expected(
@@ -247,18 +272,44 @@ def _score_expected(
         return SymmetryScore(expected.name, expected.kind, expected.n_pieces, 0, None, None,
                              zeros, zeros.copy(), np.full(expected.n_pieces, -1), False)  # fmt: skip
     _, index, found, iou, coverage, region, passed = best
+    detected_kind = _kind(detection.symmetries[index])
+    name_ok = names_match(expected.kind, detected_kind)
     return SymmetryScore(
         expected.name,
         expected.kind,
         expected.n_pieces,
         found,
         index,
-        _kind(detection.symmetries[index]),
+        detected_kind,
         iou,
         coverage,
         region,
-        passed,
+        passed and (name_ok or not criterion.name_group),
+        name_ok,
     )
+
+
+def _ordinal(n: int) -> str:
+    return f"{n}{'tsnrhtdd'[(n // 10 % 10 != 1) * (n % 10 < 4) * n % 10 :: 4]}"
+
+
+def _problems(case: KnownCase, scores: list[SymmetryScore], detected: int) -> list[str]:
+    """The case-level checks in words: names, ranks, how many were reported."""
+    criterion = case.criterion
+    problems = []
+    for score in scores:
+        if score.symmetry is None or not criterion.check(
+            score.found, score.iou, score.coverage
+        ):
+            problems.append(f"{score.name}: not found ({case.criterion.describe(score.expected)})")
+            continue
+        if criterion.name_group and not score.name_ok:
+            problems.append(f"{score.name}: named {score.detected_kind}, not {score.kind}")
+        if criterion.ranked_first and score.symmetry >= len(scores):
+            problems.append(f"{score.name}: ranked {_ordinal(score.symmetry + 1)}")
+    if criterion.at_most is not None and detected > criterion.at_most:
+        problems.append(f"{detected} symmetries reported, at most {criterion.at_most}")
+    return problems
 
 
 def score_detection(detection: Any, case: KnownCase, *, grown: bool = True) -> CaseScore:
@@ -295,6 +346,9 @@ def score_detection(detection: Any, case: KnownCase, *, grown: bool = True) -> C
         for expected in case.symmetries
     ]
     detected = len(detection.symmetries)
+    problems = _problems(case, scores, detected)
+    if not case.symmetries and detected:
+        problems.append(f"{detected} symmetries reported on a shape without symmetry")
     return CaseScore(
         case=case.name,
         criterion="; ".join(case.criterion.describe(e.n_pieces) for e in case.symmetries)
@@ -304,5 +358,6 @@ def score_detection(detection: Any, case: KnownCase, *, grown: bool = True) -> C
         symmetries=scores,
         grown=grown,
         # a case without symmetry passes when nothing is reported
-        passed=all(s.passed for s in scores) if case.symmetries else detected == 0,
+        passed=not problems,
+        problems=problems,
     )

@@ -1,6 +1,6 @@
 """Known answers: meshes whose partial symmetries are exact by construction.
 
-Six builders, each returning a :class:`KnownCase` -- a cleaned
+Eight builders, each returning a :class:`KnownCase` -- a cleaned
 :class:`~partsym.io.mesh.Shape`, the symmetries a perfect detector should report
 (:class:`ExpectedSymmetry`: a per-face piece label and the transform of piece 0
 onto every piece) and the :class:`Criterion` a detection must meet
@@ -16,7 +16,11 @@ gear          n sectors: tooth + 1/n of the body (C_n)    n regions, mean IoU >=
 bracket       2 mirror halves of a U bracket              2 regions, mean IoU >= 0.5
 scaled_pair   a turned leg and a copy 1.6 times larger    2 regions, mean IoU >= 0.5
 fence         k bays: a picket and its stretch of rail    k regions, mean IoU >= 0.5
+row           k angle brackets 0.5 apart (translations)   k regions, mean IoU >= 0.5
+scene018      4 x 4 objects: 4 symmetries of 4 copies     each 4 regions, mean IoU >= 0.5
 ============  ==========================================  ==========================
+
+and :func:`blob`, a lumpy shape without symmetry (passes when nothing is detected).
 
 **Pieces are maximal copies**, what region growing should reach, not only the
 salient part. Where the whole shape is symmetric, growing from the copies keeps
@@ -26,7 +30,8 @@ gear's sectors cut half-way between teeth, the fence's bays cut half-way between
 pickets and the bracket's halves cut at its mirror plane. Scoring the gear's
 teeth alone would fail a detector that grows correctly. Where something breaks
 the symmetry -- the table top overhangs the legs by different amounts on each
-side, the scaled pair are two separate components -- the pieces are the parts.
+side, the scaled pair, the row's brackets and scene018's objects are separate
+components -- the pieces are the parts.
 
 **Construction**: every case builds piece 0 once and places the other pieces by
 the transforms it records, so the pieces are congruent to rounding; faces are
@@ -62,7 +67,9 @@ __all__ = [
     "gear",
     "known_case",
     "known_cases",
+    "row",
     "scaled_pair",
+    "scene018",
     "table",
 ]
 
@@ -89,11 +96,22 @@ class Criterion:
         Every piece's coverage (fraction of it inside its matched region) at least this.
     min_mean_iou : float
         The mean over pieces of the matched IoU (0 for an unmatched piece) at least this.
+    name_group : bool
+        The matched symmetry's group must be named as the expected one's ``kind``
+        (:func:`partsym.detect.groups.identify_group`).
+    ranked_first : bool
+        The expected symmetries must be matched by the first-ranked ones (with
+        ``E`` expected, each by one of the first ``E`` reported).
+    at_most : int or None
+        At most this many symmetries may be reported (a cube: one).
     """
 
     exact_count: bool = True
     min_coverage: float = 0.0
     min_mean_iou: float = 0.0
+    name_group: bool = True
+    ranked_first: bool = True
+    at_most: int | None = None
 
     def check(self, n_regions: int, iou: np.ndarray, coverage: np.ndarray) -> bool:
         """Whether a match passes.
@@ -138,9 +156,9 @@ class ExpectedSymmetry:
     name : str
         What the pieces are ("faces", "legs", ...).
     kind : str
-        The group :func:`partsym.detect.merge.symmetry_group` should name for it
-        (reported, not scored: pieces that are symmetric themselves, like a square
-        leg, admit several transforms, so a detector may rightly name another).
+        The group's name as :func:`partsym.detect.groups.identify_group` gives it
+        ("dihedral D8", "translation", ...): scored where the criterion's
+        ``name_group`` is set.
     labels : (f,) int64
         Piece of every face of the case's shape, ``-1`` for faces in no piece.
     transforms : (P, 4, 4) float64
@@ -281,6 +299,53 @@ def _moved(mesh: trimesh.Trimesh, matrix: np.ndarray) -> trimesh.Trimesh:
     return moved
 
 
+def _blocks(breaks: Sequence[Sequence[float]], filled: np.ndarray, cell: float) -> trimesh.Trimesh:
+    """The union of the cells ``filled[i, j, k]`` of a rectilinear grid, outward.
+
+    ``breaks``: the grid's planes on x, y and z (increasing); cell ``(i, j, k)`` is
+    the box between consecutive ones. Only the sides between a filled cell and an
+    empty one (or the outside) are kept, each subdivided per interval of the
+    breaks, so neighbouring sides share their edges' vertices and the solid is
+    closed. Two cells that meet along an edge only would make it non-manifold: the
+    caller avoids them.
+    """
+    planes = [np.asarray(b, dtype=np.float64) for b in breaks]
+    filled = np.asarray(filled, dtype=bool)
+    if filled.shape != tuple(len(b) - 1 for b in planes):
+        raise ValueError(f"filled {filled.shape} does not match the breaks")
+    padded = np.pad(filled, 1)
+    sides = []
+    for index in np.argwhere(filled):
+        for axis in range(3):
+            b, c = (axis + 1) % 3, (axis + 2) % 3
+            lo = (planes[b][index[b]], planes[c][index[c]])
+            hi = (planes[b][index[b] + 1], planes[c][index[c] + 1])
+            for sign in (-1, 1):
+                neighbour = index + 1  # in the padded grid
+                neighbour[axis] += sign
+                if not padded[tuple(neighbour)]:
+                    value = planes[axis][index[axis] + (sign > 0)]
+                    sides.append(_rectangle(axis, value, sign, lo, hi, cell))
+    return _join(sides)
+
+
+def _cylinder(radius: float, height: float, cell: float) -> trimesh.Trimesh:
+    """A closed cylinder about z, centred on the origin, its caps and wall in rings of about ``cell``."""
+    caps = np.linspace(0.0, radius, _cells(radius, cell) + 1)
+    wall = np.linspace(-height / 2, height / 2, _cells(height, cell) + 1)
+    profile = np.concatenate(
+        [
+            np.column_stack([caps, np.full(len(caps), -height / 2)]),
+            np.column_stack([np.full(len(wall) - 2, radius), wall[1:-1]]),
+            np.column_stack([caps[::-1], np.full(len(caps), height / 2)]),
+        ]
+    )
+    solid = trimesh.creation.revolve(profile, sections=max(8, _cells(2 * np.pi * radius, cell)))
+    if solid.volume < 0:  # revolve's winding follows the profile's direction
+        solid.invert()
+    return trimesh.Trimesh(solid.vertices, solid.faces, process=False)
+
+
 def _scaling(factor: float) -> np.ndarray:
     matrix = np.eye(4)
     matrix[:3, :3] *= factor
@@ -294,17 +359,28 @@ class _Assembly:
         self.meshes: list[trimesh.Trimesh] = []
         self.part: list[np.ndarray] = []
         self.piece: list[np.ndarray] = []
+        self.symmetry: list[np.ndarray] = []
         self.part_names: list[str] = []
 
-    def add(self, mesh: trimesh.Trimesh, part: str, piece: int = -1) -> None:
+    def add(self, mesh: trimesh.Trimesh, part: str, piece: int = -1, symmetry: int = 0) -> None:
+        """Append ``mesh``'s faces as ``piece`` of expected symmetry ``symmetry`` (-1: in none)."""
         if part not in self.part_names:
             self.part_names.append(part)
         self.meshes.append(mesh)
         self.part.append(np.full(len(mesh.faces), self.part_names.index(part), dtype=np.int32))
         self.piece.append(np.full(len(mesh.faces), piece, dtype=np.int64))
+        self.symmetry.append(np.full(len(mesh.faces), symmetry, dtype=np.int64))
 
     def case(self, name: str, description: str, symmetry: str, kind: str,
              transforms: Sequence[np.ndarray], criterion: Criterion) -> KnownCase:  # fmt: skip
+        """A case of one expected symmetry (the pieces added as symmetry 0)."""
+        return self.multi_case(name, description, [(symmetry, kind, transforms)], criterion)
+
+    def multi_case(self, name: str, description: str,
+                   symmetries: Sequence[tuple[str, str, Sequence[np.ndarray]]],
+                   criterion: Criterion) -> KnownCase:  # fmt: skip
+        """A case of several expected symmetries: ``(name, kind, transforms)`` of each,
+        in the order of the ``symmetry`` indices given to :meth:`add`."""
         mesh = _join(self.meshes)
         faces = np.asarray(mesh.faces)
         shape = shape_from_arrays(
@@ -320,10 +396,12 @@ class _Assembly:
         kept = 0 if shape.faces is None else len(shape.faces)
         if kept != len(faces):
             raise RuntimeError(f"known case {name}: cleaning dropped {len(faces) - kept} faces")
-        expected = ExpectedSymmetry(
-            symmetry, kind, np.concatenate(self.piece), np.stack(transforms)
-        )
-        return KnownCase(name, description, shape, [expected], criterion)
+        piece, of = np.concatenate(self.piece), np.concatenate(self.symmetry)
+        expected = [
+            ExpectedSymmetry(symmetry, kind, np.where(of == k, piece, -1), np.stack(transforms))
+            for k, (symmetry, kind, transforms) in enumerate(symmetries)
+        ]
+        return KnownCase(name, description, shape, expected, criterion)
 
 
 # ------------------------------------------------------------------------ the cases
@@ -354,7 +432,8 @@ def cube(size: float = 2.0, cells: int = 16) -> KnownCase:
     for j, matrix in enumerate(transforms):
         asm.add(_moved(top, matrix), f"face_{j}", j)
     return asm.case("cube", f"a cube of edge {size:g}, {2 * cells**2} triangles per face",
-                    "faces", "mixed", transforms, Criterion(min_coverage=CUBE_COVERAGE))  # fmt: skip
+                    "faces", "octahedral", transforms,
+                    Criterion(min_coverage=CUBE_COVERAGE, at_most=1))  # fmt: skip
 
 
 def table(cell: float = 0.05) -> KnownCase:
@@ -386,7 +465,7 @@ def table(cell: float = 0.05) -> KnownCase:
     transforms = [translation(x - corners[0][0], y - corners[0][1], 0.0) for x, y in corners]
     for j, matrix in enumerate(transforms):
         asm.add(_moved(leg, compose(matrix, translation(*corners[0], 0.0))), f"leg_{j}", j)
-    return asm.case("table", "a top on four legs, flush on two sides", "legs", "dihedral",
+    return asm.case("table", "a top on four legs, flush on two sides", "legs", "dihedral D2",
                     transforms, Criterion(min_mean_iou=MEAN_IOU))  # fmt: skip
 
 
@@ -477,7 +556,7 @@ def gear(teeth: int = 8, cell: float = 0.05) -> KnownCase:
     asm = _Assembly()
     for j, matrix in enumerate(transforms):
         asm.add(_moved(sector, matrix), f"sector_{j}", j)
-    return asm.case("gear", f"a spur gear with {teeth} teeth", "sectors", "rotation",
+    return asm.case("gear", f"a spur gear with {teeth} teeth", "sectors", f"dihedral D{teeth}",
                     transforms, Criterion(min_mean_iou=MEAN_IOU))  # fmt: skip
 
 
@@ -523,7 +602,7 @@ def bracket(cell: float = 0.05) -> KnownCase:
     for j, matrix in enumerate(transforms):
         asm.add(_moved(half, matrix), f"half_{j}", j)
     return asm.case("bracket", "a U bracket with sloped arms, one mirror plane", "halves",
-                    "reflection", transforms, Criterion(min_mean_iou=MEAN_IOU))  # fmt: skip
+                    "reflection", transforms, Criterion(min_mean_iou=MEAN_IOU, at_most=1))  # fmt: skip
 
 
 def _turned_leg(sections: int, rings: int) -> trimesh.Trimesh:
@@ -563,7 +642,7 @@ def scaled_pair(scale: float = 1.6, sections: int = 48, rings: int = 64) -> Know
     for j, matrix in enumerate(transforms):
         asm.add(_moved(small, matrix), f"leg_{j}", j)
     return asm.case("scaled_pair", f"two turned legs, one {scale:g} times larger", "legs",
-                    "scale", transforms, Criterion(min_mean_iou=MEAN_IOU))  # fmt: skip
+                    f"scale {scale:g}", transforms, Criterion(min_mean_iou=MEAN_IOU))  # fmt: skip
 
 
 def fence(pickets: int = 6, cell: float = 0.04) -> KnownCase:
@@ -608,6 +687,122 @@ def fence(pickets: int = 6, cell: float = 0.04) -> KnownCase:
                      open_sides=(open_side,)), "rail_end")  # fmt: skip
     return asm.case("fence", f"{pickets} pickets on a rail", "bays", "translation",
                     transforms, Criterion(min_mean_iou=MEAN_IOU))  # fmt: skip
+
+
+def row(copies: int = 5, cell: float = 0.04) -> KnownCase:
+    """A row of ``copies`` angle brackets 0.5 apart along x; one translational symmetry.
+
+    A bracket is an L profile (a back plate 0.06 thick and 0.3 tall, a foot 0.3
+    long and 0.06 thick) extruded 0.24 along y, with a rib (0.1 x 0.06 x 0.1) in
+    the corner at one end: the L leaves no mirror plane ``x = const`` or
+    ``z = const``, the rib none ``y = const``, so a bracket has no symmetry of its
+    own and the translations by multiples of the step, 0.5, are the only maps
+    between copies (a row of mirror-symmetric copies would also be carried onto
+    itself by reflections). The copies stand apart (gaps of 0.2), separate
+    components, so the pieces are the brackets whole.
+
+    Parameters
+    ----------
+    copies : int
+        At least 2.
+    cell : float
+        Target triangle edge.
+    """
+    if copies < 2:
+        raise ValueError(f"a row needs at least 2 copies, got {copies}")
+    step = 0.5
+    breaks = ((0.0, 0.06, 0.16, 0.3), (0.0, 0.06, 0.24), (0.0, 0.06, 0.16, 0.3))
+    filled = np.zeros((3, 2, 3), dtype=bool)
+    filled[0] = True  # the back plate
+    filled[:, :, 0] = True  # the foot
+    filled[1, 0, 1] = True  # the rib, at y < 0.06
+    x0 = -step * (copies - 1) / 2
+    bracket = _moved(_blocks(breaks, filled, cell), translation(x0 - 0.15, -0.12, 0.0))
+    transforms = [translation(step * j, 0.0, 0.0) for j in range(copies)]
+    asm = _Assembly()
+    for j, matrix in enumerate(transforms):
+        asm.add(_moved(bracket, matrix), f"bracket_{j}", j)
+    return asm.case("row", f"a row of {copies} angle brackets, {step:g} apart", "brackets",
+                    "translation", transforms, Criterion(min_mean_iou=MEAN_IOU))  # fmt: skip
+
+
+#: The objects of :func:`scene018`, in the order of their symmetries.
+SCENE018_OBJECTS = ("sphere", "cube", "cylinder", "star")
+#: Each object's group, from where its copies stand (row i, column (k - i) % 4): the
+#: stars on the anti-diagonal are a row; the cubes, symmetric boxes at (0, 1),
+#: (1, 0), (2, 3), (3, 2), are swapped by the half-turn and the diagonal mirrors
+#: (D2); spheres and cylinders stand in no row, grid or symmetric figure.
+SCENE018_GROUPS = {"sphere": "translations", "cube": "dihedral D2",
+                   "cylinder": "translations", "star": "translation"}  # fmt: skip
+
+
+def _scene018_object(kind: str, size: float, cell: float) -> trimesh.Trimesh:
+    """One object of :func:`scene018`, about ``size`` across, centred on the origin."""
+    h = size / 2
+    if kind == "sphere":
+        # the icosahedron's edge is 1.05 times its radius; subdivided to about cell
+        level = max(1, int(np.ceil(np.log2(1.0515 * h / cell))))
+        sphere = trimesh.creation.icosphere(subdivisions=level, radius=h)
+        return trimesh.Trimesh(sphere.vertices, sphere.faces, process=False)
+    if kind == "cube":
+        return _box((-h, -h, -h), (h, h, h), cell)
+    if kind == "cylinder":
+        return _cylinder(h, 5 / 6 * size, cell)
+    if kind == "star":
+        core, arm = 0.75 * h, 5 / 6 * h
+        turned = _box((-arm, -arm, -arm), (arm, arm, arm), cell)
+        return _join(
+            [_box((-core, -core, -core), (core, core, core), cell)]
+            + [_moved(turned, rotation(axis, np.pi / 4)) for axis in "xyz"]
+        )
+    raise ValueError(f"unknown scene018 object {kind!r}")
+
+
+def scene018(size: float = 0.25, cell: float = 0.08) -> KnownCase:
+    """OpenSCAD's example018, four copies each of four objects; four symmetries of 4 copies.
+
+    A 4 x 4 grid in the plane z = 0, ``2.5 * size`` apart on x and y: a sphere, a
+    cube, a cylinder and a cube star (:data:`SCENE018_OBJECTS`), each about
+    ``size`` across and centred on its grid point; row ``i`` holds object
+    ``(j + i) % 4`` in column ``j``, so every row holds all four, cyclically
+    shifted. As in example018 the sphere's diameter and the cube's edge are
+    ``size``, the cylinder is ``5/6 size`` tall; the star is a cube of edge
+    ``0.75 size`` and three of ``5/6 size`` turned 45 degrees about x, y and z,
+    overlapping boxes rather than their union (one piece of four closed boxes;
+    of unequal edges so that no two boxes have a face in the same plane). Every
+    object is a separate component, small next to the scene (a sixteenth of it);
+    the pieces of a kind's symmetry are its four copies whole, numbered by row,
+    and the transforms translations (row 0's copy onto row ``i``'s).
+
+    Parameters
+    ----------
+    size : float
+        Of an object.
+    cell : float
+        Target triangle edge (the sphere: an icosphere subdivided to an edge of at
+        most ``cell``; 80 triangles by default).
+    """
+    step = 2.5 * size
+    n = len(SCENE018_OBJECTS)
+    objects = [_scene018_object(kind, size, cell) for kind in SCENE018_OBJECTS]
+    origin = -step * (n - 1) / 2
+
+    def place(i: int, j: int) -> np.ndarray:
+        return translation(origin + step * j, origin + step * i, 0.0)
+
+    asm = _Assembly()
+    for i in range(n):
+        for j in range(n):
+            k = (j + i) % n
+            asm.add(_moved(objects[k], place(i, j)), f"{SCENE018_OBJECTS[k]}_{i}", i, symmetry=k)
+    # object k lies in column (k - i) % n of row i; piece i is the copy of row i
+    symmetries = [
+        (f"{kind}s", SCENE018_GROUPS[kind],
+         [translation(step * ((k - i) % n - k), step * i, 0.0) for i in range(n)])
+        for k, kind in enumerate(SCENE018_OBJECTS)
+    ]  # fmt: skip
+    return asm.multi_case("scene018", "four copies each of four objects in a 4 x 4 grid",
+                          symmetries, Criterion(min_mean_iou=MEAN_IOU))  # fmt: skip
 
 
 def blob(
@@ -667,6 +862,8 @@ CASES: dict[str, Callable[[], KnownCase]] = {
     "bracket": bracket,
     "scaled_pair": scaled_pair,
     "fence": fence,
+    "row": row,
+    "scene018": scene018,
     "blob": blob,
 }
 

@@ -38,6 +38,7 @@ import numpy as np
 
 from partsym.constants import DEFAULT_MODEL, config_defaults
 from partsym.detect.components import COMPONENT_CLUSTER, MAX_PIECES, component_hypotheses
+from partsym.detect.groups import SymmetryGroup, identify_group
 from partsym.detect.grow import Growth, grow_regions
 from partsym.detect.merge import complete_orbits, merge_symmetries, region_transforms
 from partsym.detect.regions import (
@@ -130,6 +131,9 @@ class Symmetry:
         Per region, whether it is made of whole mesh pieces, so that its d_ICP
         was computed on their subdivision samples (:mod:`partsym.geometry.pieces`);
         None where no mesh was at hand.
+    group : SymmetryGroup or None
+        The group named from the copies (:func:`partsym.detect.groups.identify_group`,
+        set by :func:`name_groups`); None before naming.
     """
 
     regions: list[np.ndarray]
@@ -140,6 +144,20 @@ class Symmetry:
     split_from: int | None = None
     merged_from: list[list[int]] | None = None
     whole_pieces: list[bool] | None = None
+    group: SymmetryGroup | None = None
+
+    @property
+    def copies(self) -> list[np.ndarray]:
+        """The regions a user is shown: the grown ones where there are, else the detected."""
+        return list(self.growth.regions) if self.growth is not None else list(self.regions)
+
+    @property
+    def transforms(self) -> np.ndarray:
+        """``(R, 4, 4)`` maps of copy 0 onto each copy: the growth's re-estimate where
+        there is one, else the verified alignments'."""
+        if self.growth is not None and self.growth.transforms is not None:
+            return self.growth.transforms
+        return region_transforms(self.alignments)
 
 
 @dataclass
@@ -503,6 +521,38 @@ def _grow_task(index: int) -> Growth:
     )
 
 
+def cloud_spacing(points: np.ndarray) -> float:
+    """Median distance from a point to its nearest neighbour (a stride of at most 4096 points)."""
+    from scipy.spatial import cKDTree
+
+    points = np.asarray(points, dtype=np.float64)
+    probe = points[:: max(1, len(points) // 4096)]
+    return float(np.median(cKDTree(points).query(probe, k=2)[0][:, 1]))
+
+
+def name_groups(points: np.ndarray, symmetries: list[Symmetry]) -> list[Symmetry]:
+    """Set every symmetry's ``group`` from its copies (:mod:`partsym.detect.groups`).
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        The cloud the regions index.
+    symmetries : list of Symmetry
+        Named in place (grown copies where there are some).
+
+    Returns
+    -------
+    list of Symmetry
+        The same objects.
+    """
+    if not symmetries:
+        return symmetries
+    spacing = cloud_spacing(points)
+    for symmetry in symmetries:
+        symmetry.group = identify_group(points, symmetry.copies, symmetry.transforms, spacing)
+    return symmetries
+
+
 def detect(
     shape_or_cloud: Any,
     *,
@@ -621,6 +671,7 @@ def detect(
     if params["select"]:
         symmetries, explained = select_symmetries(cloud.points, cloud.normals, symmetries)
     counts["explained"] = explained
+    name_groups(cloud.points, symmetries)
     lap("grow", f"{len(symmetries)} kept, {explained} explained by another")
     model_info = {"name": embedder.name, **embedder.info}
     return Detection(

@@ -1,4 +1,4 @@
-"""Whole symmetries: accepted hypotheses that describe one symmetry, merged; its group.
+"""Whole symmetries: accepted hypotheses that describe one symmetry, merged.
 
 HDBSCAN often splits the copies of one symmetry over several clusters (a cow's
 flank, legs and neck come out as separate reflection pairs), and each cluster that
@@ -19,11 +19,8 @@ Pairs of the merged copies that no member verified get that composed residual in
 
 :func:`describe_transform` names one affine map ``x -> s R x + t`` (rotation by an
 angle about an axis line, reflection in a plane, translation, improper rotation,
-with its scale) and :func:`symmetry_group` the structure of a symmetry's transforms:
-a cyclic rotation group of order n about one axis, a dihedral group (those
-rotations and reflections in planes through the axis), reflections, a
-translational row with its step, copies at other scales, or ``mixed``. Tolerances
-are in :data:`ANGLE_TOL`, :data:`DISTANCE_TOL` and :data:`SCALE_TOL`.
+with its scale); :mod:`partsym.detect.groups` names a symmetry's group from its
+copies. Tolerances are in :data:`ANGLE_TOL`, :data:`DISTANCE_TOL` and :data:`SCALE_TOL`.
 """
 
 from __future__ import annotations
@@ -905,111 +902,3 @@ def describe_transform(alignment: Alignment) -> dict[str, Any]:
     angle = float(np.arccos(np.clip((np.trace(proper) - 1) / 2, -1.0, 1.0)))
     out.update(kind="improper rotation", angle_deg=float(np.rad2deg(angle)), axis=normal.tolist())
     return out
-
-
-class _AffineMap:
-    """A 4 x 4 similarity seen as an Alignment's map (``matrix``, ``scale``, ``translation``)."""
-
-    def __init__(self, m: np.ndarray):
-        self.scale, self.matrix, self.translation = _split_affine(np.asarray(m, dtype=np.float64))
-        self.reflection = bool(np.linalg.det(self.matrix) < 0)
-
-
-def symmetry_group(alignments: Sequence[Alignment] | np.ndarray) -> dict[str, Any]:
-    """The structure of one symmetry's transforms (region 0 onto every other copy).
-
-    ``alignments``: the Alignments of region 0 onto regions 1.., or an
-    ``(R, 4, 4)`` array of maps whose first is the identity (a growth's
-    re-estimated ``transforms``).
-
-    Returns
-    -------
-    dict
-        ``kind`` one of ``rotation`` (``order`` n, ``axis``, ``point``: the copies
-        are a cyclic group C_n about that axis), ``dihedral`` (``order``, ``axis``,
-        ``point``, ``planes``: rotations of C_n and reflections in planes through
-        its axis), ``reflection`` (``planes``), ``translation`` (``step``: every
-        copy is region 0 moved by a whole multiple of it, ``count``), ``scale``
-        (copies at other sizes: ``scales``), ``mixed`` (none of these); always
-        ``copies`` and the per-transform ``transforms`` of
-        :func:`describe_transform`.
-    """
-    maps: Sequence[Any] = (
-        [_AffineMap(m) for m in alignments[1:]] if isinstance(alignments, np.ndarray) else alignments
-    )
-    described = [describe_transform(a) for a in maps]
-    result: dict[str, Any] = {"copies": len(maps) + 1, "transforms": described}
-    scales = [d["scale"] for d in described]
-    if any(abs(s - 1) > SCALE_TOL for s in scales):
-        return {**result, "kind": "scale", "scales": scales}
-    kinds = {d["kind"] for d in described}
-    rotations = [d for d in described if d["kind"] == "rotation"]
-    reflections = [d for d in described if d["kind"] == "reflection"]
-    if kinds <= {"translation"}:
-        step = _translation_step([np.array(d["translation"]) for d in described])
-        if step is not None:
-            return {**result, "kind": "translation", "step": step.tolist(),
-                    "count": len(described) + 1}  # fmt: skip
-    if kinds <= {"rotation", "reflection"} and rotations:
-        axis = _common_axis(rotations)
-        if axis is not None:
-            order = _cyclic_order([d["angle_deg"] for d in rotations])
-            planes_ok = all(
-                abs(np.array(r["normal"]) @ axis[0]) < np.sin(ANGLE_TOL)
-                and abs(np.array(r["normal"]) @ axis[1] - r["offset"]) < DISTANCE_TOL
-                for r in reflections
-            )
-            if order is not None and planes_ok:
-                base = {"order": order, "axis": axis[0].tolist(), "point": axis[1].tolist()}
-                if reflections:
-                    return {**result, "kind": "dihedral", **base, "planes": _planes(reflections)}
-                return {**result, "kind": "rotation", **base}
-    if kinds == {"reflection"}:
-        return {**result, "kind": "reflection", "planes": _planes(reflections)}
-    return {**result, "kind": "mixed"}
-
-
-def _planes(reflections: list[dict]) -> list[dict]:
-    return [{"normal": r["normal"], "offset": r["offset"]} for r in reflections]
-
-
-def _common_axis(rotations: list[dict]) -> tuple[np.ndarray, np.ndarray] | None:
-    """The axis (direction, point) all rotations share, if they do (no slides)."""
-    axis, point = np.array(rotations[0]["axis"]), np.array(rotations[0]["point"])
-    for r in rotations:
-        other, other_point = np.array(r["axis"]), np.array(r["point"])
-        if abs(abs(axis @ other) - 1) > 1 - np.cos(ANGLE_TOL) or abs(r["slide"]) > DISTANCE_TOL:
-            return None
-        offset = other_point - point
-        if np.linalg.norm(offset - (offset @ axis) * axis) > DISTANCE_TOL:
-            return None
-    return axis, point
-
-
-def _cyclic_order(angles_deg: list[float]) -> int | None:
-    """The n whose multiples of 360/n all angles are (within ANGLE_TOL); the smallest."""
-    tolerance = np.rad2deg(ANGLE_TOL)
-    for n in range(2, 361):
-        step = 360.0 / n
-        if step < 2 * tolerance:
-            break
-        if all(abs(a / step - round(a / step)) * step < tolerance for a in angles_deg):
-            return n
-    return None
-
-
-def _translation_step(translations: list[np.ndarray]) -> np.ndarray | None:
-    """A vector of which every translation is a whole multiple, the shortest such."""
-    shortest = min(translations, key=np.linalg.norm)
-    length = float(np.linalg.norm(shortest))
-    if length < DISTANCE_TOL:
-        return None
-    direction = shortest / length
-    for t in translations:
-        along = t @ direction
-        if np.linalg.norm(t - along * direction) > DISTANCE_TOL:
-            return None
-    multiples = [float(abs(t @ direction)) / length for t in translations]
-    if all(abs(m - round(m)) * length < DISTANCE_TOL for m in multiples):
-        return shortest
-    return None

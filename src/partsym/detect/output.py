@@ -18,16 +18,26 @@ Writes one :class:`~partsym.detect.detector.Detection` into a folder:
   toggle per symmetry (:func:`partsym.report.viewer.write_viewer`).
 
 Colours are those of :mod:`partsym.report.preview`: a hue per region, dark where
-detected, light where growing added, grey outside. Per-symmetry files left by an
-earlier run (and ``face_labels.npz`` when the input has no faces) are removed, so
-the folder always describes one detection. A write that fails part way removes
-the files it had written (:func:`partsym.io.store.output_files`).
+detected, light where growing added, grey outside. **Every region in the mesh
+outputs covers a face**: a region that no face takes as its label (its points
+are a minority on every face they lie on; :func:`regions_without_faces`) is left
+out of the legends of ``preview.png`` and ``index.html`` and is in no face's
+label; the other regions keep their indices and colours (no renumbering: a face
+label is the region's index in ``symmetries.json`` and ``symmetry_K.ply``).
+``symmetries.json`` lists such regions per symmetry (``regions_without_faces``,
+``null`` for point input) and counts them (``counts.regions_without_faces``).
+
+Per-symmetry files left by an earlier run (and ``face_labels.npz`` when the input
+has no faces) are removed, so the folder always describes one detection. A write
+that fails part way removes the files it had written
+(:func:`partsym.io.store.output_files`).
 """
 
 from __future__ import annotations
 
 import json
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,7 +46,14 @@ import numpy as np
 from partsym.detect.detector import Detection
 from partsym.detect.records import detection_record
 
-__all__ = ["FACE_LABELS_FORMAT", "FaceLabels", "face_labels", "vote_face_labels", "write_detection"]
+__all__ = [
+    "FACE_LABELS_FORMAT",
+    "FaceLabels",
+    "face_labels",
+    "regions_without_faces",
+    "vote_face_labels",
+    "write_detection",
+]
 
 FACE_LABELS_FORMAT = "partsym.face_labels"
 
@@ -173,6 +190,32 @@ def face_labels(detection: Detection) -> FaceLabels:
     return FaceLabels(labels=labels, detected=detected, voted=voted)
 
 
+def regions_without_faces(labels: np.ndarray, n_regions: Sequence[int]) -> list[list[int]]:
+    """Per symmetry, the regions that no face took as its label.
+
+    Parameters
+    ----------
+    labels : (K, f) int
+        :attr:`FaceLabels.labels`.
+    n_regions : sequence of int
+        Regions of each symmetry (``len(symmetry.regions)``).
+
+    Returns
+    -------
+    list of list of int
+        Per symmetry, the indices (increasing) of its regions without a face: a
+        region whose points are outvoted on every face they lie on (on a cube of
+        12 triangles, a region of a few points), or one without points.
+    """
+    if not len(n_regions):
+        return []
+    labels = np.asarray(labels).reshape(len(n_regions), -1)
+    return [
+        np.setdiff1d(np.arange(int(n)), row).astype(int).tolist()
+        for row, n in zip(labels, n_regions, strict=True)
+    ]
+
+
 def _write_face_labels(path: Path, found: FaceLabels, detection: Detection) -> None:
     """``face_labels.npz``: the labels with the mesh they index (docs/detect.md)."""
     from partsym.io.store import atomic_path
@@ -268,11 +311,12 @@ def summary(detection: Detection) -> str:
     """
     symmetries = detection.symmetries
     if symmetries:
-        sizes = ", ".join(
-            str(len(s.growth.regions if s.growth is not None else s.regions)) for s in symmetries
-        )
         noun = "symmetry" if len(symmetries) == 1 else "symmetries"
-        line = f"{len(symmetries)} {noun}: {sizes} regions"
+        described = "; ".join(
+            f"{len(s.copies)} regions" + (f", {s.group.name}" if s.group is not None else "")
+            for s in symmetries
+        )
+        line = f"{len(symmetries)} {noun}: {described}"
         if detection.counts.get("split", {}).get("fallback"):
             # a user should know these groups fail the paper's rule as clusters
             line += (
@@ -298,12 +342,13 @@ def summary(detection: Detection) -> str:
 
 
 def _title(record: dict) -> str:
-    # the grown regions' group where there is one: seed regions of unequal extent
-    # align with scales of 0.7-1.0 (a cube's faces read as "scale"), grown ones not
-    grown = record.get("grown") or {}
-    kind = (grown.get("group") or record["group"])["kind"]
+    group = record.get("group")
+    name = f", {group['name']}" if group else ""
+    # regions the mesh outputs leave out (no face took them): the legend lists fewer
+    without = record.get("regions_without_faces")
+    faceless = f" ({len(without)} without faces)" if without else ""
     return (
-        f"symmetry {record['id']}: {len(record['regions'])} regions, {kind}, "
+        f"symmetry {record['id']}: {len(record['regions'])} regions{faceless}{name}, "
         f"max d_ICP {record['max_d_icp']:.4f}"
     )
 
@@ -367,19 +412,26 @@ def _write_detection_files(
         for stale in out.glob(pattern):
             stale.unlink()
     cloud, shape = detection.cloud, detection.shape
-    record = detection_record(detection)
-    titles = [_title(s) for s in record["symmetries"]]
     n_regions = [len(s.regions) for s in detection.symmetries]
+    is_mesh = shape is not None and shape.faces is not None
+    found = face_labels(detection) if is_mesh else None
+    record = detection_record(detection)
+    # regions that no face took: left out of the mesh outputs, listed and counted here
+    # (null for point input, which has no mesh outputs)
+    without = None if found is None else regions_without_faces(found.labels, n_regions)
+    for k, symmetry_record in enumerate(record["symmetries"]):
+        symmetry_record["regions_without_faces"] = None if without is None else without[k]
+    record["counts"]["regions_without_faces"] = (
+        None if without is None else sum(len(w) for w in without)
+    )
+    titles = [_title(s) for s in record["symmetries"]]
     json_path = out / "symmetries.json"
     write_json(json_path, record)
     written.append(json_path)
     cloud_path = out / "cloud.ply"
     write_points_ply(cloud_path, cloud.points, normals=cloud.normals, labels=cloud.part)
     written.append(cloud_path)
-    is_mesh = shape is not None and shape.faces is not None
-    found = None
-    if is_mesh:
-        found = face_labels(detection)
+    if found is not None:
         _write_face_labels(out / "face_labels.npz", found, detection)
         written.append(out / "face_labels.npz")
     point_labels, point_detected = [], []

@@ -19,14 +19,17 @@ from typing import Any
 import numpy as np
 
 from partsym import __version__
-from partsym.detect.detector import Detection, Symmetry
+from partsym.detect.detector import Detection, Symmetry, cloud_spacing
+from partsym.detect.groups import identify_group
 from partsym.detect.grow import Growth
-from partsym.detect.merge import affine_matrix, symmetry_group
+from partsym.detect.merge import affine_matrix
 
 SYMMETRIES_FORMAT = "partsym.symmetries"
 
 
-SYMMETRIES_VERSION = 1
+#: 2: ``group`` names the symmetry's group from its copies (``name``, ``kind``
+#: among :data:`partsym.detect.groups.KINDS`); the growth has no group of its own.
+SYMMETRIES_VERSION = 2
 
 
 # ------------------------------------------------------------------ records
@@ -51,8 +54,6 @@ def growth_record(growth: Growth) -> dict[str, Any]:
         "pairwise_d_icp": _matrix(growth.pairwise),
         "method": growth.method,
         "transforms4": None if growth.transforms is None else growth.transforms.tolist(),
-        # the structure of the re-estimated maps (verification's is the symmetry's "group")
-        "group": None if growth.transforms is None else symmetry_group(growth.transforms),
         "curve": [
             {"step": int(s), "delta_d": float(s * scale), "d_icp": float(v), "complete": bool(c)}
             for s, v, c in zip(growth.evaluated, growth.curve, growth.complete, strict=True)
@@ -60,15 +61,24 @@ def growth_record(growth: Growth) -> dict[str, Any]:
     }
 
 
-def symmetry_record(symmetry: Symmetry, index: int) -> dict[str, Any]:
-    """JSON record of one symmetry (see docs/detect.md)."""
+def symmetry_record(
+    symmetry: Symmetry, index: int, points: np.ndarray | None = None
+) -> dict[str, Any]:
+    """JSON record of one symmetry (see docs/detect.md).
+
+    ``group`` is ``symmetry.group`` where it was named, else named here from the
+    cloud ``points`` ((n, 3); None where neither: ``"group": null``).
+    """
+    group = symmetry.group
+    if group is None and points is not None:
+        group = identify_group(points, symmetry.copies, symmetry.transforms, cloud_spacing(points))
     return {
         "id": index,
         "clusters": [int(c) for c in symmetry.clusters],
         "split_from": symmetry.split_from,
         "merged_from": symmetry.merged_from,
         "whole_pieces": symmetry.whole_pieces,
-        "group": symmetry_group(symmetry.alignments),
+        "group": None if group is None else group.record(),
         "regions": [region.astype(int).tolist() for region in symmetry.regions],
         "region_sizes": [int(len(region)) for region in symmetry.regions],
         "pairwise_d_icp": _matrix(symmetry.pairwise),
@@ -124,5 +134,7 @@ def detection_record(detection: Detection) -> dict[str, Any]:
         "model": detection.model,
         "parameters": detection.params,
         "counts": {k: v for k, v in detection.counts.items() if k != "centre_spacing"},
-        "symmetries": [symmetry_record(s, i) for i, s in enumerate(detection.symmetries)],
+        "symmetries": [
+            symmetry_record(s, i, cloud.points) for i, s in enumerate(detection.symmetries)
+        ],
     }

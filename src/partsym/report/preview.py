@@ -132,22 +132,31 @@ def colour_classes(labels: np.ndarray, detected: np.ndarray | None = None) -> np
 
 
 def legend_entries(
-    n_regions: int, classes: np.ndarray, *, max_regions: int = 8, unit: str = "faces"
+    n_regions: int,
+    classes: np.ndarray,
+    *,
+    max_regions: int = 8,
+    unit: str = "faces",
+    drop_empty: bool = False,
 ) -> list[tuple[str, np.ndarray]]:
     """Legend lines of one symmetry: ``(text, (3,) uint8 colour)``.
 
     One line per region (its dark shade and how many elements it holds), the
     first ``max_regions`` of them and then a count of the rest; a line for the
-    light shade when growing coloured any element; one for grey.
+    light shade when growing coloured any element; one for grey. With
+    ``drop_empty``, regions holding no element are left out (the others keep
+    their index and colour, so they match the labels; the mesh outputs: a
+    region no face took).
     """
     palette = class_palette(n_regions)
     counts = np.bincount(np.asarray(classes, dtype=np.int64), minlength=len(palette))
+    sizes = counts[1 : 1 + 2 * n_regions : 2] + counts[2 : 2 + 2 * n_regions : 2]
+    listed = [index for index in range(n_regions) if sizes[index] or not drop_empty]
     entries = []
-    for index in range(min(n_regions, max_regions)):
-        size = int(counts[1 + 2 * index] + counts[2 + 2 * index])
-        entries.append((f"region {index} ({size} {unit})", palette[1 + 2 * index]))
-    if n_regions > max_regions:
-        entries.append((f"... and {n_regions - max_regions} more regions", GREY))
+    for index in listed[:max_regions]:
+        entries.append((f"region {index} ({int(sizes[index])} {unit})", palette[1 + 2 * index]))
+    if len(listed) > max_regions:
+        entries.append((f"... and {len(listed) - max_regions} more regions", GREY))
     if counts[2::2].sum():
         entries.append(("lighter: added by growing", palette[2]))
     entries.append((f"no region ({int(counts[0])} {unit})", palette[0]))
@@ -196,7 +205,8 @@ def write_mesh_preview(
     detected : (K, f) bool, optional
         Detected (dark) vs only grown (light) faces, see :func:`colour_classes`.
     n_regions : sequence of int, optional
-        Regions per symmetry (default: the largest label + 1).
+        Regions per symmetry (default: the largest label + 1). The legend lists
+        those that hold a face; a region no face took is left out of it.
     titles : sequence of str, optional
         One per symmetry.
     max_rows : int
@@ -252,7 +262,7 @@ def write_mesh_preview(
             page[top + title_px : top + title_px + panel, left : left + panel] = view.image(colours)
             texts.append((left + 8, top + title_px + 4, view.name, 10, (115, 115, 115), False))
         x, y = len(rendered) * panel + 10, top + title_px + 8
-        for text, colour in legend_entries(count, classes):
+        for text, colour in legend_entries(count, classes, drop_empty=True):
             page[y : y + swatch, x : x + swatch] = 100  # a dark frame, as in the viewer
             page[y + 1 : y + swatch - 1, x + 1 : x + swatch - 1] = colour
             texts.append((x + swatch + 8, y - 1, text, 11, (0, 0, 0), False))

@@ -136,7 +136,9 @@ def write_viewer(
         Detected (dark) vs only grown (light), see
         :func:`partsym.report.preview.colour_classes`.
     n_regions : sequence of int, optional
-        Regions per symmetry (default: the largest label + 1).
+        Regions per symmetry (default: the largest label + 1). For a mesh the
+        legend lists those holding a face of the mesh drawn (after decimation);
+        for points, all of them.
     titles : sequence of str, optional
         One per symmetry (the toggle's text).
     title : str
@@ -185,7 +187,9 @@ def write_viewer(
                 "palette": class_palette(count).tolist(),
                 "legend": [
                     {"text": text, "colour": colour.tolist()}
-                    for text, colour in legend_entries(count, classes, max_regions=30, unit=unit)
+                    for text, colour in legend_entries(
+                        count, classes, max_regions=30, unit=unit, drop_empty=is_mesh
+                    )
                 ],
             }
         )
