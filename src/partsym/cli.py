@@ -210,7 +210,10 @@ def _cmd_detect(args: argparse.Namespace) -> int:
                 n_centres=args.centres,
                 sizes=tuple(args.sizes),
                 grow=False if args.no_grow else None,
-                params=verification_params(args.split, args.paper_rule),
+                params={
+                    **(verification_params(args.split, args.paper_rule) or {}),
+                    **({"likenesses": args.likenesses} if args.likenesses else {}),
+                },
                 n_jobs=args.jobs,
                 progress=not args.quiet,
             )
@@ -336,6 +339,14 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="the paper's rule alone: where no hypothesis passes, report nothing "
         "(default: split the rejected ones then, as --split does)",
+    )
+    detect_cmd.add_argument(
+        "--likenesses",
+        choices=["drop", "last", "keep"],
+        default=None,
+        help="symmetries whose copies slide along the surface or share one place: "
+        "drop (default) leaves them out, last reports them after the others, marked, "
+        "keep does not test",
     )
     detect_cmd.add_argument(
         "--jobs", type=int, default=2, help="worker processes/threads (default 2)"

@@ -235,6 +235,7 @@ class DetectConfig(_Section):
     grow_steps: int
     grow_delta: float
     grow_method: str
+    likenesses: str
     select: bool
     seed: int
 

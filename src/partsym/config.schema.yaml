@@ -438,6 +438,15 @@ properties:
           Voronoi cell whose images under the symmetry's transforms land in the other
           regions' cells, and try the largest step first; paper: the whole cells,
           largest step within grow_delta
+      likenesses:
+        type: string
+        enum: [drop, last, keep]
+        default: drop
+        description: >-
+          partsym detect: symmetries whose copies slide along the surface or share
+          one place (likenesses, partsym.detect.significance): drop = leave them
+          out (counted), last = report them after the others, marked; keep = no
+          test. The workflow's benchmarks do not use it
       select:
         type: boolean
         default: true

@@ -191,6 +191,31 @@ def test_selection_keeps_the_faces_and_leaves_out_the_edge_cells(cube):
     assert explained == 0 and len(kept) == 2
 
 
+def test_touching_copies_short_of_the_shape_are_one_parts_pieces_and_rank_last(cube):
+    from scipy.spatial import cKDTree
+
+    from partsym.detect.select import BOUNDARY_NEIGHBOURS, part_halves
+
+    cloud, points, face, _ = cube
+    _, neighbours = cKDTree(points).query(points, BOUNDARY_NEIGHBOURS + 1)
+    spacing = float(np.median(np.linalg.norm(points[neighbours[:, 1]] - points, axis=1)))
+
+    def label(faces):
+        out = np.full(len(points), -1)
+        for k, f in enumerate(faces):
+            out[face == f] = k
+        return out
+
+    # +x and +y meet along an edge; +z and -z are apart; all six faces are the cube
+    assert part_halves(label([0, 2]), neighbours, points, spacing)
+    assert not part_halves(label([4, 5]), neighbours, points, spacing)
+    assert not part_halves(label(range(6)), neighbours, points, spacing)
+    adjacent = _Grown([np.flatnonzero(face == 0), np.flatnonzero(face == 2)], None)
+    opposite = _Grown([np.flatnonzero(face == 4), np.flatnonzero(face == 5)], None)
+    kept, explained = select_symmetries(cloud.points, cloud.normals, [adjacent, opposite])
+    assert explained == 0 and kept == [opposite, adjacent]
+
+
 @pytest.mark.parametrize("cells_first", [False, True])
 def test_edge_cells_whose_maps_include_the_faces_do_not_replace_them(cube, cells_first):
     """The twelve edge cells (each half of two faces) under the cube's rotations: finer

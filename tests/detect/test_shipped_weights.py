@@ -129,13 +129,14 @@ def test_detect_on_a_messy_mesh(tmp_path, read_png):
     mesh = trimesh.Trimesh(mesh.vertices, np.vstack([mesh.faces, mesh.faces[:10]]), process=False)
     path = tmp_path / "messy.ply"
     mesh.export(path)
-    # The product's default model at 8192 points: at 4096 (patches of 256 points on
-    # boxes 0.2 wide) neither it nor the release encoders pair the boxes (measured).
-    record = _detect(path, tmp_path / "out", "--points", "8192")
+    # The product's default model at 8192 points and 128 centres. Measured
+    # (descriptor): one symmetry, the open cylinder's two halves; at 64 centres only
+    # stretches of the cylinder are found, which slide along it: a likeness, left out.
+    record = _detect(path, tmp_path / "out", "--points", "8192", "--centres", "128")
     from partsym.icp.align import DELTA_SIM, icp_distance
 
-    # Measured (descriptor): one symmetry, the three boxes.
     assert record["symmetries"], "no symmetry found on a mesh of three equal boxes and a cylinder"
+    assert not any(s["significance"]["likeness"] for s in record["symmetries"])
     points = np.asarray(trimesh.load(tmp_path / "out" / "cloud.ply", process=False).vertices)
     for symmetry in record["symmetries"]:
         regions = [np.asarray(r) for r in symmetry["regions"]]

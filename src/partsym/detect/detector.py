@@ -51,6 +51,7 @@ from partsym.detect.regions import (
     merge_duplicates,
 )
 from partsym.detect.select import select_symmetries
+from partsym.detect.significance import LIKENESS_MODES, Significance, mark_likenesses
 from partsym.detect.verify import REASONS, split_regions, verify_regions
 from partsym.errors import InputError
 from partsym.geometry.cloud import Cloud, sample_shape
@@ -134,6 +135,9 @@ class Symmetry:
     group : SymmetryGroup or None
         The group named from the copies (:func:`partsym.detect.groups.identify_group`,
         set by :func:`name_groups`); None before naming.
+    significance : Significance or None
+        Copies by design or a likeness (:mod:`partsym.detect.significance`); None
+        where it was not measured (``likenesses: keep``).
     """
 
     regions: list[np.ndarray]
@@ -145,6 +149,12 @@ class Symmetry:
     merged_from: list[list[int]] | None = None
     whole_pieces: list[bool] | None = None
     group: SymmetryGroup | None = None
+    significance: Significance | None = None
+
+    @property
+    def likeness(self) -> bool:
+        """Whether the copies are only alike (slide along the surface, share a place)."""
+        return self.significance is not None and self.significance.likeness
 
     @property
     def copies(self) -> list[np.ndarray]:
@@ -667,12 +677,33 @@ def detect(
         grow_symmetries(
             solver, symmetries, params, n_jobs=n_jobs, progress=progress, normals=cloud.normals
         )
+    mode = str(params["likenesses"])
+    if mode not in LIKENESS_MODES:
+        raise InputError(None, f"detect.likenesses must be one of {LIKENESS_MODES}, got {mode!r}")
+    if mode != "keep" and symmetries:
+        point_piece = None if pieces is None else pieces.point_piece
+        if pieces is None and shape is not None and shape.faces is not None:
+            if (cloud.face >= 0).all():
+                from partsym.geometry.pieces import piece_labels
+
+                point_piece = piece_labels(shape.vertices, shape.faces)[cloud.face]
+        mark_likenesses(cloud.points, symmetries, cloud_spacing(cloud.points), point_piece)
     explained = 0
     if params["select"]:
+        # likenesses take part: what one explains is a piece of that likeness
         symmetries, explained = select_symmetries(cloud.points, cloud.normals, symmetries)
+    likenesses = [s for s in symmetries if s.likeness]
+    symmetries = [s for s in symmetries if not s.likeness]
+    counts["likenesses"] = len(likenesses)
+    if mode == "last":
+        symmetries = symmetries + likenesses  # ranked after every symmetry, marked
     counts["explained"] = explained
     name_groups(cloud.points, symmetries)
-    lap("grow", f"{len(symmetries)} kept, {explained} explained by another")
+    lap(
+        "grow",
+        f"{len(symmetries)} kept, {explained} explained by another, "
+        f"{len(likenesses)} likenesses {'left out' if mode == 'drop' else 'ranked last'}",
+    )
     model_info = {"name": embedder.name, **embedder.info}
     return Detection(
         cloud, patches, features, labels, symmetries, counts, params, model_info, timings, shape

@@ -313,7 +313,9 @@ def summary(detection: Detection) -> str:
     if symmetries:
         noun = "symmetry" if len(symmetries) == 1 else "symmetries"
         described = "; ".join(
-            f"{len(s.copies)} regions" + (f", {s.group.name}" if s.group is not None else "")
+            f"{len(s.copies)} regions"
+            + (f", {s.group.name}" if s.group is not None else "")
+            + (" (likeness)" if getattr(s, "likeness", False) else "")
             for s in symmetries
         )
         line = f"{len(symmetries)} {noun}: {described}"
@@ -325,6 +327,13 @@ def summary(detection: Detection) -> str:
             )
         return line
     counts = detection.counts
+    dropped = counts.get("likenesses", 0) if detection.params.get("likenesses") == "drop" else 0
+    if dropped:
+        return (
+            f"no symmetry found: {dropped} likeness{'es' if dropped > 1 else ''} left out "
+            "(copies that slide along the surface or share one place; --likenesses last "
+            "lists them)"
+        )
     if not counts.get("clusters"):
         return "no symmetry found: no patches clustered together (HDBSCAN found no cluster)"
     rejected = counts.get("rejected", {})
@@ -344,6 +353,8 @@ def summary(detection: Detection) -> str:
 def _title(record: dict) -> str:
     group = record.get("group")
     name = f", {group['name']}" if group else ""
+    if (record.get("significance") or {}).get("likeness"):
+        name += " (likeness)"
     # regions the mesh outputs leave out (no face took them): the legend lists fewer
     without = record.get("regions_without_faces")
     faceless = f" ({len(without)} without faces)" if without else ""

@@ -79,6 +79,7 @@ def symmetry_record(
         "merged_from": symmetry.merged_from,
         "whole_pieces": symmetry.whole_pieces,
         "group": None if group is None else group.record(),
+        "significance": None if symmetry.significance is None else symmetry.significance.record(),
         "regions": [region.astype(int).tolist() for region in symmetry.regions],
         "region_sizes": [int(len(region)) for region in symmetry.regions],
         "pairwise_d_icp": _matrix(symmetry.pairwise),

@@ -8,8 +8,10 @@ corner cells) under the same rotations. A user asks for one answer there, and
 for both where two symmetries are different (a chair's four legs under
 translations and its two mirror halves).
 
-**Rule.** Symmetries are ranked by the share of the shape their grown regions
-cover, times ``1 +`` the share of the boundaries between their regions that lie on creases
+**Rule.** Symmetries whose copies are pieces of one part (they touch, and claim
+less than :data:`WHOLE` of the shape: a table top's halves; :func:`part_halves`)
+rank after the others; within each set, symmetries are ranked by the share of
+the shape their grown regions cover, times ``1 +`` the share of the boundaries between their regions that lie on creases
 (normals turning by more than :data:`CREASE_ANGLE` across the boundary; parts
 are delimited by creases, so on the cube the faces rank above the edge cells).
 In that order a symmetry is left out when a kept one *explains* it: at least
@@ -64,6 +66,13 @@ SAME_COPIES_IOU = 0.5
 CREASE_GAP = 0.25
 #: Neighbours per point for region boundaries.
 BOUNDARY_NEIGHBOURS = 8
+#: Copies claiming at least this share of the shape describe the whole of it.
+WHOLE = 0.9
+#: k-NN pairs closer than this many spacings join two copies that touch.
+TOUCH_SPACINGS = 2.5
+#: Touching copies: pairs across copies at least this share of the claimed points
+#: (a table top's two halves: ~0.03; a table's four legs: 0).
+TOUCHING = 0.005
 
 Symmetry = Any
 
@@ -109,6 +118,36 @@ def crease_share(label: np.ndarray, normals: np.ndarray, neighbours: np.ndarray)
     return float(np.mean(cosine < np.cos(CREASE_ANGLE)))
 
 
+def part_halves(
+    label: np.ndarray, neighbours: np.ndarray, points: np.ndarray, spacing: float
+) -> bool:
+    """Whether a symmetry's copies are pieces of one part: touching, and short of the shape.
+
+    Copies that meet along a cut (k-NN pairs within :data:`TOUCH_SPACINGS` spacings
+    joining two copies, at least :data:`TOUCHING` of the claimed points) and
+    together claim less than :data:`WHOLE` of the shape split one part along a
+    symmetry of its own (a table top's two halves), not copies side by side.
+
+    Parameters
+    ----------
+    label : (n,) int
+        Copy per point, ``-1`` outside.
+    neighbours : (n, k) int
+        k nearest neighbours of each point (the first column the point itself).
+    points : (n, 3) float
+    spacing : float
+        Median point spacing.
+    """
+    claimed = label >= 0
+    if claimed.mean() >= WHOLE:
+        return False
+    u = np.repeat(np.arange(len(label)), neighbours.shape[1] - 1)
+    v = neighbours[:, 1:].ravel()
+    near = np.linalg.norm(points[u] - points[v], axis=1) < TOUCH_SPACINGS * spacing
+    across = near & (label[u] >= 0) & (label[v] >= 0) & (label[u] != label[v])
+    return bool(np.count_nonzero(across) >= TOUCHING * np.count_nonzero(claimed))
+
+
 def select_symmetries(
     points: np.ndarray, normals: np.ndarray, symmetries: list[Symmetry]
 ) -> tuple[list[Symmetry], int]:
@@ -142,10 +181,10 @@ def select_symmetries(
     grown = [label >= 0 for label in labels]
     creases = [crease_share(label, normals, neighbours) for label in labels]
     score = [
-        float(mask.mean()) * (1.0 + crease)
-        for mask, crease in zip(grown, creases, strict=True)
+        float(mask.mean()) * (1.0 + crease) for mask, crease in zip(grown, creases, strict=True)
     ]
-    order = sorted(range(len(symmetries)), key=lambda i: (-score[i], i))
+    halves = [part_halves(label, neighbours, points, spacing) for label in labels]
+    order = sorted(range(len(symmetries)), key=lambda i: (halves[i], -score[i], i))
     kept: list[int] = []
     for i in order:
         transforms = _transforms(symmetries[i])
@@ -199,10 +238,12 @@ def _prefer_candidate(
     finer = _transforms(candidate_symmetry)
     if fewer_creases and _purity(kept, candidate) < PURE:
         return False
-    return _isometric(finer) and _maps_include(
-        points, finer, _transforms(kept_symmetry), tolerance
-    ) and not _split_by_own_symmetry(
-        points, kept, candidate, _transforms(candidate_symmetry), tolerance
+    return (
+        _isometric(finer)
+        and _maps_include(points, finer, _transforms(kept_symmetry), tolerance)
+        and not _split_by_own_symmetry(
+            points, kept, candidate, _transforms(candidate_symmetry), tolerance
+        )
     )
 
 

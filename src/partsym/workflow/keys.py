@@ -131,6 +131,7 @@ OPERATIONAL = (
     "batching.detect_shapes_per_job",
     # partsym detect's choice of what to report; the workflow scores every grown symmetry
     "detect.select",
+    "detect.likenesses",
     # partsym detect's fallback where nothing passes; the workflow keeps the paper's rule
     "detect.split_fallback",
 )
