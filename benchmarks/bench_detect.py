@@ -170,9 +170,12 @@ KNOWN_HEAD = (
 def known_lines(row: dict) -> list[str]:
     """A ``--known`` row as table lines: one per expected symmetry."""
     lines = []
+    # symmetries reported, "+k" for the likenesses ranked after them
+    likenesses = row.get("likenesses", 0)
+    reported = f"{row['detected'] - likenesses}" + (f"+{likenesses}" if likenesses else "")
     if not row["symmetries"]:  # a case without symmetry
         lines.append(
-            f"{row['case']:<12} {0:>8} {'-':>6} {row['detected']:>4} {'-':>13} {'-':>13} "
+            f"{row['case']:<12} {0:>8} {'-':>6} {reported:>4} {'-':>13} {'-':>13} "
             f"{'yes' if row['passed'] else 'no':>4}  {'none':<13}"
             + "".join(f" {row['seconds'][s]:7.1f}" for s in STAGES)
             + f" {row['total_s']:7.1f}"
@@ -181,7 +184,7 @@ def known_lines(row: dict) -> list[str]:
         iou, cov = expected["iou"], expected["coverage"]
         lines.append(
             f"{row['case']:<12} {expected['expected']:>8} {expected['found']:>6} "
-            f"{row['detected']:>4} {sum(iou) / len(iou):>6.2f}/{min(iou):<6.2f} "
+            f"{reported:>4} {sum(iou) / len(iou):>6.2f}/{min(iou):<6.2f} "
             f"{sum(cov) / len(cov):>6.2f}/{min(cov):<6.2f} "
             f"{'yes' if expected['passed'] else 'no':>4}  {expected['detected_kind'] or '-':<13}"
             + "".join(f" {row['seconds'][s]:7.1f}" for s in STAGES)
@@ -256,7 +259,7 @@ def main() -> None:
                 print("\n".join(known_lines(rows[-1])), flush=True)
         print(
             f"{sum(row['passed'] for row in rows)} of {len(rows)} pass. expected: pieces; "
-            "found: regions of the best-matching symmetry; sym: symmetries detected; "
+            "found: regions of the best-matching symmetry; sym: symmetries detected (+ likenesses); "
             "kind: that symmetry's group; IoU, cov(erage) per piece, 0 where unmatched"
         )
         if args.json:

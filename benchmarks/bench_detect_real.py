@@ -9,7 +9,8 @@ opened. Prints per mesh the number of reference pairs within δ_sim (from the
 retrieval cache, when built; "apart": those of two patches that share no point)
 and per model the verified symmetries with at least two regions, and at the end
 for each model on how many meshes *with* reference pairs within δ_sim (and with
-such pairs apart) it found one.
+such pairs apart) it found one, how many of its symmetries are likenesses or
+continuous (:mod:`partsym.detect.significance`) and the group kinds of the others.
 
     .venv/bin/python benchmarks/bench_detect_real.py                       # the default model
     .venv/bin/python benchmarks/bench_detect_real.py --models descriptor pretrained-symml \
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -83,6 +85,9 @@ def main() -> None:
     entries = entries[: args.max_shapes] if args.max_shapes else entries
 
     found: dict[str, list[tuple[tuple[int, int] | None, int]]] = {m: [] for m in args.models}
+    # per model: symmetries, likenesses, continuous ones and the group kinds of the rest
+    kinds: dict[str, Counter] = {m: Counter() for m in args.models}
+    marked: dict[str, list[int]] = {m: [0, 0, 0, 0] for m in args.models}
     width = max(len(e["name"]) for e in entries)
     print(f"{'mesh':<{width}} {'ref':>4} {'apart':>5} "
           + " ".join(f"{m[:18]:>18}" for m in args.models))  # fmt: skip
@@ -102,6 +107,15 @@ def main() -> None:
             write_detection(detection, Path(args.out) / model / entry["name"])
             kept = sum(len(s.regions) >= 2 for s in detection.symmetries)
             found[model].append((pairs, kept))
+            likenesses = [s for s in detection.symmetries if s.likeness]
+            marked[model][0] += len(detection.symmetries)
+            marked[model][1] += len(likenesses)
+            marked[model][2] += bool(likenesses) and len(likenesses) == len(detection.symmetries)
+            for s in detection.symmetries:
+                if s.significance is not None and s.significance.continuous:
+                    marked[model][3] += 1
+                if not s.likeness and s.group is not None:
+                    kinds[model][s.group.kind] += 1
             cells.append(f"{kept:>8} ({time.perf_counter() - started:>5.0f} s)")
         ref, apart = ("?", "?") if pairs is None else map(str, pairs)
         print(f"{entry['name']:<{width}} {ref:>4} {apart:>5} " + " ".join(cells), flush=True)
@@ -114,6 +128,10 @@ def main() -> None:
               f"{sum(k > 0 for k in with_apart)} of {len(with_apart)} with such pairs of "
               f"disjoint patches; {sum(k > 0 for _, k in results)} of {len(results)} "
               f"meshes in all")  # fmt: skip
+        total, alike, only, continuous = marked[model]
+        print(f"  {total} symmetries, {alike} of them likenesses (ranked last; on {only} "
+              f"meshes all are), {continuous} continuous; groups of the others: "
+              + ", ".join(f"{k} {n}" for k, n in kinds[model].most_common()))  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -240,6 +240,19 @@ def test_summary_says_why_nothing_was_found_and_what_may_help():
     assert summary(found).startswith(
         "1 symmetry: 2 regions, reflection (split from hypotheses the paper's"
     )
+    # likenesses: marked where listed last, counted where left out
+    board = SimpleNamespace(copies=[0, 1], group=SimpleNamespace(name="translation"),
+                            likeness=True)  # fmt: skip
+    legs = SimpleNamespace(copies=[0, 1, 2, 3], group=SimpleNamespace(name="dihedral D2"),
+                           likeness=False)  # fmt: skip
+    listed = SimpleNamespace(symmetries=[legs, board], counts={"likenesses": 1},
+                             params={"likenesses": "last"})  # fmt: skip
+    assert summary(listed) == (
+        "2 symmetries: 4 regions, dihedral D2; 2 regions, translation (likeness)"
+    )
+    dropped = SimpleNamespace(symmetries=[], counts=dict(counts, likenesses=2),
+                              params={"likenesses": "drop"})  # fmt: skip
+    assert summary(dropped).startswith("no symmetry found: 2 likenesses left out (copies that")
     assert "--paper-rule" in summary(found)
     single = dict(counts, rejected=dict(rejected, **{"d_icp above delta_sim": 0}))
     alone = SimpleNamespace(symmetries=[], counts=single, params={"split_rejected": False})

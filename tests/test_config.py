@@ -83,7 +83,7 @@ def test_the_config_the_schema_and_detection_agree():
         "split_rejected": False, "split_fallback": True, "split_cover_iou": 0.5, "merge": True,
         "merge_overlap": 0.5,
         "grow": True, "grow_steps": 100,
-        "grow_delta": 0.01, "grow_method": "consistent", "likenesses": "drop", "select": True,
+        "grow_delta": 0.01, "grow_method": "consistent", "likenesses": "last", "select": True,
         "seed": 0,
     }  # fmt: skip
     # config/config.yaml restates no default: it holds only the default run's choices.

@@ -345,8 +345,8 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["drop", "last", "keep"],
         default=None,
         help="symmetries whose copies slide along the surface or share one place: "
-        "drop (default) leaves them out, last reports them after the others, marked, "
-        "keep does not test",
+        "last (default) reports them after the others, marked '(likeness)', drop "
+        "leaves them out, keep does not test",
     )
     detect_cmd.add_argument(
         "--jobs", type=int, default=2, help="worker processes/threads (default 2)"

@@ -441,11 +441,11 @@ properties:
       likenesses:
         type: string
         enum: [drop, last, keep]
-        default: drop
+        default: last
         description: >-
           partsym detect: symmetries whose copies slide along the surface or share
-          one place (likenesses, partsym.detect.significance): drop = leave them
-          out (counted), last = report them after the others, marked; keep = no
+          one place (likenesses, partsym.detect.significance): last = report them
+          after the others, marked; drop = leave them out (counted); keep = no
           test. The workflow's benchmarks do not use it
       select:
         type: boolean

@@ -130,13 +130,14 @@ def test_detect_on_a_messy_mesh(tmp_path, read_png):
     path = tmp_path / "messy.ply"
     mesh.export(path)
     # The product's default model at 8192 points and 128 centres. Measured
-    # (descriptor): one symmetry, the open cylinder's two halves; at 64 centres only
-    # stretches of the cylinder are found, which slide along it: a likeness, left out.
+    # (descriptor): the open cylinder's two halves, then stretches of the cylinder,
+    # which slide along it: a likeness, ranked last.
     record = _detect(path, tmp_path / "out", "--points", "8192", "--centres", "128")
     from partsym.icp.align import DELTA_SIM, icp_distance
 
     assert record["symmetries"], "no symmetry found on a mesh of three equal boxes and a cylinder"
-    assert not any(s["significance"]["likeness"] for s in record["symmetries"])
+    alike = [s["significance"]["likeness"] for s in record["symmetries"]]
+    assert not alike[0] and alike == sorted(alike)  # likenesses after the others
     points = np.asarray(trimesh.load(tmp_path / "out" / "cloud.ply", process=False).vertices)
     for symmetry in record["symmetries"]:
         regions = [np.asarray(r) for r in symmetry["regions"]]

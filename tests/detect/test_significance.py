@@ -55,8 +55,69 @@ def test_the_halves_of_a_long_channel_slide_into_each_other():
     copies = [np.flatnonzero(points[:, 1] < 0), np.flatnonzero(points[:, 1] >= 0)]
     shift = np.eye(4)
     shift[1, 3] = 2.0
-    result = significance(points, copies, np.stack([np.eye(4), shift]), cloud_spacing(points))
+    maps = np.stack([np.eye(4), shift])
+    result = significance(points, copies, maps, cloud_spacing(points))
     assert result.likeness and result.slide >= ON_SURFACE
+    # turned about the channel's axis it leaves the surface: no continuous symmetry
+    axis = (np.array([0.0, 1.0, 0.0]), points[copies[0]].mean(axis=0))
+    turned = significance(points, copies, maps, cloud_spacing(points), axis=axis)
+    assert turned.likeness and not turned.continuous
+
+
+def _spring(turns=2, n=16000, radius=1.0, tube=0.15, pitch=0.8, seed=0):
+    """Points on a helical tube (a screw-invariant surface): its turns, and the step."""
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(0, 2 * np.pi * turns, n)
+    v = rng.uniform(0, 2 * np.pi, n)
+    radial = radius + tube * np.cos(v)
+    points = np.stack(
+        [radial * np.cos(u), radial * np.sin(u), pitch * u / (2 * np.pi) + tube * np.sin(v)], axis=1
+    )
+    turn = (u // (2 * np.pi)).astype(int)
+    return points, [np.flatnonzero(turn == k) for k in range(turns)], pitch
+
+
+def test_a_springs_turns_are_copies_and_turn_onto_the_surface():
+    from scipy.spatial import cKDTree
+
+    from partsym.detect.significance import _Surface, _turns_on_surface
+
+    points, copies, pitch = _spring()
+    step = np.eye(4)
+    step[2, 3] = pitch
+    spacing = cloud_spacing(points)
+    # moved half a turn's pitch the tube lies between its coils: no slide
+    result = significance(points, copies, np.stack([np.eye(4), step]), spacing)
+    assert result.slide < ON_SURFACE and not result.likeness
+    # turned about its axis a turn is the helix moved along itself
+    tree = cKDTree(points)
+    copy = points[copies[0][::20]]
+    centroids = np.array([points[c].mean(axis=0) for c in copies])
+    tolerance = max(3 * spacing, 0.06 * np.linalg.norm(copy - copy.mean(0), axis=1).max())
+    axis = (np.array([0.0, 0.0, 1.0]), np.zeros(3))
+    surface = _Surface(tree, None, tolerance)
+    assert _turns_on_surface(surface, centroids, copy, None, 0, axis)
+    tilted = (np.array([1.0, 0.0, 0.0]), np.zeros(3))
+    assert not _turns_on_surface(surface, centroids, copy, None, 0, tilted)
+
+
+def test_a_thin_leg_slid_into_itself_is_not_on_the_surface_by_its_normals():
+    # two thin cylinders joined by a board: slid along themselves, their ends land
+    # inside (within the tolerance of their walls, but across them)
+    parts = [trimesh.creation.box((3.0, 0.6, 0.05))]
+    for x in (-1.2, 1.2):
+        leg = trimesh.creation.cylinder(radius=0.03, height=1.2, sections=24)
+        leg.apply_translation((x, 0.0, -0.625))
+        parts.append(leg)
+    mesh = trimesh.util.concatenate(parts)
+    points, face = trimesh.sample.sample_surface_even(mesh, 16000, seed=0)
+    points = np.asarray(points)
+    normals = np.asarray(mesh.face_normals[face])
+    legs = [np.flatnonzero((points[:, 2] < -0.05) & (np.sign(points[:, 0]) == s)) for s in (-1, 1)]
+    spacing = cloud_spacing(points)
+    without = significance(points, legs, _identity_maps(2), spacing)
+    with_normals = significance(points, legs, _identity_maps(2), spacing, normals=normals)
+    assert with_normals.slide < without.slide and not with_normals.likeness
 
 
 def test_separate_boxes_and_a_cubes_faces_are_copies_by_design():
@@ -105,7 +166,8 @@ def test_copies_at_other_scales_never_share_a_place():
 
 def test_the_record_and_the_modes():
     record = Significance(0.5, 2.0, False, None).record()
-    assert record == {"slide": 0.5, "separation": 2.0, "likeness": False, "reason": None}
+    assert record == {"slide": 0.5, "separation": 2.0, "likeness": False, "reason": None,
+                      "continuous": False}  # fmt: skip
     assert LIKENESS_MODES == ("drop", "last", "keep")
 
 

@@ -117,6 +117,8 @@ class CaseScore:
         The criterion in words, per expected symmetry.
     detected : int
         Symmetries the detection reported.
+    likenesses : int
+        Of those, likenesses (ranked last, marked; :mod:`partsym.detect.significance`).
     regions : list of int
         Region count of each detected symmetry.
     symmetries : list of SymmetryScore
@@ -137,6 +139,7 @@ class CaseScore:
     grown: bool
     passed: bool
     problems: list[str] = field(default_factory=list)
+    likenesses: int = 0
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -144,6 +147,7 @@ class CaseScore:
             "case": self.case,
             "criterion": self.criterion,
             "detected": self.detected,
+            "likenesses": self.likenesses,
             "regions": self.regions,
             "grown": self.grown,
             "passed": self.passed,
@@ -312,6 +316,11 @@ def _problems(case: KnownCase, scores: list[SymmetryScore], detected: int) -> li
     return problems
 
 
+def _counted(detection: Any) -> int:
+    """Symmetries reported, likenesses (ranked last, marked) not counted."""
+    return sum(not getattr(s, "likeness", False) for s in detection.symmetries)
+
+
 def score_detection(detection: Any, case: KnownCase, *, grown: bool = True) -> CaseScore:
     """Score a detection of ``case.shape`` against the case's expected symmetries.
 
@@ -346,9 +355,11 @@ def score_detection(detection: Any, case: KnownCase, *, grown: bool = True) -> C
         for expected in case.symmetries
     ]
     detected = len(detection.symmetries)
-    problems = _problems(case, scores, detected)
-    if not case.symmetries and detected:
-        problems.append(f"{detected} symmetries reported on a shape without symmetry")
+    problems = _problems(case, scores, _counted(detection))
+    if not case.symmetries and _counted(detection):
+        problems.append(
+            f"{_counted(detection)} symmetries reported on a shape without symmetry"
+        )
     return CaseScore(
         case=case.name,
         criterion="; ".join(case.criterion.describe(e.n_pieces) for e in case.symmetries)
@@ -360,4 +371,5 @@ def score_detection(detection: Any, case: KnownCase, *, grown: bool = True) -> C
         # a case without symmetry passes when nothing is reported
         passed=not problems,
         problems=problems,
+        likenesses=detected - _counted(detection),
     )

@@ -103,7 +103,8 @@ class Criterion:
         The expected symmetries must be matched by the first-ranked ones (with
         ``E`` expected, each by one of the first ``E`` reported).
     at_most : int or None
-        At most this many symmetries may be reported (a cube: one).
+        At most this many symmetries may be reported, likenesses ranked last not
+        counted (a cube: one).
     """
 
     exact_count: bool = True

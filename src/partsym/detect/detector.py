@@ -681,13 +681,16 @@ def detect(
     if mode not in LIKENESS_MODES:
         raise InputError(None, f"detect.likenesses must be one of {LIKENESS_MODES}, got {mode!r}")
     if mode != "keep" and symmetries:
+        name_groups(cloud.points, symmetries)  # the significance reads the groups' axes
         point_piece = None if pieces is None else pieces.point_piece
         if pieces is None and shape is not None and shape.faces is not None:
             if (cloud.face >= 0).all():
                 from partsym.geometry.pieces import piece_labels
 
                 point_piece = piece_labels(shape.vertices, shape.faces)[cloud.face]
-        mark_likenesses(cloud.points, symmetries, cloud_spacing(cloud.points), point_piece)
+        mark_likenesses(
+            cloud.points, symmetries, cloud_spacing(cloud.points), point_piece, cloud.normals
+        )
     explained = 0
     if params["select"]:
         # likenesses take part: what one explains is a piece of that likeness

@@ -315,6 +315,11 @@ def summary(detection: Detection) -> str:
         described = "; ".join(
             f"{len(s.copies)} regions"
             + (f", {s.group.name}" if s.group is not None else "")
+            + (
+                " (continuous)"
+                if getattr(getattr(s, "significance", None), "continuous", False)
+                else ""
+            )
             + (" (likeness)" if getattr(s, "likeness", False) else "")
             for s in symmetries
         )
@@ -353,6 +358,8 @@ def summary(detection: Detection) -> str:
 def _title(record: dict) -> str:
     group = record.get("group")
     name = f", {group['name']}" if group else ""
+    if (record.get("significance") or {}).get("continuous"):
+        name += " (continuous)"
     if (record.get("significance") or {}).get("likeness"):
         name += " (likeness)"
     # regions the mesh outputs leave out (no face took them): the legend lists fewer
