@@ -509,9 +509,16 @@ def _point_group(copies: _Copies, transforms: np.ndarray) -> SymmetryGroup | Non
     rotations: list[tuple[np.ndarray, int]] = []
     planes: list[np.ndarray] = []
     identity = np.arange(n)
+    normal = _plane_normal(arms, copies.centroid_tolerance)
     for axis in axes:
         off = _off_axis(arms, axis, copies.centroid_tolerance)
+        # copies in one plane turn as a plane figure does: about its normal, or by a
+        # half-turn about an axis in it (a loose tolerance may pass other turns)
+        planar_turn = normal is None or abs(axis @ normal) > np.cos(ANGLE_TOL)
+        in_plane = normal is not None and abs(axis @ normal) < np.sin(ANGLE_TOL)
         for order in range(max(off, 2), 1, -1):
+            if not planar_turn and not (in_plane and order == 2):
+                continue
             if off and off % order:
                 continue
             perm = copies.permutation(_affine(_rotation(axis, 2 * np.pi / order), centre))
@@ -567,6 +574,18 @@ def _point_group(copies: _Copies, transforms: np.ndarray) -> SymmetryGroup | Non
     if planes:
         return SymmetryGroup("reflection", "reflection", n, planes=planes_out, elements=elements)
     return SymmetryGroup("inversion", "inversion", n, point=_vec(centre), elements=elements)
+
+
+def _plane_normal(arms: np.ndarray, tolerance: float) -> np.ndarray | None:
+    """The normal of the plane the copies' centroids lie in (within ``tolerance``), if
+    they do and span it (None for copies in space, or on a line)."""
+    if len(arms) < 3:
+        return None
+    _, singular, vt = np.linalg.svd(arms, full_matrices=False)
+    spread = np.abs(arms @ vt[2]).max()
+    if spread > tolerance or singular[1] < 1e-9:
+        return None
+    return vt[2]
 
 
 def _permutation_order(perm: np.ndarray) -> int:
