@@ -680,8 +680,12 @@ def detect(
     mode = str(params["likenesses"])
     if mode not in LIKENESS_MODES:
         raise InputError(None, f"detect.likenesses must be one of {LIKENESS_MODES}, got {mode!r}")
+    explained = 0
+    if params["select"]:
+        # what a likeness explains goes with it: selection does not read the likeness
+        symmetries, explained = select_symmetries(cloud.points, cloud.normals, symmetries)
+    name_groups(cloud.points, symmetries)  # the likeness test reads the groups' axes
     if mode != "keep" and symmetries:
-        name_groups(cloud.points, symmetries)  # the significance reads the groups' axes
         point_piece = None if pieces is None else pieces.point_piece
         if pieces is None and shape is not None and shape.faces is not None:
             if (cloud.face >= 0).all():
@@ -691,17 +695,12 @@ def detect(
         mark_likenesses(
             cloud.points, symmetries, cloud_spacing(cloud.points), point_piece, cloud.normals
         )
-    explained = 0
-    if params["select"]:
-        # likenesses take part: what one explains is a piece of that likeness
-        symmetries, explained = select_symmetries(cloud.points, cloud.normals, symmetries)
     likenesses = [s for s in symmetries if s.likeness]
     symmetries = [s for s in symmetries if not s.likeness]
     counts["likenesses"] = len(likenesses)
     if mode == "last":
         symmetries = symmetries + likenesses  # ranked after every symmetry, marked
     counts["explained"] = explained
-    name_groups(cloud.points, symmetries)
     lap(
         "grow",
         f"{len(symmetries)} kept, {explained} explained by another, "
