@@ -60,7 +60,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from partsym.detect.groups import MATCH_SPACINGS, RADIUS_SHARE
+from partsym.detect.groups import MATCH_SPACINGS, RADIUS_SHARE, _rotation
 from partsym.detect.merge import SCALE_TOL
 
 #: The move, as a share of the copy's radius (its largest distance from its centroid).
@@ -220,10 +220,8 @@ def _turns_on_surface(
     centre = copy.mean(axis=0)
     radius = float(np.linalg.norm(copy - centre, axis=1).max())
     others = np.delete(centroids, index, axis=0)
-    k = np.array([[0, -direction[2], direction[1]], [direction[2], 0, -direction[0]],
-                  [-direction[1], direction[0], 0]])  # fmt: skip
     for angle in (np.deg2rad(TURN_DEG), -np.deg2rad(TURN_DEG)):
-        turn = np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
+        turn = _rotation(direction, angle)
         moved, turned = surface.settle(
             (copy - point) @ turn.T + point, None if normals is None else normals @ turn.T
         )
