@@ -184,7 +184,7 @@ def _canonical(axis: np.ndarray) -> np.ndarray:
     return axis if axis[np.argmax(np.abs(axis))] > 0 else -axis
 
 
-def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+def rotation_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rodrigues' rotation matrix about a unit axis."""
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
@@ -521,7 +521,7 @@ def _point_group(copies: _Copies, transforms: np.ndarray) -> SymmetryGroup | Non
                 continue
             if off and off % order:
                 continue
-            perm = copies.permutation(_affine(_rotation(axis, 2 * np.pi / order), centre))
+            perm = copies.permutation(_affine(rotation_matrix(axis, 2 * np.pi / order), centre))
             if perm is not None:
                 # a turn that keeps every copy in place says nothing of the copies
                 if not np.array_equal(perm, identity):

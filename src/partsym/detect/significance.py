@@ -60,7 +60,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from partsym.detect.groups import MATCH_SPACINGS, RADIUS_SHARE, _rotation
+from partsym.detect.groups import MATCH_SPACINGS, RADIUS_SHARE, rotation_matrix
 from partsym.detect.merge import SCALE_TOL
 
 #: The move, as a share of the copy's radius (its largest distance from its centroid).
@@ -221,7 +221,7 @@ def _turns_on_surface(
     radius = float(np.linalg.norm(copy - centre, axis=1).max())
     others = np.delete(centroids, index, axis=0)
     for angle in (np.deg2rad(TURN_DEG), -np.deg2rad(TURN_DEG)):
-        turn = _rotation(direction, angle)
+        turn = rotation_matrix(direction, angle)
         moved, turned = surface.settle(
             (copy - point) @ turn.T + point, None if normals is None else normals @ turn.T
         )
